@@ -1,0 +1,20 @@
+# The two commands of README.md are `make run` and `make test`; both set up what they need.
+SHELL := /bin/bash
+.DEFAULT_GOAL := run
+.PHONY: setup run test lint lock
+
+setup:
+	@bash scripts/setup.sh
+
+run: setup
+	@source scripts/env.sh && foosball demo
+
+test: setup
+	@source scripts/env.sh && ruff check . && python -m pytest
+
+lint: setup
+	@source scripts/env.sh && ruff check . && ruff format --check .
+
+# Re-resolve requirements.in into requirements.lock (needs the venv's pip).
+lock: setup
+	@.venv/bin/python scripts/lock.py

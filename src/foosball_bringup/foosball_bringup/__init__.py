@@ -1,0 +1,1 @@
+"""The foosball command line and the launcher for the YAML launch files."""

@@ -1,0 +1,1 @@
+"""Table model, pymunk physics, game rules, match runner, synthetic camera and sim_node."""

@@ -1,0 +1,69 @@
+"""Shared fixtures. DDS isolation: scripts/env.sh sets LOCALHOST discovery and a per-run domain;
+the `ros_domain` fixture gives each multi-process test a domain of its own on top of that."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+NODES_DIR = Path(__file__).resolve().parent / 'nodes'
+
+_isolated = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
+if not _isolated or 'ROS_DOMAIN_ID' not in os.environ:
+    pytest.exit(
+        'ROS environment not isolated: run the tests with `make test` (or `source scripts/env.sh`'
+        ' first), which keeps DDS discovery on loopback and picks a ROS_DOMAIN_ID for the run.',
+        returncode=4,
+    )
+
+_domain_offsets = itertools.count(1)
+
+
+@pytest.fixture
+def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
+    """A ROS_DOMAIN_ID for this test alone, exported to every process the test starts."""
+    base = int(os.environ['ROS_DOMAIN_ID'])
+    domain_id = (base + next(_domain_offsets)) % 100 + 1
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    return domain_id
+
+
+@pytest.fixture
+def node_process(ros_domain: int) -> Iterator:
+    """Start helper processes in the test's domain; every one is stopped when the test ends."""
+    started: list[subprocess.Popen] = []
+
+    def start(args: list[str], **kwargs) -> subprocess.Popen:
+        process = subprocess.Popen(
+            args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kwargs
+        )
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        if process.poll() is None:
+            process.terminate()
+    for process in started:
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture
+def python_node(node_process):
+    """Start one of tests/nodes/*.py as a separate ROS node process."""
+
+    def start(script: str, *args: str) -> subprocess.Popen:
+        return node_process([sys.executable, str(NODES_DIR / script), *args])
+
+    return start
