@@ -67,3 +67,27 @@ def python_node(node_process):
         return node_process([sys.executable, str(NODES_DIR / script), *args])
 
     return start
+
+
+def package_executable(package: str, executable: str) -> str:
+    """Path of an installed node executable, where `ros2 run PACKAGE EXECUTABLE` finds it."""
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix(package)) / 'lib' / package / executable)
+
+
+@pytest.fixture
+def ros_node(node_process):
+    """Start an installed node executable with --ros-args parameters, in the test's domain."""
+
+    def start(package: str, executable: str, **parameters) -> subprocess.Popen:
+        args = [package_executable(package, executable), '--ros-args']
+        for name, value in parameters.items():
+            if isinstance(value, bool):
+                value = str(value).lower()
+            elif isinstance(value, list | tuple):
+                value = '[' + ','.join(f"'{v}'" for v in value) + ']'
+            args += ['-p', f'{name}:={value}']
+        return node_process(args)
+
+    return start

@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'sim_node = foosball_sim.sim_node:main',
         ],
     },
 )

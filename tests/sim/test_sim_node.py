@@ -1,0 +1,108 @@
+"""sim_node over ROS: a lockstep game with agent processes reproduces the in-process game,
+and bad targets never crash it."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from foosball_interfaces.msg import BallState, GameState, RodTargets as RodTargetsMsg
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from foosball_sim.match import run_match
+from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
+from foosball_sim.table import ROD_COUNT, Team, load_table
+
+pytestmark = pytest.mark.ros
+
+ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture
+def test_node(ros_domain):
+    rclpy.init(domain_id=ros_domain)
+    node = rclpy.create_node('sim_node_test')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def spin_until(node, condition, timeout: float, processes=()) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        for process in processes:
+            assert process.poll() is None, process.stdout.read()
+        assert time.monotonic() < deadline, 'timed out'
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def test_lockstep_game_over_ros_matches_the_in_process_runner(test_node, ros_node, python_node):
+    seed, time_limit = 7, 6.0
+    balls: dict[int, tuple[float, float]] = {}
+    games: list[GameState] = []
+    test_node.create_subscription(
+        BallState, '/ball',
+        lambda m: balls.__setitem__(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+                                          * 120), (m.x, m.y)), ALL)
+    test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
+    sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
+                   mode='lockstep')
+    home = python_node('scripted_agent.py', 'home', 'scripted')
+    away = python_node('scripted_agent.py', 'away', 'blocker')
+    spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
+               timeout=120, processes=(sim, home, away))
+    spin_until(test_node, lambda: len(balls) >= round(time_limit * 120), timeout=10)
+
+    table = load_table()
+    record = run_match(ScriptedPolicy(table), TrackingBlocker(table), seed=seed, table=table,
+                       time_limit=time_limit)
+    final = games[-1]
+    assert final.step == record.steps
+    assert (final.home_score, final.away_score) == record.score
+    over_ros = np.array([balls[step] for step in range(1, record.steps + 1)], dtype=np.float32)
+    assert np.array_equal(over_ros, record.ball_trace)
+
+
+def test_bad_targets_are_rejected_and_the_node_keeps_running(test_node, ros_node):
+    games: list[GameState] = []
+    rods: list[JointState] = []
+    test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
+    test_node.create_subscription(JointState, '/rods/state', rods.append, ALL)
+    sim = ros_node('foosball_sim', 'sim_node', mode='realtime', time_limit=30.0)
+    spin_until(test_node, lambda: len(games) > 5, timeout=30, processes=(sim,))
+    home = test_node.create_publisher(RodTargetsMsg, '/home/rod_targets', 10)
+    away = test_node.create_publisher(RodTargetsMsg, '/away/rod_targets', 10)
+    nan = RodTargetsMsg(team=RodTargetsMsg.HOME)
+    nan.slide = [float('nan'), 0.0, 0.0, 0.0]
+    wrong_team = RodTargetsMsg(team=RodTargetsMsg.HOME)  # on the away topic
+    wrong_team.slide = [0.3, 0.3, 0.3, 0.3]
+    huge = RodTargetsMsg(team=RodTargetsMsg.AWAY)
+    huge.slide = [1e6, -1e6, 1e6, -1e6]
+    huge.spin = [float('inf'), 0.0, 0.0, 0.0]
+    far = RodTargetsMsg(team=RodTargetsMsg.HOME)
+    far.slide = [5.0, 5.0, 5.0, 5.0]
+    for _ in range(5):
+        home.publish(nan)
+        away.publish(wrong_team)
+        away.publish(huge)
+        home.publish(far)
+        rclpy.spin_once(test_node, timeout_sec=0.05)
+    step_before = games[-1].step
+    spin_until(test_node, lambda: games[-1].step > step_before + 60, timeout=30, processes=(sim,))
+    assert sim.poll() is None
+    table = load_table()
+    position = np.array(rods[-1].position).reshape(2, 2 * ROD_COUNT)
+    assert np.isfinite(position).all()
+    # Away never received a valid target: still centred. Home clamped to full travel.
+    assert np.allclose(position[Team.AWAY, :ROD_COUNT], 0.0)
+    np.testing.assert_allclose(position[Team.HOME, :ROD_COUNT], table.slide_travel, atol=1e-9)
+    sim.terminate()
+    output = sim.communicate(timeout=10)[0]
+    assert 'rejected home targets' in output and 'non-finite' in output
+    assert 'rejected away targets' in output and 'arrived on the away topic' in output
+    assert 'home targets clamped' in output
