@@ -7,12 +7,13 @@ import sys
 
 import numpy as np
 import rclpy
-from foosball_interfaces.msg import BallState, GameState, RodTargets as RodTargetsMsg
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_sim.messages import ObservationBuilder, rod_targets_msg
 from foosball_sim.policies import HoldPolicy, ScriptedPolicy, TrackingBlocker
 from foosball_sim.table import Team, load_table

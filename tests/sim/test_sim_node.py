@@ -8,10 +8,11 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from foosball_interfaces.msg import BallState, GameState, RodTargets as RodTargetsMsg
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_sim.match import run_match
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
 from foosball_sim.table import ROD_COUNT, Team, load_table

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from foosball_interfaces.msg import BallState, GameState, RodTargets as RodTargetsMsg
 from sensor_msgs.msg import JointState as JointStateMsg
 
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_sim.table import ROD_COUNT, Table, Team, ball_to_team_frame
 from foosball_sim.types import JointState, Observation, Phase, RodTargets
 
@@ -31,7 +32,7 @@ def joint_names(table: Table) -> list[str]:
 
 def stamp_from_seconds(seconds: float) -> Time:
     whole = math.floor(seconds)
-    return Time(sec=int(whole), nanosec=int(round((seconds - whole) * 1e9)) % 1_000_000_000)
+    return Time(sec=int(whole), nanosec=round((seconds - whole) * 1e9) % 1_000_000_000)
 
 
 def ball_state_msg(x: float, y: float, vx: float, vy: float, stamp: Time,
@@ -69,7 +70,7 @@ def rod_targets_msg(team: Team, step: int, targets: RodTargets, stamp: Time) -> 
     return msg
 
 
-class InvalidTargets(ValueError):
+class InvalidTargetsError(ValueError):
     """Rod targets that must not be applied; the message says why, `kind` names the problem
     ('team', 'shape' or 'non-finite') so repeated warnings can be throttled per problem."""
 
@@ -79,17 +80,17 @@ class InvalidTargets(ValueError):
 
 
 def rod_targets_from_msg(msg: RodTargetsMsg, expected_team: Team) -> RodTargets:
-    """Validated targets from a message, or InvalidTargets naming the problem."""
+    """Validated targets from a message, or InvalidTargetsError naming the problem."""
     if msg.team != expected_team:
-        raise InvalidTargets(
+        raise InvalidTargetsError(
             'team', f'targets for team {msg.team} arrived on the {expected_team.label} topic')
     slide = np.asarray(msg.slide, dtype=float)
     spin = np.asarray(msg.spin, dtype=float)
     if slide.shape != (ROD_COUNT,) or spin.shape != (ROD_COUNT,):
-        raise InvalidTargets('shape', f'expected {ROD_COUNT} slides and spins, got '
+        raise InvalidTargetsError('shape', f'expected {ROD_COUNT} slides and spins, got '
                              f'{slide.shape} and {spin.shape}')
     if not (np.isfinite(slide).all() and np.isfinite(spin).all()):
-        raise InvalidTargets(
+        raise InvalidTargetsError(
             'non-finite', f'non-finite targets: slide={slide.tolist()} spin={spin.tolist()}')
     return RodTargets(slide, spin)
 

@@ -15,8 +15,6 @@ from __future__ import annotations
 import time
 
 import rclpy
-from foosball_interfaces.msg import BallState, GameState, RodTargets as RodTargetsMsg
-from foosball_interfaces.srv import ResetGame
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (
@@ -29,9 +27,12 @@ from rclpy.qos import (
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
+from foosball_interfaces.srv import ResetGame
 from foosball_sim.game import Game
 from foosball_sim.messages import (
-    InvalidTargets,
+    InvalidTargetsError,
     ball_state_msg,
     game_state_msg,
     joint_names,
@@ -143,7 +144,7 @@ class SimNode(Node):
         """Validate and hold a team's targets; in lockstep, count its answer."""
         try:
             targets = rod_targets_from_msg(msg, team)
-        except InvalidTargets as problem:
+        except InvalidTargetsError as problem:
             self._warn((team, problem.kind),
                        f'rejected {team.label} targets, holding the last valid ones: {problem}')
             return
