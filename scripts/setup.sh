@@ -12,6 +12,11 @@ python="${PYTHON:-python3}"
 
 log() { printf '\033[1;34m[setup]\033[0m %s\n' "$*"; }
 
+# One set-up at a time per checkout (parallel `make` calls would collide in build/).
+mkdir -p build
+exec 9>build/.setup.lock
+flock 9
+
 if [ ! -x "$venv/bin/python" ]; then
   log "creating virtual environment in .venv"
   "$python" -m venv "$venv"

@@ -53,6 +53,9 @@ def test_lockstep_game_over_ros_matches_the_in_process_runner(test_node, ros_nod
     test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
     sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
                    mode='lockstep')
+    # Agents start once this test receives the state of step 0 (sim_node republishes it while
+    # it waits), so that no later step is published before our subscriptions are matched.
+    spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
     home = python_node('scripted_agent.py', 'home', 'scripted')
     away = python_node('scripted_agent.py', 'away', 'blocker')
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,

@@ -13,6 +13,7 @@ import sys
 # name -> (module, one-line help). Order is the order of `foosball --help`.
 COMMANDS: dict[str, tuple[str, str]] = {
     'demo': ('foosball_bringup.demo', 'smoke demo: publish and receive every message over DDS'),
+    'bench': ('foosball_bringup.bench', 'benchmarks: simulator, agents, tracker'),
 }
 
 

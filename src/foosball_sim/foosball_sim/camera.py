@@ -80,25 +80,30 @@ class CameraConfig:
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ValueError(f'camera {name} must be an integer, got {value!r}')
         if self.width <= 0 or self.height <= 0:
-            raise ValueError(f'camera image size must be positive, got {self.width} x '
-                             f'{self.height}')
+            raise ValueError(
+                f'camera image size must be positive, got {self.width} x {self.height}'
+            )
         if self.margin_px < 0 or 2 * self.margin_px >= min(self.width, self.height):
             raise ValueError(f'camera margin_px {self.margin_px} leaves no room for the field')
         if self.latency_frames < 0:
             raise ValueError(f'camera latency_frames must be >= 0, got {self.latency_frames}')
         if not isinstance(self.motion_blur, bool):
-            raise ValueError(f'camera motion_blur must be true or false, got '
-                             f'{self.motion_blur!r}')
+            raise ValueError(f'camera motion_blur must be true or false, got {self.motion_blur!r}')
         for name in ('noise_stddev', 'exposure'):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) \
-                    or not math.isfinite(value) or value < 0:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+                or value < 0
+            ):
                 raise ValueError(f'camera {name} must be a number >= 0, got {value!r}')
             object.__setattr__(self, name, float(value))
         colour = tuple(self.ball_bgr)
         if len(colour) != 3 or not all(isinstance(c, int) and 0 <= c <= 255 for c in colour):
-            raise ValueError(f'camera ball_bgr must be three integers 0-255, got '
-                             f'{self.ball_bgr!r}')
+            raise ValueError(
+                f'camera ball_bgr must be three integers 0-255, got {self.ball_bgr!r}'
+            )
         object.__setattr__(self, 'ball_bgr', colour)
 
     @classmethod
@@ -113,8 +118,10 @@ class CameraConfig:
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
-                for f in fields(self)}
+        return {
+            f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+            for f in fields(self)
+        }
 
 
 def load_camera_config(path: str | Path | None = None) -> CameraConfig:
@@ -173,15 +180,21 @@ class Calibration:
         if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
             raise ValueError(f'homography must be a finite 3x3 matrix, got shape {matrix.shape}')
         if abs(matrix[2, 2]) < 1e-12 or abs(np.linalg.det(matrix / matrix[2, 2])) < 1e-12:
-            raise ValueError('homography is degenerate (not invertible or maps the table '
-                             'origin to infinity)')
+            raise ValueError(
+                'homography is degenerate (not invertible or maps the table origin to infinity)'
+            )
         matrix /= matrix[2, 2]
         matrix.setflags(write=False)
         object.__setattr__(self, 'homography', matrix)
-        if int(self.width) != self.width or int(self.height) != self.height \
-                or self.width <= 0 or self.height <= 0:
-            raise ValueError(f'image size must be positive integers, got {self.width} x '
-                             f'{self.height}')
+        if (
+            int(self.width) != self.width
+            or int(self.height) != self.height
+            or self.width <= 0
+            or self.height <= 0
+        ):
+            raise ValueError(
+                f'image size must be positive integers, got {self.width} x {self.height}'
+            )
         object.__setattr__(self, 'width', int(self.width))
         object.__setattr__(self, 'height', int(self.height))
         if self.field_size is not None:
@@ -215,16 +228,23 @@ class Calibration:
     # --- construction and files -----------------------------------------------------------
 
     @classmethod
-    def from_correspondences(cls, table_points: Any, pixel_points: Any, width: int,
-                             height: int, field_size: tuple[float, float] | None = None,
-                             ) -> Calibration:
+    def from_correspondences(
+        cls,
+        table_points: Any,
+        pixel_points: Any,
+        width: int,
+        height: int,
+        field_size: tuple[float, float] | None = None,
+    ) -> Calibration:
         """The homography through four (or, least squares, more) table/pixel point pairs,
         e.g. the field corners picked in an image."""
         src = np.asarray(table_points, dtype=np.float64).reshape(-1, 2)
         dst = np.asarray(pixel_points, dtype=np.float64).reshape(-1, 2)
         if len(src) < 4 or src.shape != dst.shape:
-            raise ValueError(f'need at least four matching point pairs, got {len(src)} table '
-                             f'and {len(dst)} pixel points')
+            raise ValueError(
+                f'need at least four matching point pairs, got {len(src)} table '
+                f'and {len(dst)} pixel points'
+            )
         matrix, _ = cv2.findHomography(src, dst, 0)
         if matrix is None:
             raise ValueError('no homography through these points (are three collinear?)')
@@ -262,19 +282,21 @@ class Calibration:
             if corners.shape != (4, 2):
                 raise ValueError(f'field_corners_px must be 4 x 2, got {corners.shape}')
         if 'homography' in data:
-            calibration = cls(np.asarray(data['homography'], dtype=float), width, height,
-                              field_size)
+            calibration = cls(
+                np.asarray(data['homography'], dtype=float), width, height, field_size
+            )
         elif corners is not None and field_size is not None:
-            return cls.from_correspondences(_corners(*field_size), corners, width, height,
-                                            field_size)
+            return cls.from_correspondences(
+                _corners(*field_size), corners, width, height, field_size
+            )
         else:
-            raise ValueError('calibration needs a homography, or field_size and '
-                             'field_corners_px')
+            raise ValueError('calibration needs a homography, or field_size and field_corners_px')
         if corners is not None and field_size is not None:
             error = np.abs(calibration.field_corners_px - corners).max()
             if error > _CORNER_TOLERANCE_PX:
-                raise ValueError(f'field_corners_px disagree with the homography by '
-                                 f'{error:.2f} px')
+                raise ValueError(
+                    f'field_corners_px disagree with the homography by {error:.2f} px'
+                )
         return calibration
 
     def save_yaml(self, path: str | Path, header: str | None = None) -> Path:
@@ -299,19 +321,20 @@ class Calibration:
             raise ValueError(f'{path}: malformed camera calibration: {error!r}') from error
 
 
-def orthographic_calibration(table: Table, width: int, height: int,
-                             margin_px: int) -> Calibration:
+def orthographic_calibration(table: Table, width: int, height: int, margin_px: int) -> Calibration:
     """The synthetic camera's calibration: straight down onto the table, the field scaled to
     fit inside the margins with its aspect kept, centred; table x -> u (home goal on the
     left), table y -> up the image (v decreases as y grows)."""
     length, field_width = table.field.length, table.field.width
     scale = min((width - 2 * margin_px) / length, (height - 2 * margin_px) / field_width)
     centre_u, centre_v = (width - 1) / 2, (height - 1) / 2
-    matrix = np.array([
-        [scale, 0.0, centre_u - scale * length / 2],
-        [0.0, -scale, centre_v + scale * field_width / 2],
-        [0.0, 0.0, 1.0],
-    ])
+    matrix = np.array(
+        [
+            [scale, 0.0, centre_u - scale * length / 2],
+            [0.0, -scale, centre_v + scale * field_width / 2],
+            [0.0, 0.0, 1.0],
+        ]
+    )
     return Calibration(matrix, width, height, (length, field_width))
 
 
@@ -330,8 +353,10 @@ class SyntheticCamera:
         self.table = table
         self.config = config if config is not None else CameraConfig()
         if self.config.exposure > table.physics.dt:
-            raise ValueError(f'camera exposure {self.config.exposure:g} s is longer than a '
-                             f'frame ({table.physics.dt:g} s)')
+            raise ValueError(
+                f'camera exposure {self.config.exposure:g} s is longer than a '
+                f'frame ({table.physics.dt:g} s)'
+            )
         cfg = self.config
         self.calibration = orthographic_calibration(table, cfg.width, cfg.height, cfg.margin_px)
         matrix = self.calibration.homography
@@ -345,7 +370,8 @@ class SyntheticCamera:
         self._field_rows = (max(0, int(low[1])), min(cfg.height, int(high[1]) + 1))
         half_x, half_y = table.player.thickness / 2, table.player.width / 2
         self._foot_outline = np.array(
-            [(-half_x, -half_y), (half_x, -half_y), (half_x, half_y), (-half_x, half_y)])
+            [(-half_x, -half_y), (half_x, -half_y), (half_x, half_y), (-half_x, half_y)]
+        )
         self._background = self._render_background()
         self._queue: deque[np.ndarray] = deque()
         self._seed_noise(seed)
@@ -389,14 +415,22 @@ class SyntheticCamera:
         # outline, drawn under the ball so that they never hide it.
         for team in Team:
             if lifted[team]:
-                cv2.polylines(frame, list(np.concatenate(lifted[team])), True, TEAM_BGR[team],
-                              1, cv2.LINE_AA, _SHIFT)
+                cv2.polylines(
+                    frame,
+                    list(np.concatenate(lifted[team])),
+                    True,
+                    TEAM_BGR[team],
+                    1,
+                    cv2.LINE_AA,
+                    _SHIFT,
+                )
         x, y, vx, vy = physics.ball_state()
         self._draw_ball(frame, x, y, vx, vy)
         for team in Team:
             if lowered[team]:
-                cv2.fillPoly(frame, list(np.concatenate(lowered[team])), TEAM_BGR[team],
-                             cv2.LINE_AA, _SHIFT)
+                cv2.fillPoly(
+                    frame, list(np.concatenate(lowered[team])), TEAM_BGR[team], cv2.LINE_AA, _SHIFT
+                )
         if self._noise_bank is not None:
             frame = self._add_noise(frame)
         return frame
@@ -421,10 +455,16 @@ class SyntheticCamera:
         y0, y1 = field.goal_y_range
         for x0, x1 in ((-field.goal_depth, 0.0), (field.length, field.length + field.goal_depth)):
             pocket = np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-            cv2.fillConvexPoly(frame, self._fixed(self.calibration.table_to_pixel(pocket)),
-                               POCKET_BGR, cv2.LINE_AA, _SHIFT)
-        cv2.fillConvexPoly(frame, self._fixed(self.calibration.field_corners_px), FIELD_BGR,
-                           cv2.LINE_AA, _SHIFT)
+            cv2.fillConvexPoly(
+                frame,
+                self._fixed(self.calibration.table_to_pixel(pocket)),
+                POCKET_BGR,
+                cv2.LINE_AA,
+                _SHIFT,
+            )
+        cv2.fillConvexPoly(
+            frame, self._fixed(self.calibration.field_corners_px), FIELD_BGR, cv2.LINE_AA, _SHIFT
+        )
         centre_x = field.centre[0]
         self._line(frame, (centre_x, 0.0), (centre_x, field.width), LINE_BGR)
         # The rods span the table from wall to wall, over the margins.
@@ -433,8 +473,13 @@ class SyntheticCamera:
             self._line(frame, (rod_x, -overhang), (rod_x, field.width + overhang), ROD_BGR)
         return frame
 
-    def _line(self, frame: np.ndarray, start: tuple[float, float], end: tuple[float, float],
-              colour: tuple[int, int, int]) -> None:
+    def _line(
+        self,
+        frame: np.ndarray,
+        start: tuple[float, float],
+        end: tuple[float, float],
+        colour: tuple[int, int, int],
+    ) -> None:
         a, b = self._fixed(self.calibration.table_to_pixel(np.array([start, end])))
         cv2.line(frame, tuple(a.tolist()), tuple(b.tolist()), colour, 1, cv2.LINE_AA, _SHIFT)
 
@@ -444,13 +489,17 @@ class SyntheticCamera:
         cfg = self.config
         half = 0.5 * cfg.exposure if cfg.motion_blur else 0.0
         ends = self.calibration.table_to_pixel(
-            np.array([(x - vx * half, y - vy * half), (x + vx * half, y + vy * half)]))
+            np.array([(x - vx * half, y - vy * half), (x + vx * half, y + vy * half)])
+        )
         smear = float(np.hypot(*(ends[1] - ends[0])))
         samples = min(_MAX_BLUR_SAMPLES, math.ceil(smear / _BLUR_SAMPLE_SPACING_PX) + 1)
         if smear < _BLUR_SAMPLE_SPACING_PX / 2:
             samples = 1
-        centres = np.linspace(ends[0], ends[1], samples) if samples > 1 else \
-            self.calibration.table_to_pixel(np.array([(x, y)]))
+        centres = (
+            np.linspace(ends[0], ends[1], samples)
+            if samples > 1
+            else self.calibration.table_to_pixel(np.array([(x, y)]))
+        )
         if not np.isfinite(centres).all():
             return
         reach = self._ball_radius_px + 2
@@ -465,8 +514,9 @@ class SyntheticCamera:
         fixed = self._fixed(centres - (col0, row0))
         radius = round(self._ball_radius_px * _ONE)
         if samples == 1:
-            cv2.circle(region, tuple(fixed[0].tolist()), radius, cfg.ball_bgr, -1, cv2.LINE_AA,
-                       _SHIFT)
+            cv2.circle(
+                region, tuple(fixed[0].tolist()), radius, cfg.ball_bgr, -1, cv2.LINE_AA, _SHIFT
+            )
             return
         base = region.copy()
         total = np.zeros(region.shape, np.uint16)
@@ -488,8 +538,12 @@ class SyntheticCamera:
         stddev = self.config.noise_stddev
         if stddev <= 0:
             return
-        shape = (_NOISE_BANK_FRAMES, self.config.height + _NOISE_PAD,
-                 self.config.width + _NOISE_PAD, 3)
+        shape = (
+            _NOISE_BANK_FRAMES,
+            self.config.height + _NOISE_PAD,
+            self.config.width + _NOISE_PAD,
+            3,
+        )
         bank = self._rng.standard_normal(shape, dtype=np.float32)
         bank *= stddev
         np.rint(bank, out=bank)
@@ -498,9 +552,11 @@ class SyntheticCamera:
 
     def _add_noise(self, frame: np.ndarray) -> np.ndarray:
         index, row, col = self._rng.integers(
-            (0, 0, 0), (_NOISE_BANK_FRAMES, _NOISE_PAD + 1, _NOISE_PAD + 1))
-        noise = self._noise_bank[index, row:row + self.config.height,
-                                 col:col + self.config.width]
+            (0, 0, 0), (_NOISE_BANK_FRAMES, _NOISE_PAD + 1, _NOISE_PAD + 1)
+        )
+        noise = self._noise_bank[
+            index, row : row + self.config.height, col : col + self.config.width
+        ]
         return cv2.add(frame, noise, dtype=cv2.CV_8U)
 
 
@@ -514,14 +570,14 @@ to w * (u, v, 1); pixels as in OpenCV (u right, v down, integers at pixel centre
 field_corners_px lists the corners (0,0), (L,0), (L,W), (0,W) of the field."""
 
 
-def write_calibration(table: Table, config: CameraConfig | None = None,
-                      path: str | Path | None = None) -> Path:
+def write_calibration(
+    table: Table, config: CameraConfig | None = None, path: str | Path | None = None
+) -> Path:
     """Save the synthetic camera's calibration as YAML (default:
     config/camera_calibration.yaml); return the path written."""
     config = config if config is not None else CameraConfig()
     path = Path(path) if path is not None else config_dir() / CALIBRATION_FILE
-    calibration = orthographic_calibration(table, config.width, config.height,
-                                           config.margin_px)
+    calibration = orthographic_calibration(table, config.width, config.height, config.margin_px)
     return calibration.save_yaml(path, header=_CALIBRATION_HEADER)
 
 
@@ -529,13 +585,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     """Write the synthetic camera's calibration file."""
     parser = argparse.ArgumentParser(
         prog='python -m foosball_sim.camera',
-        description="Write the synthetic camera's table-to-image calibration as YAML.")
+        description="Write the synthetic camera's table-to-image calibration as YAML.",
+    )
     parser.add_argument('--table', help='table description (default: config/table.yaml)')
     parser.add_argument('--camera', help='camera parameters (default: config/camera.yaml)')
     parser.add_argument('--output', help=f'where to write (default: config/{CALIBRATION_FILE})')
     args = parser.parse_args(argv)
-    path = write_calibration(load_table(args.table), load_camera_config(args.camera),
-                             args.output)
+    path = write_calibration(load_table(args.table), load_camera_config(args.camera), args.output)
     print(f'wrote {path}')
 
 

@@ -14,6 +14,7 @@ The scene, top-down at ball-centre height (docs/physics.md explains the model):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk
@@ -24,7 +25,47 @@ _BALL = 0b01
 _PLAYER = 0b10
 _FEET_DOWN = pymunk.ShapeFilter(categories=_PLAYER)
 _FEET_UP = pymunk.ShapeFilter(categories=_PLAYER, mask=0)
-_WALL_RADIUS = 0.03
+WALL_RADIUS = 0.03  # thickness of the wall capsules (only their surface matters)
+NET_RESTITUTION = 0.1  # the goal net swallows the ball
+
+
+@dataclass(frozen=True)
+class WallSegment:
+    """A static capsule: the segment from start to end, thickened by radius."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    radius: float
+    restitution: float
+
+
+def wall_segments(table: Table) -> list[WallSegment]:
+    """The table's walls as capsules running along the outside of the field, so that their
+    surface is the field edge: side walls, end walls broken by the goal mouths, and a pocket
+    behind each mouth whose net swallows the ball. Shared by the simulator and the agents'
+    forward model."""
+    field = table.field
+    length, width, depth = field.length, field.width, field.goal_depth
+    y0, y1 = field.goal_y_range
+    r = WALL_RADIUS
+    walls = [
+        ((-depth - r, -r), (length + depth + r, -r)),  # side wall along y = 0
+        ((-depth - r, width + r), (length + depth + r, width + r)),  # along y = width
+        ((-r, -r), (-r, y0 - r)),  # home end wall, either side of the mouth
+        ((-r, y1 + r), (-r, width + r)),
+        ((length + r, -r), (length + r, y0 - r)),  # away end wall
+        ((length + r, y1 + r), (length + r, width + r)),
+    ]
+    nets = [
+        ((-depth - r, y0 - r), (-r, y0 - r)),  # home pocket: sides and back
+        ((-depth - r, y1 + r), (-r, y1 + r)),
+        ((-depth - r, y0 - r), (-depth - r, y1 + r)),
+        ((length + r, y0 - r), (length + depth + r, y0 - r)),  # away pocket
+        ((length + r, y1 + r), (length + depth + r, y1 + r)),
+        ((length + depth + r, y0 - r), (length + depth + r, y1 + r)),
+    ]
+    return ([WallSegment(a, b, r, field.wall_restitution) for a, b in walls]
+            + [WallSegment(a, b, r, NET_RESTITUTION) for a, b in nets])
 
 
 class JointController:
@@ -100,6 +141,7 @@ class TablePhysics:
         self.space.damping = table.ball.damping_per_second
         # pymunk's defaults assume pixels; in metres the allowed overlap must be sub-mm.
         self.space.collision_slop = 0.0002
+        self.space.collision_bias = 0.0
         self._build_walls()
         self._build_ball()
         self._build_rods()
@@ -108,36 +150,11 @@ class TablePhysics:
 
     def _build_walls(self) -> None:
         """Side walls, end walls broken by the goal mouths, and a pocket behind each mouth."""
-        field = self.table.field
-        length, width, depth = field.length, field.width, field.goal_depth
-        y0, y1 = field.goal_y_range
-        r = _WALL_RADIUS
-        # Segments run along the outside of the field so their surface is the field edge.
-        segments = [
-            ((-depth - r, -r), (length + depth + r, -r)),  # right wall of home, y = 0
-            ((-depth - r, width + r), (length + depth + r, width + r)),  # y = width
-            ((-r, -r), (-r, y0 - r)),  # home end wall, below the mouth
-            ((-r, y1 + r), (-r, width + r)),  # home end wall, above the mouth
-            ((length + r, -r), (length + r, y0 - r)),  # away end wall
-            ((length + r, y1 + r), (length + r, width + r)),
-        ]
-        pockets = [
-            ((-depth - r, y0 - r), (-r, y0 - r)),  # home pocket, side walls and back
-            ((-depth - r, y1 + r), (-r, y1 + r)),
-            ((-depth - r, y0 - r), (-depth - r, y1 + r)),
-            ((length + r, y0 - r), (length + depth + r, y0 - r)),
-            ((length + r, y1 + r), (length + depth + r, y1 + r)),
-            ((length + depth + r, y0 - r), (length + depth + r, y1 + r)),
-        ]
         body = self.space.static_body
-        for a, b in segments:
-            wall = pymunk.Segment(body, a, b, r)
-            wall.elasticity = field.wall_restitution
-            self.space.add(wall)
-        for a, b in pockets:
-            net = pymunk.Segment(body, a, b, r)
-            net.elasticity = 0.1  # the goal net swallows the ball
-            self.space.add(net)
+        for wall in wall_segments(self.table):
+            segment = pymunk.Segment(body, wall.start, wall.end, wall.radius)
+            segment.elasticity = wall.restitution
+            self.space.add(segment)
 
     def _build_ball(self) -> None:
         spec = self.table.ball

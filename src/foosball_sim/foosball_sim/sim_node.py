@@ -98,6 +98,7 @@ class SimNode(Node):
         self._step_started_at = time.monotonic()
 
         self.camera = None
+        self._camera_step = None
         ball_topic = '/ball'
         if self._param('camera_enabled'):
             from foosball_sim.camera import SyntheticCamera, load_camera_config
@@ -177,7 +178,7 @@ class SimNode(Node):
         self._steps_before += self.game.step_count
         self.game.reset(int(request.seed))
         if self.camera is not None:
-            self.camera.reset()
+            self.camera.reset(int(request.seed))
         self._answered.clear()
         self._step_started_at = time.monotonic()
         self._publish_state()
@@ -217,13 +218,19 @@ class SimNode(Node):
         self.rods_pub.publish(joint_state_msg(self._names, game.physics.joint_position,
                                               game.physics.joint_velocity, stamp))
         if self.camera is not None:
-            self._publish_camera(stamp)
+            self._publish_camera(game.step_count, stamp)
         self.game_pub.publish(game_state_msg(
             game.step_count, game.elapsed, game.score, game.phase, game.rules.time_limit,
             game.rules.goal_limit, stamp))
         self._state_published_at = time.monotonic()
 
-    def _publish_camera(self, stamp) -> None:
+    def _publish_camera(self, step: int, stamp) -> None:
+        """One camera frame per simulation step (a republished state reuses its frame, so the
+        camera's latency queue and noise advance once per step)."""
+        if self._camera_step == (self._steps_before, step):
+            self.image_pub.publish(self._image)
+            self.info_pub.publish(self._camera_info)
+            return
         frame = self.camera.capture(self.game.physics)
         height, width = frame.shape[:2]
         image = Image(height=height, width=width, encoding='bgr8', is_bigendian=0,
@@ -234,6 +241,7 @@ class SimNode(Node):
         info.header = image.header
         self.image_pub.publish(image)
         self.info_pub.publish(info)
+        self._camera_step, self._image, self._camera_info = (self._steps_before, step), image, info
 
 
 def main(args=None) -> None:

@@ -177,8 +177,8 @@ class Table:
 
     @cached_property
     def rod_x_opponent(self) -> np.ndarray:
-        """(4,) x of the opponent's rods in a team's own frame."""
-        return self.field.length - self.rod_x_table[Team.AWAY]
+        """(4,) x of the opponent's rods in a team's own frame (the same for both teams)."""
+        return self.rod_x_table[Team.AWAY].copy()
 
     @cached_property
     def slide_travel(self) -> np.ndarray:

@@ -1,0 +1,309 @@
+"""The planners' forward model: many candidate futures of the table, simulated together.
+
+An agent cannot reach into the simulator (on the real table there is none). Each decision it
+rebuilds the table from its observation and the table config, and rolls every candidate's rod
+targets forward on a model of the same physics as foosball_sim.physics: the same joint
+controller, foot geometry, wall capsules, damping, rolling resistance, slopes, restitution and
+substepping, with the opponent held static at its current position (thesis 3.1.1).
+
+The model runs in the team's own frame (it attacks +x) and is compiled with numba: one
+rollout of 40 candidates over 0.25 s costs well under a millisecond. tests/agents/
+test_forward_model.py bounds its disagreement with the pymunk simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from foosball_sim.physics import wall_segments
+from foosball_sim.table import ROD_COUNT, Table
+from foosball_sim.types import Observation
+
+# Indices into the packed scalar parameter vector handed to the kernel.
+(P_DT, P_RATE, P_DEPTH, P_CONTACT, P_HX, P_HY, P_RADIUS, P_FOOT_E, P_DAMPING, P_ROLLING,
+ P_EDGE_W, P_EDGE_A, P_CORNER, P_CORNER_A, P_LENGTH, P_WIDTH, P_GOAL0, P_GOAL1, P_WALL_R,
+ P_MAX_TRAVEL, P_MAX_SUBSTEPS, P_WALL_E, P_COUNT) = range(23)
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """Where each candidate left the ball, and the goals it scored or conceded on the way."""
+
+    ball: np.ndarray  # (N, 4) x, y, vx, vy in the team frame at the end of the horizon
+    goals_for: np.ndarray  # (N,) 1 where the candidate scored
+    goals_against: np.ndarray  # (N,) 1 where it conceded
+
+
+class ForwardModel:
+    """Rolls candidate rod-target sequences forward from an observation, all at once."""
+
+    def __init__(self, table: Table) -> None:
+        self.table = table
+        limits, field, slopes = table.limits, table.field, table.slopes
+        params = np.zeros(P_COUNT)
+        params[P_DT] = table.physics.dt
+        params[P_RATE] = table.physics.rate
+        params[P_DEPTH] = table.contact_depth
+        params[P_CONTACT] = table.contact_angle
+        params[P_HX] = table.player.thickness / 2
+        params[P_HY] = table.player.width / 2
+        params[P_RADIUS] = table.ball.radius
+        params[P_FOOT_E] = table.player.restitution
+        params[P_DAMPING] = table.ball.damping_per_second
+        params[P_ROLLING] = table.ball.rolling_deceleration
+        params[P_EDGE_W] = slopes.edge_width
+        params[P_EDGE_A] = slopes.edge_acceleration
+        params[P_CORNER] = slopes.corner_size
+        params[P_CORNER_A] = slopes.corner_acceleration
+        params[P_LENGTH] = field.length
+        params[P_WIDTH] = field.width
+        params[P_GOAL0], params[P_GOAL1] = field.goal_y_range
+        walls = wall_segments(table)
+        params[P_WALL_R] = walls[0].radius
+        params[P_MAX_TRAVEL] = table.physics.max_travel_per_substep
+        params[P_MAX_SUBSTEPS] = table.physics.max_substeps
+        params[P_WALL_E] = field.wall_restitution
+        self._params = params
+        self._walls = np.array([[*w.start, *w.end, w.restitution] for w in walls])
+        travel = table.slide_travel
+        self._low = np.concatenate([-travel, np.full(ROD_COUNT, limits.spin_min)])
+        self._high = np.concatenate([travel, np.full(ROD_COUNT, limits.spin_max)])
+        self._max_speed = np.repeat([limits.slide_speed, limits.spin_speed], ROD_COUNT)
+        self._max_accel = np.repeat([limits.slide_acceleration, limits.spin_acceleration],
+                                    ROD_COUNT)
+        self._player_rod = np.concatenate(
+            [np.full(rod.players, index) for index, rod in enumerate(table.rods)])
+        self._player_offset = np.concatenate([rod.player_offsets for rod in table.rods])
+        self._rod_x_own = table.rod_x_own.copy()
+        self._rod_x_opponent = table.rod_x_opponent.copy()
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(8,) lower and upper limits of a target vector [slide x4, spin x4]."""
+        return self._low, self._high
+
+    def opponent_feet(self, observation: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """(P, 2) team-frame centres of the opponent's footprints and (P,) whether each
+        reaches the ball plane, from the opponent's current joints."""
+        slide, spin = observation.opponent.slide, observation.opponent.spin
+        rods = self._player_rod
+        x = self._rod_x_opponent[rods] - self.table.foot_offset(spin)[rods]
+        y = self.table.field.width / 2 - slide[rods] - self._player_offset
+        return np.column_stack([x, y]), np.abs(spin[rods]) < self.table.contact_angle
+
+    def rollout(self, observation: Observation, targets: np.ndarray,
+                steps: int) -> RolloutResult:
+        """Simulate `steps` frames for each candidate.
+
+        targets: (N, T, 8) team-relative targets [slide x4, spin x4] per candidate and step;
+        step k uses targets[:, min(k, T - 1)], so T = 1 holds one target throughout.
+        """
+        targets = np.clip(np.asarray(targets, dtype=np.float64), self._low, self._high)
+        if targets.ndim == 2:
+            targets = targets[:, None, :]
+        own = observation.own
+        joints = np.concatenate([own.slide, own.spin])
+        joint_velocity = np.concatenate([own.slide_velocity, own.spin_velocity])
+        ball = np.array([*observation.ball_position, *observation.ball_velocity])
+        feet, feet_down = self.opponent_feet(observation)
+        count = len(targets)
+        final_ball = np.empty((count, 4))
+        goals = np.zeros((count, 2), dtype=np.int64)
+        _rollout(ball, joints, joint_velocity, targets, steps, self._params, self._walls,
+                 self._max_speed, self._max_accel, self._player_rod, self._player_offset,
+                 self._rod_x_own, feet, feet_down, final_ball, goals)
+        return RolloutResult(final_ball, goals[:, 0], goals[:, 1])
+
+
+@numba.njit(cache=True)
+def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max_speed,
+             max_accel, player_rod, player_offset, rod_x_own, opp_feet, opp_down,
+             final_ball, goals):  # pragma: no cover - compiled
+    dt, rate = params[P_DT], params[P_RATE]
+    depth, contact = params[P_DEPTH], params[P_CONTACT]
+    radius = params[P_RADIUS]
+    length, width = params[P_LENGTH], params[P_WIDTH]
+    joint_count = joints0.shape[0]
+    rods = joint_count // 2
+    players = player_rod.shape[0]
+    own_x = np.empty(players)
+    own_y = np.empty(players)
+    own_vx = np.empty(players)
+    own_vy = np.empty(players)
+    own_down = np.empty(players, dtype=np.bool_)
+    offset = np.empty(rods)
+    new_offset = np.empty(rods)
+    speed_x = np.empty(rods)
+    for n in range(targets.shape[0]):
+        joints = joints0.copy()
+        joint_velocity = joint_velocity0.copy()
+        x, y, vx, vy = ball0[0], ball0[1], ball0[2], ball0[3]
+        for r in range(rods):
+            offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+        for k in range(steps):
+            target = targets[n, min(k, targets.shape[1] - 1)]
+            for p in range(players):  # where each foot starts this frame
+                r = player_rod[p]
+                own_x[p] = rod_x_own[r] + offset[r]
+                own_y[p] = width / 2 + joints[r] + player_offset[p]
+            _control(joints, joint_velocity, target, max_speed, max_accel, dt, rate)
+            rod_speed = 0.0
+            for r in range(rods):
+                new_offset[r] = depth * math.tan(min(max(joints[rods + r], -contact),
+                                                     contact))
+                speed_x[r] = (new_offset[r] - offset[r]) * rate
+                offset[r] = new_offset[r]
+                rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
+            for p in range(players):  # and how it moves during the frame
+                r = player_rod[p]
+                own_vx[p] = speed_x[r]
+                own_vy[p] = joint_velocity[r]
+                own_down[p] = abs(joints[rods + r]) < contact
+            vx, vy = _ball_forces(x, y, vx, vy, params)
+            travel = (math.hypot(vx, vy) + rod_speed) * dt
+            substeps = min(int(params[P_MAX_SUBSTEPS]),
+                           max(1, math.ceil(travel / params[P_MAX_TRAVEL])))
+            h = dt / substeps
+            damping = params[P_DAMPING] ** h
+            for _ in range(substeps):
+                x += vx * h
+                y += vy * h
+                for p in range(players):
+                    own_x[p] += own_vx[p] * h
+                    own_y[p] += own_vy[p] * h
+                pre_vx, pre_vy = vx, vy
+                vx *= damping
+                vy *= damping
+                x, y, vx, vy = _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params)
+                for p in range(players):
+                    if own_down[p]:
+                        x, y, vx, vy = _collide_foot(
+                            x, y, vx, vy, pre_vx, pre_vy, own_x[p], own_y[p], own_vx[p],
+                            own_vy[p], params)
+                for p in range(opp_feet.shape[0]):
+                    if opp_down[p]:
+                        x, y, vx, vy = _collide_foot(
+                            x, y, vx, vy, pre_vx, pre_vy, opp_feet[p, 0], opp_feet[p, 1],
+                            0.0, 0.0, params)
+            x, y, vx, vy = _contain(x, y, vx, vy, params)
+            if x > length + radius:
+                goals[n, 0] = 1
+                break
+            if x < -radius:
+                goals[n, 1] = 1
+                break
+        final_ball[n, 0], final_ball[n, 1] = x, y
+        final_ball[n, 2], final_ball[n, 3] = vx, vy
+
+
+@numba.njit(cache=True)
+def _control(position, velocity, target, max_speed, max_accel, dt, rate):  # pragma: no cover
+    """foosball_sim.physics.JointController.step, one joint at a time."""
+    for j in range(position.shape[0]):
+        error = target[j] - position[j]
+        distance = abs(error)
+        wanted = min(math.sqrt(2.0 * max_accel[j] * distance), max_speed[j])
+        wanted = min(wanted, distance * rate)
+        wanted = math.copysign(wanted, error) - velocity[j]
+        max_dv = max_accel[j] * dt
+        velocity[j] += max(min(wanted, max_dv), -max_dv)
+        position[j] += velocity[j] * dt
+
+
+@numba.njit(cache=True)
+def _ball_forces(x, y, vx, vy, params):  # pragma: no cover
+    """foosball_sim.physics.TablePhysics._ball_forces."""
+    dt = params[P_DT]
+    speed = math.hypot(vx, vy)
+    if speed > 0.0:
+        keep = max(0.0, speed - params[P_ROLLING] * dt) / speed
+        vx *= keep
+        vy *= keep
+    length, width = params[P_LENGTH], params[P_WIDTH]
+    if 0.0 <= x <= length:
+        edge = params[P_EDGE_W]
+        if y < edge:
+            vy += params[P_EDGE_A] * dt
+        elif y > width - edge:
+            vy -= params[P_EDGE_A] * dt
+        corner = params[P_CORNER]
+        if (x < corner or x > length - corner) and (y < corner or y > width - corner):
+            push = params[P_CORNER_A] * dt * math.sqrt(0.5)
+            vx += push if x < corner else -push
+            vy += push if y < corner else -push
+    return vx, vy
+
+
+@numba.njit(cache=True)
+def _bounce(vx, vy, pre_vx, pre_vy, nx, ny, surface_vx, surface_vy, restitution):
+    """Velocity after an impact on a surface with normal n (pointing at the ball): the
+    relative normal speed before the step comes back scaled by the restitution."""
+    approach = (pre_vx - surface_vx) * nx + (pre_vy - surface_vy) * ny
+    if approach >= 0.0:
+        return vx, vy
+    normal = vx * nx + vy * ny
+    wanted = surface_vx * nx + surface_vy * ny - restitution * approach
+    return vx + (wanted - normal) * nx, vy + (wanted - normal) * ny
+
+
+@numba.njit(cache=True)
+def _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params):  # pragma: no cover
+    reach = params[P_WALL_R] + params[P_RADIUS]
+    for w in range(walls.shape[0]):
+        ax, ay, bx, by = walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3]
+        dx, dy = bx - ax, by - ay
+        t = ((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy)
+        t = min(max(t, 0.0), 1.0)
+        gx, gy = x - (ax + t * dx), y - (ay + t * dy)
+        gap = math.hypot(gx, gy)
+        if 0.0 < gap < reach:
+            nx, ny = gx / gap, gy / gap
+            vx, vy = _bounce(vx, vy, pre_vx, pre_vy, nx, ny, 0.0, 0.0, walls[w, 4])
+            x += nx * (reach - gap)
+            y += ny * (reach - gap)
+    return x, y, vx, vy
+
+
+@numba.njit(cache=True)
+def _collide_foot(x, y, vx, vy, pre_vx, pre_vy, fx, fy, fvx, fvy, params):  # pragma: no cover
+    """Circle against the axis-aligned box of one footprint."""
+    hx, hy, radius = params[P_HX], params[P_HY], params[P_RADIUS]
+    dx, dy = x - fx, y - fy
+    if abs(dx) > hx + radius or abs(dy) > hy + radius:
+        return x, y, vx, vy
+    cx, cy = min(max(dx, -hx), hx), min(max(dy, -hy), hy)
+    gx, gy = dx - cx, dy - cy
+    gap = math.hypot(gx, gy)
+    if gap > 0.0:
+        if gap >= radius:
+            return x, y, vx, vy
+        nx, ny = gx / gap, gy / gap
+        push = radius - gap
+    else:  # the centre is inside the box: leave along the shallower axis
+        if hx - abs(dx) < hy - abs(dy):
+            nx, ny = math.copysign(1.0, dx), 0.0
+            push = hx - abs(dx) + radius
+        else:
+            nx, ny = 0.0, math.copysign(1.0, dy)
+            push = hy - abs(dy) + radius
+    vx, vy = _bounce(vx, vy, pre_vx, pre_vy, nx, ny, fvx, fvy, params[P_FOOT_E])
+    return x + nx * push, y + ny * push, vx, vy
+
+
+@numba.njit(cache=True)
+def _contain(x, y, vx, vy, params):  # pragma: no cover
+    """foosball_sim.physics.TablePhysics._contain_ball."""
+    radius, length, width = params[P_RADIUS], params[P_LENGTH], params[P_WIDTH]
+    in_mouth = params[P_GOAL0] <= y <= params[P_GOAL1]
+    new_x = x if in_mouth else min(max(x, radius), length - radius)
+    new_y = min(max(y, radius), width - radius) if 0.0 <= x <= length else y
+    restitution = params[P_WALL_E]
+    if new_y != y and (new_y - y) * vy < 0:
+        vy = -vy * restitution
+    if new_x != x and (new_x - x) * vx < 0:
+        vx = -vx * restitution
+    return new_x, new_y, vx, vy
