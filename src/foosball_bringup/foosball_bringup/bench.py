@@ -1,6 +1,8 @@
 """Benchmarks of the project's hot paths, on one core of this machine.
 
-  foosball bench sim      simulator steps per second and real-time factor
+  foosball bench sim             simulator steps per second and real-time factor
+  foosball bench agents          decision time p50/p99/max per agent (budget: 8.3 ms)
+  foosball bench forward-model   the planners' forward model against the simulator
 
 Benchmarks report; they never fail because a machine is slow.
 """
@@ -19,6 +21,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help='game length in simulated seconds (default: 120)')
     sim.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
     sim.set_defaults(bench=bench_sim)
+
+    agents = targets.add_parser('agents', help='decision time per agent, one core')
+    agents.add_argument('names', nargs='*', default=['sb', 'ib', 'rs', 'ea', 'rhea'],
+                        help='agents to time (default: sb ib rs ea rhea)')
+    agents.add_argument('--seconds', type=float, default=30.0,
+                        help='simulated seconds per game (default: 30)')
+    agents.add_argument('--games', type=int, default=1, help='games per agent (default: 1)')
+    agents.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
+    agents.set_defaults(bench=bench_agents)
+
+    model = targets.add_parser('forward-model',
+                               help="forward model's agreement with the simulator and speed")
+    model.add_argument('--states', type=int, default=300,
+                       help='sampled game states (default: 300)')
+    model.add_argument('--horizon', type=float, default=0.25,
+                       help='seconds rolled forward (default: 0.25)')
+    model.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
+    model.set_defaults(bench=bench_forward_model)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,4 +63,47 @@ def bench_sim(args: argparse.Namespace) -> int:
     for result in benchmark_sim(table, args.games, args.seconds):
         print(f'{result.scenario:<24}{result.steps_per_second:>12,.0f}'
               f'{result.real_time_factor(table.physics.rate):>19,.0f}x')
+    return 0
+
+
+def bench_agents(args: argparse.Namespace) -> int:
+    from foosball_agents.benchmark import FRAME_BUDGET_MS, benchmark_agent
+    from foosball_sim.table import load_table
+
+    table = load_table(args.table)
+    print(f'decision time per agent at default hyperparameters, vs IB, {args.games} x '
+          f'{args.seconds:g} s, one core; budget {FRAME_BUDGET_MS:.1f} ms')
+    print(f'{"agent":<8}{"decisions":>10}{"p50 ms":>10}{"p99 ms":>10}{"max ms":>10}  budget')
+    for name in args.names:
+        result = benchmark_agent(name, table, args.seconds, args.games)
+        verdict = 'ok' if result.within_budget else 'OVER'
+        print(f'{name:<8}{result.decisions:>10}{result.p50_ms:>10.3f}{result.p99_ms:>10.3f}'
+              f'{result.max_ms:>10.3f}  {verdict}')
+    return 0
+
+
+def bench_forward_model(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from foosball_agents.benchmark import time_call
+    from foosball_agents.fidelity import position_errors, random_targets, sample_states
+    from foosball_agents.forward_model import ForwardModel
+    from foosball_sim.table import load_table
+
+    table = load_table(args.table)
+    errors_mm = position_errors(table, args.states, args.horizon) * 1000.0
+    print(f'forward model vs simulator: {args.states} states, {args.horizon:g} s ahead, '
+          f'random EA targets, opponent static')
+    print(f'ball position error: median {np.median(errors_mm):.2f} mm, '
+          f'p90 {np.percentile(errors_mm, 90):.2f} mm, p99 {np.percentile(errors_mm, 99):.2f} mm, '
+          f'max {errors_mm.max():.1f} mm')
+    for bound in (1, 5, 10, 20, 50):
+        print(f'  within {bound:>2} mm: {np.mean(errors_mm <= bound):6.1%}')
+    model = ForwardModel(table)
+    observation = sample_states(table, 1)[0]
+    steps = round(args.horizon * table.physics.rate)
+    for count in (1, 20, 40, 56):
+        targets = random_targets(table, np.random.default_rng(0), count)[:, None, :]
+        seconds = time_call(lambda t=targets: model.rollout(observation, t, steps), 50)
+        print(f'rollout of {count:>2} candidates x {steps} steps: {seconds * 1e6:8.1f} us')
     return 0

@@ -1,0 +1,60 @@
+"""Decision-time benchmark of the agents (`foosball bench agents`): one process, one core.
+
+Each agent plays seeded games against IB at its default hyperparameters; every decision is
+timed. The first decision is made (and dropped) before timing, so that numba's compiled
+kernels are loaded from their cache and a one-off compile does not count as a decision.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from foosball_sim.game import Game
+from foosball_sim.match import run_match
+from foosball_sim.table import Table, Team
+
+FRAME_BUDGET_MS = 1000.0 / 120  # one camera frame at 120 fps
+
+
+@dataclass(frozen=True)
+class DecisionTimes:
+    agent: str
+    decisions: int
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+
+    @property
+    def within_budget(self) -> bool:
+        return self.p99_ms <= FRAME_BUDGET_MS
+
+
+def benchmark_agent(name: str, table: Table, seconds: float = 30.0, games: int = 1,
+                    seed: int = 0, opponent: str = 'ib') -> DecisionTimes:
+    """Time every decision of `name` (home) over `games` games against `opponent`."""
+    from foosball_agents.registry import make_agent
+
+    times = []
+    for game_index in range(games):
+        agent = make_agent(name, table, seed=seed + game_index)
+        agent.act(Game(table, seed).observe(Team.HOME))  # warm-up, not timed
+        record = run_match(agent, make_agent(opponent, table, seed=seed), seed=seed + game_index,
+                           table=table, time_limit=seconds)
+        times.append(record.decision_times[Team.HOME])
+    times_ms = np.concatenate(times) * 1000.0
+    return DecisionTimes(name, len(times_ms), float(np.percentile(times_ms, 50)),
+                         float(np.percentile(times_ms, 99)), float(times_ms.max()))
+
+
+def time_call(function, repeats: int) -> float:
+    """Seconds per call of a no-argument function, best of three batches."""
+    best = float('inf')
+    for _ in range(3):
+        started = time.perf_counter()
+        for _ in range(repeats):
+            function()
+        best = min(best, (time.perf_counter() - started) / repeats)
+    return best
