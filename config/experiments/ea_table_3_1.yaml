@@ -1,0 +1,25 @@
+# Thesis section 3.2.1, Table 3.1: the EA's hyperparameter experiments. Each parameter is
+# varied over its range with the others at Table 3.1's experiment defaults, against IB,
+# 100 games per value (Figures 3.5 to 3.8).
+#   foosball experiment --config config/experiments/ea_table_3_1.yaml
+kind: experiment
+agent: ea
+opponent: ib
+games: 100
+seed: 0
+time_limit: 120.0
+goal_limit: 10
+base_params:   # Table 3.1, "Experiment Default"
+  population: 20
+  children: 20
+  generations: 2
+  look_ahead: 0.25
+  macro_action: 1
+  mutation_rate: 0.5
+sweeps:
+  - {parameter: population, values: [10, 20, 30, 40, 50]}
+  - {parameter: children, values: [10, 20, 30, 40, 50]}
+  - {parameter: generations, values: [1, 2, 3, 4]}
+  - {parameter: look_ahead, values: [0.05, 0.1, 0.25, 0.5]}
+  - {parameter: macro_action, values: [1, 2, 3, 4]}
+  - {parameter: mutation_rate, values: [0.0, 0.2, 0.5, 0.8]}
