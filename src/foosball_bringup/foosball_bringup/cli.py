@@ -10,10 +10,19 @@ import argparse
 import importlib
 import sys
 
-# name -> (module, one-line help). Order is the order of `foosball --help`.
-COMMANDS: dict[str, tuple[str, str]] = {
+# name -> (module, one-line help[, arguments function, run function]); the functions default
+# to the module's add_arguments and run. Order is the order of `foosball --help`.
+COMMANDS: dict[str, tuple[str, ...]] = {
     'demo': ('foosball_bringup.demo', 'smoke demo: publish and receive every message over DDS'),
     'bench': ('foosball_bringup.bench', 'benchmarks: simulator, agents, tracker'),
+    'match': ('foosball_bringup.match', 'play seeded games in-process and print the metrics'),
+    'tournament': ('foosball_bringup.evaluate', 'round-robin tournament of agents (Fig. 5.1)'),
+    'experiment': ('foosball_bringup.evaluate', 'one-hyperparameter experiment (thesis 3.2)',
+                   'add_experiment_arguments', 'run_experiment'),
+    'heatmap': ('foosball_bringup.evaluate', 'ball-position heatmap of many games (Fig. 2.5)',
+                'add_heatmap_arguments', 'run_heatmap'),
+    'plot': ('foosball_bringup.evaluate', "re-make a run's figures from its games.jsonl",
+             'add_plot_arguments', 'run_plot'),
 }
 
 
@@ -24,13 +33,14 @@ def build_parser() -> argparse.ArgumentParser:
         description='Automated foosball table: simulator, agents, evaluation and ROS 2 tools.',
     )
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
-    for name, (module_name, help_text) in COMMANDS.items():
+    for name, (module_name, help_text, *functions) in COMMANDS.items():
         module = importlib.import_module(module_name)
+        add_arguments, run = functions or ('add_arguments', 'run')
         subparser = subparsers.add_parser(
             name, help=help_text, description=module.__doc__,
             formatter_class=argparse.RawDescriptionHelpFormatter)
-        module.add_arguments(subparser)
-        subparser.set_defaults(run=module.run)
+        getattr(module, add_arguments)(subparser)
+        subparser.set_defaults(run=getattr(module, run))
     return parser
 
 
