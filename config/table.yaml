@@ -95,5 +95,10 @@ rules:
   time_limit: 120.0         # seconds (thesis chapter 5)
   goal_limit: 10
   kickoff_speed: 1.0        # m/s, the push in a random direction at kickoff (thesis 2.2.2)
-  stall_time: 3.0           # s the ball may stay within stall_radius before a reset
-  stall_radius: 0.02        # m
+  # Stall reset (thesis 2.2.2: the ball "stopped moving dynamically"): when the ball stays
+  # inside a box this long (x) and this wide (y) for stall_time. That catches a ball at rest or
+  # pinned, and also two opposing rods (150 mm apart) kicking it back and forth along one line
+  # for ever, which a radius rule misses: such a rally repeats every ~8 steps at ~3 m/s.
+  stall_time: 3.0           # s
+  stall_length: 0.2         # m along the table
+  stall_width: 0.02         # m across

@@ -75,7 +75,7 @@ class Game:
         speed = self.rules.kickoff_speed
         cx, cy = self.table.field.centre
         self.physics.set_ball(cx, cy, speed * math.cos(angle), speed * math.sin(angle))
-        self._stall_anchor = (cx, cy)
+        self._stall_box = [cx, cx, cy, cy]  # x min, x max, y min, y max since the window began
         self._stall_count = 0
 
     # --- stepping -------------------------------------------------------------------------
@@ -119,10 +119,16 @@ class Game:
         return None
 
     def _stalled(self, x: float, y: float) -> bool:
-        """True when the ball has stayed within stall_radius for stall_time."""
-        ax, ay = self._stall_anchor
-        if (x - ax) ** 2 + (y - ay) ** 2 > self.rules.stall_radius ** 2:
-            self._stall_anchor = (x, y)
+        """True when the ball has stayed inside a stall_length x stall_width box for
+        stall_time: a ball at rest or pinned, and also a rally of two rods kicking it back and
+        forth along one line, which the thesis' reset ends too ("stopped moving
+        dynamically", 2.2.2)."""
+        box = self._stall_box
+        box[0], box[1] = min(box[0], x), max(box[1], x)
+        box[2], box[3] = min(box[2], y), max(box[3], y)
+        rules = self.rules
+        if box[1] - box[0] > rules.stall_length or box[3] - box[2] > rules.stall_width:
+            self._stall_box = [x, x, y, y]
             self._stall_count = 0
             return False
         self._stall_count += 1

@@ -126,6 +126,7 @@ class ObservationBuilder:
     def __post_init__(self) -> None:
         self._names = joint_names(self.table)
         self._order: np.ndarray | None = None
+        self._order_names: list[str] = []
 
     @property
     def ready(self) -> bool:
@@ -143,7 +144,8 @@ class ObservationBuilder:
     def joint_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """(2, 8) position and velocity arrays from the latest JointState, in our order."""
         msg = self.joints
-        if self._order is None or len(msg.name) != len(self._order):
+        if self._order is None or msg.name != self._order_names:
+            self._order_names = list(msg.name)
             index = {name: i for i, name in enumerate(msg.name)}
             missing = [name for name in self._names if name not in index]
             if missing:

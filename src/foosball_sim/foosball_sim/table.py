@@ -138,7 +138,8 @@ class RuleSpec:
     goal_limit: int
     kickoff_speed: float
     stall_time: float
-    stall_radius: float
+    stall_length: float
+    stall_width: float
 
 
 @dataclass(frozen=True)
