@@ -1,0 +1,257 @@
+"""agent_node: one executable hosting any registered agent (foosball_agents.registry).
+
+Subscribes /ball, /rods/state and /game/state, publishes /<team>/rod_targets stamped with the
+step the targets answer. The same node drives sim_node or, on the real table, bridge_node.
+
+    ros2 run foosball_agents agent_node --ros-args -r __node:=home_agent \
+        -p agent:=ib -p team:=home
+
+Parameters:
+- agent (str, 'sb'): a name of registry.AGENT_NAMES.
+- team (str, 'home'): 'home' or 'away'.
+- agent_config (str, ''): the agent's YAML; '' is config/agents/<agent>.yaml.
+- seed (int, 0): the agent's random seed.
+- table_config (str, ''): the table description; '' is config/table.yaml.
+- sync_inputs (bool, true): act only when /ball, /rods/state and /game/state carry the same
+  stamp, as sim_node publishes them in lockstep (deterministic); when the state is published
+  again unchanged, the answer is repeated. false: act on every new /ball with the latest of
+  the others (the real table, where /game/state may be missing: the step is then a counter
+  and the scores 0).
+- stats_period (float, 5.0): seconds between logs of the decision times (p50/p99/max, count);
+  0 turns them off.
+
+Safe defaults: while the ball is invisible, before /rods/state arrived, or when the policy
+raises or returns unusable targets, the node publishes hold targets (the current slides,
+BLOCK spin) and warns (throttled). No exception leaves a callback.
+Give each instance its own node name (-r __node:=home_agent) when two run at once.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from foosball_agents.registry import agent_config_path, load_agent_params, make_agent
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
+from foosball_sim.messages import ObservationBuilder, rod_targets_msg
+from foosball_sim.table import ROD_COUNT, Team, load_table
+from foosball_sim.throttle import WarningThrottle
+from foosball_sim.types import Observation, RodTargets
+
+# As sim_node publishes them: ball and rods reliable with a queue for every lockstep state,
+# the game state reliable and latched.
+STATE_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=QoSReliabilityPolicy.RELIABLE)
+GAME_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=QoSReliabilityPolicy.RELIABLE,
+                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+TARGETS_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=QoSReliabilityPolicy.RELIABLE)
+WARN_PERIOD = 2.0  # seconds between repeats of the same warning
+DECISION_BUDGET = 1.0 / 120.0  # one camera frame (design brief)
+
+
+class AgentNode(Node):
+    """Feeds one team's observations to a registered policy and publishes its targets."""
+
+    def __init__(self) -> None:
+        super().__init__('agent_node')
+        self.declare_parameter('agent', 'sb')
+        self.declare_parameter('team', 'home')
+        self.declare_parameter('agent_config', '')
+        self.declare_parameter('seed', 0, ParameterDescriptor(dynamic_typing=True))  # or '0'
+        self.declare_parameter('table_config', '')
+        self.declare_parameter('sync_inputs', True)
+        self.declare_parameter('stats_period', 5.0,
+                               ParameterDescriptor(dynamic_typing=True))  # 5 or 5.0
+
+        team_name = str(self._param('team')).lower()
+        if team_name not in ('home', 'away'):
+            raise ValueError(f"parameter team must be 'home' or 'away', not {team_name!r}")
+        self.team = Team[team_name.upper()]
+        self.agent = self._param('agent')
+        config_path = self._param('agent_config') or None
+        self.seed = int(self._param('seed'))
+        self.sync_inputs = bool(self._param('sync_inputs'))
+        stats_period = float(self._param('stats_period'))
+
+        self.table = load_table(self._param('table_config') or None)
+        self.params = load_agent_params(self.agent, config_path)
+        self.policy = make_agent(self.agent, self.table, self.params, seed=self.seed)
+        self.builder = ObservationBuilder(self.table, self.team)
+        self._block = self.table.spin_presets.block
+        self.targets = RodTargets.hold(spin=self._block)
+        self._game: GameState | None = None  # the latest real /game/state
+        self._answered_stamp = None  # sync_inputs: the state stamp last answered
+        self._last_answer: RodTargetsMsg | None = None
+        self._decisions = 0  # sync_inputs false without /game/state: the step counter
+        self._decision_times: list[float] = []
+        self._throttle = WarningThrottle(WARN_PERIOD)
+
+        self.targets_pub = self.create_publisher(
+            RodTargetsMsg, f'/{self.team.label}/rod_targets', TARGETS_QOS)
+        self.create_subscription(BallState, '/ball', self._on_ball, STATE_QOS)
+        self.create_subscription(JointState, '/rods/state', self._on_rods, STATE_QOS)
+        self.create_subscription(GameState, '/game/state', self._on_game, GAME_QOS)
+        if stats_period > 0.0:
+            self._stats_period = stats_period
+            self.create_timer(stats_period, self._log_stats)
+
+        config = self.policy.config if hasattr(self.policy, 'config') else self.params
+        source = config_path or agent_config_path(self.agent)
+        source = source if Path(source).is_file() else 'the defaults (no config file)'
+        self.get_logger().info(
+            f'agent {self.agent!r} playing {self.team.label}, seed {self.seed}, '
+            f'{"lockstep (synchronised inputs)" if self.sync_inputs else "latest inputs"}; '
+            f'params {config} from {source}')
+
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _warn(self, key, text: str) -> None:
+        held_back = self._throttle.admit(key)
+        if held_back is not None:
+            suffix = f' ({held_back} more like it since the last report)' if held_back else ''
+            self.get_logger().warning(text + suffix)
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def _on_ball(self, msg: BallState) -> None:
+        self.builder.ball = msg
+        if self.sync_inputs:
+            self._answer_synchronized(repeat=False)
+        else:
+            self._answer_latest()
+
+    def _on_rods(self, msg: JointState) -> None:
+        self.builder.joints = msg
+        if self.sync_inputs:
+            self._answer_synchronized(repeat=False)
+
+    def _on_game(self, msg: GameState) -> None:
+        self._game = msg
+        self.builder.game = msg
+        if self.sync_inputs:
+            self._answer_synchronized(repeat=True)
+
+    def _answer_synchronized(self, repeat: bool) -> None:
+        """Answer each state once all three inputs carry its stamp; a state published again
+        (sim_node does so while it waits) gets the same answer again."""
+        if not self.builder.synchronized:
+            return
+        stamp = self.builder.game.header.stamp
+        if stamp == self._answered_stamp:
+            if repeat and self._last_answer is not None:
+                self.targets_pub.publish(self._last_answer)
+            return
+        self._answered_stamp = stamp
+        self._decide(int(self.builder.game.step))
+
+    def _answer_latest(self) -> None:
+        """Answer every /ball with the latest rods and game state (or a step counter)."""
+        self._decisions += 1
+        if self._game is None:
+            self.builder.game = GameState(step=self._decisions, phase=GameState.PHASE_PLAYING)
+            self.builder.game.header.stamp = self.builder.ball.header.stamp
+        self._decide(int(self.builder.game.step))
+
+    # --- deciding -------------------------------------------------------------------------
+
+    def _decide(self, step: int) -> None:
+        """Targets for the current inputs, hold targets whenever they cannot be had."""
+        targets = None
+        observation = None
+        try:
+            if self.builder.joints is None:
+                self._warn('no rods', 'no /rods/state yet: holding the rods')
+            else:
+                observation = self.builder.observation(self.targets)
+                step = observation.step
+                if not observation.ball_visible:
+                    self._warn('invisible', 'ball not visible: holding the rods in BLOCK')
+                else:
+                    targets = self._act(observation)
+        except Exception as error:  # a malformed input must not stop the node
+            self._warn(('input', type(error).__name__),
+                       f'cannot build an observation, holding the rods: {error!r}')
+        if targets is None:
+            targets = self._hold(observation)
+        self.targets = targets
+        self._last_answer = rod_targets_msg(self.team, step, targets,
+                                            self.get_clock().now().to_msg())
+        self.targets_pub.publish(self._last_answer)
+
+    def _act(self, observation: Observation) -> RodTargets | None:
+        """The policy's targets, or None (with a warning) if it raises or returns junk."""
+        started = time.perf_counter()
+        try:
+            result = self.policy.act(observation)
+        except Exception as error:
+            self._warn(('policy', type(error).__name__),
+                       f'agent {self.agent!r} raised {error!r}: holding the rods')
+            return None
+        finally:
+            self._decision_times.append(time.perf_counter() - started)
+        try:
+            slide = np.asarray(result.slide, dtype=float)
+            spin = np.asarray(result.spin, dtype=float)
+        except (AttributeError, TypeError, ValueError) as error:
+            self._warn('policy output', f'agent {self.agent!r} returned {result!r} '
+                       f'({error!r}): holding the rods')
+            return None
+        if slide.shape != (ROD_COUNT,) or spin.shape != (ROD_COUNT,) or not (
+                np.isfinite(slide).all() and np.isfinite(spin).all()):
+            self._warn('policy output', f'agent {self.agent!r} returned unusable targets '
+                       f'slide={slide.tolist()} spin={spin.tolist()}: holding the rods')
+            return None
+        return RodTargets(slide, spin)
+
+    def _hold(self, observation: Observation | None) -> RodTargets:
+        """The rods where they are (or where they were sent, without feedback), in BLOCK."""
+        slide = observation.own.slide if observation is not None else self.targets.slide
+        slide = np.asarray(slide, dtype=float).copy()
+        if slide.shape != (ROD_COUNT,) or not np.isfinite(slide).all():
+            slide = np.zeros(ROD_COUNT)
+        return RodTargets.hold(slide, spin=self._block)
+
+    def _log_stats(self) -> None:
+        times, self._decision_times = self._decision_times, []
+        if not times:
+            return
+        ms = np.asarray(times) * 1e3
+        p50, p99 = np.percentile(ms, [50, 99])
+        over = int((ms > DECISION_BUDGET * 1e3).sum())
+        self.get_logger().info(
+            f'{len(ms)} decisions in {self._stats_period:g} s: p50 {p50:.3f} ms, '
+            f'p99 {p99:.3f} ms, max {ms.max():.3f} ms, {over} over the '
+            f'{DECISION_BUDGET * 1e3:.1f} ms frame budget')
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AgentNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise  # a real error; otherwise a callback raced the shutdown signal
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
