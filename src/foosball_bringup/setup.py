@@ -18,7 +18,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'foosball = foosball_bringup.cli:main'
+            'foosball = foosball_bringup.cli:main',
+            'recorder_node = foosball_bringup.recorder_node:main',
         ],
     },
 )

@@ -23,6 +23,11 @@ COMMANDS: dict[str, tuple[str, ...]] = {
                 'add_heatmap_arguments', 'run_heatmap'),
     'plot': ('foosball_bringup.evaluate', "re-make a run's figures from its games.jsonl",
              'add_plot_arguments', 'run_plot'),
+    'launch': ('foosball_bringup.launcher', 'run a ROS 2 YAML launch file (config/launch/)'),
+    'record': ('foosball_bringup.recorder', 'record topics into a rosbag2 bag (MCAP)'),
+    'bag': ('foosball_bringup.bag', 'inspect a recorded bag: topics, counts, duration'),
+    'replay': ('foosball_bringup.replay', 'republish a recorded bag with its timing'),
+    'metrics': ('foosball_bringup.bag_metrics', "thesis metrics of the games in a bag"),
 }
 
 

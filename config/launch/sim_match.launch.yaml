@@ -1,0 +1,77 @@
+# A match on the simulated table: sim_node, one agent_node per team, and the recorder.
+#
+#   foosball launch sim_match                                  SB vs IB, 120 s, lockstep
+#   foosball launch sim_match home_agent:=ea away_agent:=ib time_limit:=30 bag:=bags/ea_ib
+#   foosball launch sim_match --show-args
+#
+# sim_node is the launch's end (on_exit: shutdown): with shutdown_when_finished it exits 0 once
+# the game is over, and the launch then stops the agents and closes the bag, exiting 0.
+# Lockstep is deterministic: the same seed and agents replay the in-process game exactly.
+launch:
+- arg: {name: home_agent, default: sb,
+        description: 'agent of the home team (defends x = 0): sb, ib, rs, ea, rhea, ...'}
+- arg: {name: away_agent, default: ib, description: 'agent of the away team'}
+- arg: {name: home_config, default: '', description: "home agent's config YAML ('' = defaults)"}
+- arg: {name: away_config, default: '', description: "away agent's config YAML ('' = defaults)"}
+- arg: {name: seed, default: '0', description: 'seed of the game (kickoffs) and of the agents'}
+- arg: {name: time_limit, default: '0', description: 'game seconds; 0 = the table rule (120 s)'}
+- arg: {name: goal_limit, default: '0', description: 'goals that end the game; 0 = the table rule (10)'}
+- arg: {name: mode, default: lockstep, choices: [lockstep, realtime],
+        description: 'clock of sim_node: lockstep (waits for both agents) or realtime (120 Hz)'}
+- arg: {name: record, default: 'true', description: 'record the match into a bag'}
+- arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}
+- arg: {name: sim_params, default: '$(dirname)/../params/sim.yaml',
+        description: "sim_node's parameters file"}
+- arg: {name: start_delay, default: '1.0',
+        description: 'seconds before the agents start, so that the recorder is subscribed
+          before the first step (a lockstep game waits for the agents)'}
+
+# The recorder first, so that it is subscribed before the first step is taken.
+- node:
+    if: $(var record)
+    pkg: foosball_bringup
+    exec: recorder_node
+    name: recorder
+    param:
+    - {name: output, value: $(var bag)}
+    - name: custom_data
+      value: ['launch=sim_match', 'home_agent=$(var home_agent)', 'away_agent=$(var away_agent)',
+              'seed=$(var seed)', 'mode=$(var mode)']
+
+- node:
+    pkg: foosball_sim
+    exec: sim_node
+    name: sim_node
+    on_exit: shutdown
+    param:
+    - from: $(var sim_params)
+    - {name: mode, value: $(var mode)}
+    - {name: seed, value: $(var seed)}
+    # sim_node declares time_limit a double: 3 is given to it as 3.0.
+    - {name: time_limit, value: "$(eval 'float($(var time_limit))')"}
+    - {name: goal_limit, value: $(var goal_limit)}
+    - {name: shutdown_when_finished, value: true}
+
+# The agents: the first step is taken once both have answered.
+- timer:
+    period: $(var start_delay)
+    children:
+    - node:
+        pkg: foosball_agents
+        exec: agent_node
+        name: home_agent
+        param:
+        - {name: agent, value: $(var home_agent)}
+        - {name: team, value: home}
+        - {name: agent_config, value: $(var home_config)}
+        - {name: seed, value: $(var seed)}
+
+    - node:
+        pkg: foosball_agents
+        exec: agent_node
+        name: away_agent
+        param:
+        - {name: agent, value: $(var away_agent)}
+        - {name: team, value: away}
+        - {name: agent_config, value: $(var away_config)}
+        - {name: seed, value: $(var seed)}

@@ -1,0 +1,263 @@
+"""The thesis' metrics (section 2.2.4) of the matches recorded in a bag, from the bag alone.
+
+  foosball metrics DIR            a table per game recorded in the bag
+  foosball metrics DIR --json
+
+Each game is rebuilt as a foosball_sim.match.MatchRecord: score, time and goal limits and
+duration from /game/state, goal times from its score increments, the ball trace (position
+after each step) from /ball/truth when it was recorded (the camera pipeline's truth), else
+/ball, matched to the game states by stamp. A game reset (/game/reset) starts a new game.
+Then foosball_agents.metrics.team_metrics gives each team's view.
+
+Decision times are not in the bag: what is measured instead is each team's response time,
+from the recording of the state of step k to the recording of that team's RodTargets for
+step k (decision time plus DDS transport; step 0 left out, as its answer waits for the agents
+to start), shown as `response` rows. Agent names and the
+seed come from the bag's custom_data (home_agent, away_agent, seed) when the recorder was
+given them, as the sim_match launch does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+
+GAME_TOPIC = '/game/state'
+BALL_TOPICS = ('/ball/truth', '/ball')
+TARGET_TOPICS = ('/home/rod_targets', '/away/rod_targets')
+PHASE_STALL_RESET = 3
+PHASE_FINISHED = 4
+
+
+@dataclass
+class _State:
+    step: int
+    elapsed: float
+    score: tuple[int, int]
+    phase: int
+    time_limit: float
+    goal_limit: int
+    stamp_ns: int
+    bag_ns: int
+
+
+@dataclass
+class _Game:
+    states: list[_State] = field(default_factory=list)
+    targets: tuple[dict, dict] = field(default_factory=lambda: ({}, {}))  # step -> bag ns
+
+
+@dataclass
+class RecordedGame:
+    """A game rebuilt from a bag, with what the bag could not tell."""
+
+    record: object  # foosball_sim.match.MatchRecord
+    first_step: int
+    last_step: int
+    finished: bool
+    missing_states: int  # steps between first and last without a recorded state
+    missing_ball: int  # recorded steps without a ball message
+    ball_topic: str
+
+    @property
+    def complete(self) -> bool:
+        return self.first_step == 0 and not self.missing_states and not self.missing_ball
+
+
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def recorded_games(path) -> list[RecordedGame]:
+    """Every game recorded in the bag at `path`; BagError when it holds none."""
+    from foosball_bringup.bag import Bag, BagError, bag_typestore
+
+    with Bag(path) as bag:
+        info = bag.info
+        counts = {t.name: t.count for t in info.topics}
+        if not counts.get(GAME_TOPIC):
+            raise BagError(f'{bag.path}: no {GAME_TOPIC} messages: the metrics need the game '
+                           f'state (topics: {", ".join(sorted(counts)) or "none"})')
+        ball_topic = next((t for t in BALL_TOPICS if counts.get(t)), None)
+        if ball_topic is None:
+            raise BagError(f'{bag.path}: no /ball or /ball/truth messages: the metrics need '
+                           'the ball')
+        store = bag_typestore(bag.connections)
+        games: list[_Game] = []
+        seen: set[int] = set()
+        balls: dict[int, tuple[float, float]] = {}
+        wanted = [GAME_TOPIC, ball_topic, *TARGET_TOPICS]
+        for connection, bag_ns, data in bag.messages(wanted):
+            try:
+                msg = store.deserialize_cdr(bytes(data), connection.msgtype)
+            except Exception as error:
+                raise BagError(f'{bag.path}: a message on {connection.topic} is corrupted: '
+                               f'{error}') from None
+            topic = connection.topic
+            if topic == GAME_TOPIC:
+                stamp = _stamp_ns(msg.header.stamp)
+                if stamp in seen:
+                    continue  # republished while waiting, or latched again
+                seen.add(stamp)
+                state = _State(int(msg.step), float(msg.elapsed),
+                               (int(msg.home_score), int(msg.away_score)), int(msg.phase),
+                               float(msg.time_limit), int(msg.goal_limit), stamp, bag_ns)
+                if not games or (games[-1].states and state.step < games[-1].states[-1].step):
+                    games.append(_Game())
+                games[-1].states.append(state)
+            elif topic == ball_topic:
+                balls.setdefault(_stamp_ns(msg.header.stamp), (float(msg.x), float(msg.y)))
+            elif games:
+                team = TARGET_TOPICS.index(topic)
+                games[-1].targets[team].setdefault(int(msg.step), bag_ns)
+        custom = info.custom_data
+    return [_rebuild(game, balls, custom, ball_topic) for game in games if game.states]
+
+
+def _rebuild(game: _Game, balls: dict, custom: dict, ball_topic: str) -> RecordedGame:
+    import numpy as np
+
+    from foosball_sim.match import MatchRecord
+
+    states = sorted(game.states, key=lambda s: s.step)
+    first, final = states[0], states[-1]
+    goal_times: tuple[list[float], list[float]] = ([], [])
+    previous = first.score
+    trace = []
+    missing_ball = 0
+    stall_resets = 0
+    for state in states:
+        for team in (0, 1):
+            goal_times[team].extend([state.elapsed] * max(0, state.score[team] - previous[team]))
+        previous = state.score
+        stall_resets += state.phase == PHASE_STALL_RESET
+        if state.step >= 1:
+            ball = balls.get(state.stamp_ns)
+            if ball is None:
+                missing_ball += 1
+            else:
+                trace.append(ball)
+    by_step = {s.step: s.bag_ns for s in states}
+    home, away = game.targets
+    # Step 0 is left out: its answer waits for the agents to start.
+    answered = sorted(k for k in by_step if k > 0 and k in home and k in away)
+    decision = np.array([[(home[k] - by_step[k]) * 1e-9 for k in answered],
+                         [(away[k] - by_step[k]) * 1e-9 for k in answered]]).reshape(2, -1)
+    seed = custom.get('seed', '')
+    record = MatchRecord(
+        seed=int(seed) if seed.lstrip('-').isdigit() else -1,
+        time_limit=final.time_limit,
+        goal_limit=final.goal_limit,
+        score=final.score,
+        goal_times=goal_times,
+        ball_trace=np.array(trace, dtype=np.float32).reshape(-1, 2),
+        decision_times=decision,
+        duration=final.elapsed,
+        names=(custom.get('home_agent', 'home'), custom.get('away_agent', 'away')),
+        stall_resets=int(stall_resets),
+        extras={'decision_times': 'response time: bag time of the team\'s RodTargets for step '
+                                  'k minus that of /game/state step k'},
+    )
+    return RecordedGame(record, first.step, final.step, final.phase == PHASE_FINISHED,
+                        missing_states=final.step - first.step + 1 - len(states),
+                        missing_ball=missing_ball, ball_topic=ball_topic)
+
+
+def game_metrics(game: RecordedGame, field_length: float) -> dict:
+    """Both teams' metrics of a recorded game, as JSON-ready data."""
+    from foosball_agents.metrics import team_metrics
+    from foosball_sim.table import Team
+
+    record = game.record
+    teams = {}
+    for team in Team:
+        values = team_metrics(record, team, field_length).as_dict()
+        teams[team.label] = {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                             for k, v in values.items()}
+    return {
+        'names': {'home': record.names[0], 'away': record.names[1]},
+        'seed': record.seed if record.seed >= 0 else None,
+        'score': list(record.score),
+        'time_limit': record.time_limit,
+        'goal_limit': record.goal_limit,
+        'duration': record.duration,
+        'steps': game.last_step,
+        'first_step': game.first_step,
+        'finished': game.finished,
+        'complete': game.complete,
+        'missing_states': game.missing_states,
+        'missing_ball': game.missing_ball,
+        'ball_topic': game.ball_topic,
+        'stall_resets': record.stall_resets,
+        'goal_times': {'home': record.goal_times[0], 'away': record.goal_times[1]},
+        'decision_times_source': record.extras['decision_times'],
+        'teams': teams,
+    }
+
+
+ROWS = (
+    ('result', 'result', '{}'),
+    ('goals for', 'goals_for', '{}'),
+    ('goals against', 'goals_against', '{}'),
+    ('average goal speed', 'average_goal_speed', '{:.3f}'),
+    ('dominance', 'dominance', '{:.3f}'),
+    ('duration s', 'duration', '{:.2f}'),
+    ('response p50 ms', 'decision_p50_ms', '{:.3f}'),
+    ('response p99 ms', 'decision_p99_ms', '{:.3f}'),
+    ('response max ms', 'decision_max_ms', '{:.3f}'),
+)
+
+
+def format_game(index: int, metrics: dict) -> str:
+    names = metrics['names']
+    home, away = metrics['score']
+    state = 'finished' if metrics['finished'] else 'not finished'
+    notes = []
+    if metrics['first_step'] > 0:
+        notes.append(f'recording starts at step {metrics["first_step"]}')
+    if metrics['missing_states']:
+        notes.append(f'{metrics["missing_states"]} game states missing')
+    if metrics['missing_ball']:
+        notes.append(f'{metrics["missing_ball"]} ball positions missing')
+    lines = [f'game {index}: {names["home"]} (home) {home}:{away} {names["away"]} (away), '
+             f'{metrics["duration"]:.2f} s, {metrics["steps"]} steps, {state}'
+             + (f', seed {metrics["seed"]}' if metrics['seed'] is not None else '')
+             + (f' [{"; ".join(notes)}]' if notes else ' [complete]')]
+    columns = [f'home: {names["home"]}', f'away: {names["away"]}']
+    width = max(len(c) for c in columns) + 2
+    lines.append(f'  {"metric":<20}' + ''.join(f'{c:>{width}}' for c in columns))
+    for label, key, fmt in ROWS:
+        cells = []
+        for team in ('home', 'away'):
+            value = metrics['teams'][team][key]
+            cells.append('n/a' if value is None else fmt.format(value))
+        lines.append(f'  {label:<20}' + ''.join(f'{c:>{width}}' for c in cells))
+    return '\n'.join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', metavar='DIR', help='bag directory')
+    parser.add_argument('--json', action='store_true', help='print JSON (a list of games)')
+    parser.add_argument('--table', default=None,
+                        help='table YAML for the field length (default: config/table.yaml)')
+
+
+def run(args: argparse.Namespace) -> int:
+    from foosball_bringup.bag import BagError
+    from foosball_sim.table import load_table
+
+    try:
+        games = recorded_games(args.bag)
+    except BagError as error:
+        print(f'foosball metrics: {error}', file=sys.stderr)
+        return 1
+    length = load_table(args.table).field.length
+    results = [game_metrics(game, length) for game in games]
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        print('\n\n'.join(format_game(i + 1, m) for i, m in enumerate(results)))
+    return 0

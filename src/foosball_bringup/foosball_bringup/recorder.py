@@ -1,0 +1,63 @@
+"""Record topics into a rosbag2 bag (MCAP storage), as `ros2 bag record -s mcap` would.
+
+  foosball record                        the design brief's topics, into rosbag2_<date>-<time>
+  foosball record -o bags/match1         into bags/match1
+  foosball record /ball /game/state      only these topics
+  foosball record -a                     every topic that appears
+  foosball record --duration 10          stop by itself after 10 s
+
+Ctrl-C or SIGTERM ends the recording and closes the bag (metadata.yaml written); nothing
+received is lost. Check the result with `foosball bag info DIR`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('topics', nargs='*', metavar='TOPIC',
+                        help="topics to record (default: the design brief's topics)")
+    parser.add_argument('-o', '--output', default='', metavar='DIR',
+                        help='bag directory to create (default: rosbag2_YYYY_MM_DD-HH_MM_SS)')
+    parser.add_argument('-a', '--all', action='store_true',
+                        help='also record every other topic that appears')
+    parser.add_argument('--custom-data', action='append', default=[], metavar='KEY=VALUE',
+                        help="store KEY=VALUE in the bag's metadata (repeatable)")
+    parser.add_argument('--duration', type=float, default=None, metavar='SECONDS',
+                        help='stop after this many seconds (default: until Ctrl-C)')
+
+
+def run(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from foosball_bringup.bag import BagError
+    from foosball_bringup.recorder_node import RecorderNode, StopRequest, ignore_signals, record
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    node = None
+    try:
+        node = RecorderNode(parameter_overrides=[
+            Parameter('output', value=args.output),
+            Parameter('topics', value=list(args.topics) or ''),
+            Parameter('all_topics', value=args.all),
+            Parameter('custom_data', value=list(args.custom_data) or ''),
+        ])
+        record(node, stop, args.duration)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, BagError) as error:
+        print(f'foosball record: {error}', file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            ignore_signals()
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

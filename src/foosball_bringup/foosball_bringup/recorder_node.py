@@ -1,0 +1,290 @@
+"""recorder_node: records topics into a rosbag2 bag with MCAP storage, as `ros2 bag record`.
+
+Parameters:
+  output       bag directory; '' makes rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory
+  topics       topics to record (a list, or one string of names separated by spaces or
+               commas); empty: the design brief's topics (/ball, /ball/truth, /rods/state,
+               /home/rod_targets, /away/rod_targets, /game/state, /camera/image_raw,
+               /camera/camera_info, /clock)
+  all_topics   also record every other topic that appears (not /rosout, /parameter_events)
+  custom_data  KEY=VALUE strings stored in metadata.yaml's custom_data (e.g. the agents)
+
+Messages are taken serialized (raw CDR) and written as they arrived, stamped with the time
+of arrival. The brief's topics are subscribed to at once with the QoS their publishers offer
+(reliable, keep all: a lockstep game is recorded completely); other topics once they appear
+in the graph, with QoS matching their publishers. On Ctrl-C or SIGTERM the messages already
+delivered are written, then the bag is closed (metadata.yaml written).
+"""
+
+from __future__ import annotations
+
+import datetime
+import signal
+import time
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from foosball_bringup.bag import (
+    BAG_VERSION,
+    BRIEF_TOPICS,
+    HIDDEN_TOPICS,
+    QOS_KINDS,
+    BagError,
+    local_typestore,
+    message_definition,
+)
+
+DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
+DRAIN_LIMIT = 1.0  # seconds at most to write what is queued once asked to stop
+
+
+def default_output() -> str:
+    return datetime.datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+
+
+def topic_list(value) -> list[str]:
+    """A list parameter, or one string of names separated by spaces or commas."""
+    if value is None:
+        return []
+    if isinstance(value, str):
+        value = value.replace(',', ' ').split()
+    return [str(v).strip() for v in value if str(v).strip()]
+
+
+def message_class(msgtype: str):
+    """The Python class of 'pkg/msg/Name' (importlib: no rosidl_runtime_py needed)."""
+    import importlib
+
+    package, kind, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ImportError, AttributeError):
+        raise BagError(f'message type {msgtype} is not installed (no Python module '
+                       f'{package}.{kind} with {name})') from None
+
+
+def subscription_qos(kind: str) -> QoSProfile:
+    """QoS compatible with the brief's publishers of that kind; reliable ones keep all."""
+    reliable, latched, depth = QOS_KINDS[kind]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def adapted_qos(profiles: list[QoSProfile]) -> QoSProfile:
+    """As ros2 bag: reliable if every publisher is, transient local if every publisher is."""
+    reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE
+                                      for p in profiles)
+    latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                     for p in profiles)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST, depth=100,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def bag_qos(profile: QoSProfile):
+    """rclpy QoS as rosbags records it in offered_qos_profiles."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    def duration(value) -> QosTime:
+        ns = value.nanoseconds
+        return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    def member(enum, value, fallback):
+        try:
+            return enum(int(value))
+        except ValueError:
+            return fallback
+
+    return Qos(
+        history=member(QosHistory, profile.history, QosHistory.UNKNOWN),
+        depth=int(profile.depth),
+        reliability=member(QosReliability, profile.reliability, QosReliability.UNKNOWN),
+        durability=member(QosDurability, profile.durability, QosDurability.UNKNOWN),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=member(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the chosen topics and writes every message into an MCAP bag."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        dynamic = ParameterDescriptor(dynamic_typing=True)
+        self.declare_parameter('output', '')
+        self.declare_parameter('topics', '', dynamic)
+        self.declare_parameter('all_topics', False)
+        self.declare_parameter('custom_data', '', dynamic)
+
+        self.output = Path(self.get_parameter('output').value or default_output())
+        requested = topic_list(self.get_parameter('topics').value)
+        self.wanted = requested or list(BRIEF_TOPICS)
+        self.all_topics = bool(self.get_parameter('all_topics').value)
+        self._open = False
+        self._types: dict[str, str] = {}
+        self._profiles: dict[str, QoSProfile] = {}
+        self._connections: dict = {}
+        self.counts: dict[str, int] = {}
+        self.total = 0
+        # Subscribe first, before the slower set-up below: from here on, DDS keeps every
+        # message of the reliable topics for us until we spin.
+        for topic in self.wanted:
+            if topic in BRIEF_TOPICS:
+                msgtype, kind = BRIEF_TOPICS[topic]
+                self._subscribe(topic, msgtype, subscription_qos(kind))
+        self.create_timer(DISCOVERY_PERIOD, self._discover)
+
+        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+        self.store = local_typestore()
+        self.writer = Writer(self.output, version=BAG_VERSION,
+                             storage_plugin=StoragePlugin.MCAP)
+        for item in topic_list(self.get_parameter('custom_data').value):
+            key, _, value = item.partition('=')
+            self.writer.set_custom_data(key.strip(), value.strip())
+        try:  # last: nothing below can fail and leave a bag without metadata.yaml
+            self.writer.open()
+        except WriterError as error:
+            raise ValueError(f'cannot record: {error}') from None
+        self._open = True
+        self.get_logger().info(f'recording to {self.output}: {" ".join(self.wanted)}'
+                               + (' and every other topic' if self.all_topics else ''))
+
+    def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
+        self.create_subscription(message_class(msgtype), topic,
+                                 lambda data, topic=topic: self._on_message(topic, data),
+                                 qos, raw=True)
+        self._types[topic] = msgtype
+        self._profiles[topic] = qos
+
+    def _discover(self) -> None:
+        """Subscribe to wanted topics (or, with all_topics, any topic) once they appear."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._types:
+                continue
+            if topic not in self.wanted and not (self.all_topics
+                                                 and topic not in HIDDEN_TOPICS):
+                continue
+            msgtype = types[0]
+            if len(types) > 1:
+                self.get_logger().warning(f'{topic} has several types {types}: recording '
+                                          f'{msgtype}')
+            try:
+                self._subscribe(topic, msgtype, adapted_qos(
+                    [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]))
+            except BagError as error:
+                self._types[topic] = msgtype  # do not try again
+                self.get_logger().error(f'not recording {topic}: {error}')
+                continue
+            self.get_logger().info(f'subscribed to {topic} [{msgtype}]')
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        stamp = time.time_ns()
+        connection = self._connections.get(topic)
+        if connection is None:
+            connection = self._add_connection(topic)
+        self.writer.write(connection, stamp, data)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        self.total += 1
+
+    def _add_connection(self, topic: str):
+        """The bag's connection of a topic, made at its first message, with the QoS its
+        publishers offer (as `ros2 bag record` stores them for `ros2 bag play`)."""
+        msgtype = self._types[topic]
+        msgdef, digest = message_definition(self.store, msgtype)
+        offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        profiles = [bag_qos(p) for p in offered] or [bag_qos(self._profiles[topic])]
+        connection = self.writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest,
+                                                offered_qos_profiles=profiles)
+        self._connections[topic] = connection
+        return connection
+
+    def close(self) -> None:
+        """Finish the bag: index, summary, metadata.yaml. Safe to call twice."""
+        if not self._open:
+            return
+        self._open = False
+        self.writer.close()
+        total = sum(self.counts.values())
+        summary = ', '.join(f'{t} {n}' for t, n in sorted(self.counts.items())) or 'nothing'
+        self.get_logger().info(f'bag {self.output} closed: {total} messages ({summary})')
+
+
+class StopRequest:
+    """SIGINT and SIGTERM ask the recording to end at the next spin. rclpy's own handlers are
+    not used: they would shut the context down at once, and the messages DDS has already
+    delivered to us could no longer be taken and written."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.signum = signum
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+
+def record(node: RecorderNode, stop: StopRequest, duration: float | None = None) -> None:
+    """Spin until a stop request (or `duration` seconds), then write what is still queued."""
+    end = None if duration is None else time.monotonic() + duration
+    while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
+        rclpy.spin_once(node, timeout_sec=0.1)
+    deadline = time.monotonic() + DRAIN_LIMIT
+    idle = 0
+    while rclpy.ok() and idle < 2 and time.monotonic() < deadline:
+        before = node.total
+        rclpy.spin_once(node, timeout_sec=0.05)
+        idle = idle + 1 if node.total == before else 0
+
+
+def ignore_signals() -> None:
+    """While the bag is closed, a second Ctrl-C or SIGTERM must not cut it short."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    node = None
+    try:
+        node = RecorderNode()
+        record(node, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise  # a real error; otherwise a callback raced the shutdown signal
+    finally:
+        if node is not None:
+            ignore_signals()
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
