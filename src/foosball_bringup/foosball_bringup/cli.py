@@ -13,7 +13,8 @@ import sys
 # name -> (module, one-line help[, arguments function, run function]); the functions default
 # to the module's add_arguments and run. Order is the order of `foosball --help`.
 COMMANDS: dict[str, tuple[str, ...]] = {
-    'demo': ('foosball_bringup.demo', 'smoke demo: publish and receive every message over DDS'),
+    'demo': ('foosball_bringup.demo', 'the main job: a recorded, filmed match over ROS 2'),
+    'video': ('foosball_bringup.video', 'MP4 of a recorded match from the synthetic camera'),
     'bench': ('foosball_bringup.bench', 'benchmarks: simulator, agents, tracker'),
     'match': ('foosball_bringup.match', 'play seeded games in-process and print the metrics'),
     'tournament': ('foosball_bringup.evaluate', 'round-robin tournament of agents (Fig. 5.1)'),
@@ -55,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args)
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # `foosball ... | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == '__main__':

@@ -1,42 +1,119 @@
-"""Smoke demo: a BallState published by one node arrives at another over DDS (loopback only).
+"""The main job: a full match over ROS 2, recorded, measured and filmed.
 
-Stands in for the full match until the simulator lands.
+Launches config/launch/sim_match.launch.yaml (sim_node in lockstep, one agent_node per team,
+the recorder), shows the score and clock live on one line, and at the end prints the result
+and the thesis' metrics, and writes the bag, a match video (MP4, top-down, score overlay) and
+a ball-position heatmap (PNG), printing their paths.
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--timeout', type=float, default=10.0,
-                        help='seconds to wait for the message (default: %(default)s)')
+    parser.add_argument('--home', default='ea', help='home agent (default: ea)')
+    parser.add_argument('--away', default='ib', help='away agent (default: ib)')
+    parser.add_argument('--seed', type=int, default=1, help='seed of the game (default: 1)')
+    parser.add_argument('--time-limit', type=float, default=120.0,
+                        help='game seconds (default: 120)')
+    parser.add_argument('-o', '--output', default=None,
+                        help='output directory (default: runs/demo/<date-time>)')
 
 
 def run(args: argparse.Namespace) -> int:
-    import rclpy
-
-    from foosball_interfaces.msg import BallState
-
-    rclpy.init()
-    talker = rclpy.create_node('demo_talker')
-    listener = rclpy.create_node('demo_listener')
-    received: list[BallState] = []
-    listener.create_subscription(BallState, '/ball', received.append, 10)
-    publisher = talker.create_publisher(BallState, '/ball', 10)
-    try:
-        deadline = time.monotonic() + args.timeout
-        while not received and time.monotonic() < deadline:
-            publisher.publish(BallState(x=0.6, y=0.34, visible=True))
-            rclpy.spin_once(listener, timeout_sec=0.1)
-    finally:
-        talker.destroy_node()
-        listener.destroy_node()
-        rclpy.try_shutdown()
-    if not received:
-        print('demo: no BallState arrived within the timeout')
+    output = Path(args.output or Path('runs') / 'demo' / time.strftime('%Y%m%d-%H%M%S'))
+    output.mkdir(parents=True, exist_ok=True)
+    bag = output / 'bag'
+    log_path = output / 'launch.log'
+    command = ['foosball', 'launch', 'sim_match', f'home_agent:={args.home}',
+               f'away_agent:={args.away}', f'seed:={args.seed}',
+               f'time_limit:={args.time_limit}', f'bag:={bag}']
+    print(f'match over ROS 2: {args.home} (home) vs {args.away} (away), seed {args.seed}, '
+          f'{args.time_limit:g} s; log: {log_path}')
+    started = time.monotonic()
+    with open(log_path, 'w') as log:
+        launch = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            code = _show_score_until_exit(launch, args.home, args.away)
+        except KeyboardInterrupt:
+            launch.send_signal(subprocess.signal.SIGINT)
+            launch.wait(timeout=30)
+            raise
+    print()
+    if code != 0:
+        print(f'the launch failed (exit {code}); last lines of {log_path}:', file=sys.stderr)
+        print(''.join(log_path.read_text().splitlines(keepends=True)[-20:]), file=sys.stderr)
         return 1
-    ball = received[0]
-    print(f'demo: /ball arrived over DDS: x={ball.x} y={ball.y} visible={ball.visible}')
+    print(f'match played in {time.monotonic() - started:.0f} s wall time')
+    return _report(bag, output, args)
+
+
+def _show_score_until_exit(launch: subprocess.Popen, home: str, away: str) -> int:
+    """Spin a /game/state subscriber and redraw one status line until the launch exits."""
+    import rclpy
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+
+    from foosball_interfaces.msg import GameState
+
+    phases = {GameState.PHASE_KICKOFF: 'kickoff', GameState.PHASE_PLAYING: 'playing',
+              GameState.PHASE_GOAL: 'goal!', GameState.PHASE_STALL_RESET: 'stall reset',
+              GameState.PHASE_FINISHED: 'finished'}
+    latest: list[GameState] = []
+    rclpy.init()
+    node = rclpy.create_node('demo_scoreboard')
+    node.create_subscription(
+        GameState, '/game/state', lambda msg: latest.append(msg) if not latest else
+        latest.__setitem__(0, msg),
+        QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                   durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
+    shown = 0.0
+    try:
+        while launch.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if latest and time.monotonic() - shown > 0.1:
+                game = latest[0]
+                line = (f'  {home} {game.home_score} : {game.away_score} {away}   '
+                        f'{game.elapsed:6.1f} / {game.time_limit:g} s   step {game.step:>6}   '
+                        f'{phases.get(game.phase, "?")}')
+                print(f'\r{line:<78}', end='', flush=True)
+                shown = time.monotonic()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return launch.wait()
+
+
+def _report(bag: Path, output: Path, args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from foosball_agents.plots import plot_ball_heatmap
+    from foosball_agents.tournament import HEATMAP_BINS
+    from foosball_bringup.bag_metrics import format_game, game_metrics, recorded_games
+    from foosball_bringup.video import render_bag_video
+    from foosball_sim.table import load_table
+
+    table = load_table()
+    games = recorded_games(bag)
+    game = games[-1]
+    record = game.record
+    home, away = record.score
+    winner = args.home if home > away else args.away if away > home else None
+    print(f'result: {args.home} {home} : {away} {args.away}'
+          + (f' ({winner} wins)' if winner else ' (draw)'))
+    print(format_game(len(games), game_metrics(game, table.field.length)))
+    histogram, _, _ = np.histogram2d(
+        record.ball_trace[:, 0], record.ball_trace[:, 1], bins=HEATMAP_BINS,
+        range=((0.0, table.field.length), (0.0, table.field.width)))
+    heatmap = plot_ball_heatmap(histogram, table, output / 'heatmap.png', args.home,
+                                args.away, 1)
+    video = output / 'match.mp4'
+    frames = render_bag_video(bag, video)
+    print(f'bag:     {bag}')
+    print(f'video:   {video} ({frames} frames, 60 fps)')
+    print(f'heatmap: {heatmap}')
     return 0
