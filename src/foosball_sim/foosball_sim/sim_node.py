@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (
@@ -69,11 +70,13 @@ class SimNode(Node):
         self.declare_parameter('table_config', '')
         self.declare_parameter('seed', 0)
         self.declare_parameter('mode', 'lockstep')
-        self.declare_parameter('time_limit', 0.0)  # 0: the table's default
-        self.declare_parameter('goal_limit', 0)  # 0: the table's default
+        # Numbers accept ints and floats alike (`-p time_limit:=30` as well as 30.0).
+        number = ParameterDescriptor(dynamic_typing=True)
+        self.declare_parameter('time_limit', 0.0, number)  # 0: the table's default
+        self.declare_parameter('goal_limit', 0, number)  # 0: the table's default
         self.declare_parameter('active_teams', ['home', 'away'])
-        self.declare_parameter('lockstep_timeout', 1.0)
-        self.declare_parameter('startup_timeout', 60.0)
+        self.declare_parameter('lockstep_timeout', 1.0, number)
+        self.declare_parameter('startup_timeout', 60.0, number)
         self.declare_parameter('camera_enabled', False)
         self.declare_parameter('camera_config', '')
         self.declare_parameter('shutdown_when_finished', False)
@@ -83,11 +86,11 @@ class SimNode(Node):
         if self.mode not in ('lockstep', 'realtime'):
             raise ValueError(f"parameter mode must be 'lockstep' or 'realtime', not {self.mode!r}")
         self.game = Game.with_limits(self.table, self._param('seed'),
-                                     self._param('time_limit') or None,
-                                     self._param('goal_limit') or None)
+                                     float(self._param('time_limit')) or None,
+                                     int(self._param('goal_limit')) or None)
         self.active_teams = [Team[name.upper()] for name in self._param('active_teams')]
-        self.lockstep_timeout = self._param('lockstep_timeout')
-        self.startup_timeout = self._param('startup_timeout')
+        self.lockstep_timeout = float(self._param('lockstep_timeout'))
+        self.startup_timeout = float(self._param('startup_timeout'))
         self.shutdown_when_finished = self._param('shutdown_when_finished')
         self.finished_event = False  # set once the game ended and shutdown is requested
         self._names = joint_names(self.table)
