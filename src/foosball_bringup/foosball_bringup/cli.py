@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     'bag': ('foosball_bringup.bag', 'inspect a recorded bag: topics, counts, duration'),
     'replay': ('foosball_bringup.replay', 'republish a recorded bag with its timing'),
     'metrics': ('foosball_bringup.bag_metrics', "thesis metrics of the games in a bag"),
+    'mcu-emulator': ('foosball_bridge.emulator', 'emulate the table microcontroller on a pty'),
 }
 
 

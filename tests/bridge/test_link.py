@@ -1,0 +1,242 @@
+"""The serial link and the bridge's control logic against the emulator over a real pty.
+
+The emulator runs in a thread of the test that owns the pty's master side; the link opens the
+slave device with pyserial exactly as on the table. No ROS here (see test_bridge_node.py).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from foosball_bridge.bridge_node import BridgeController, BridgeSettings, TeamState
+from foosball_bridge.calibration import load_hardware
+from foosball_bridge.emulator import EmulatorServer, Firmware
+from foosball_bridge.link import LinkEvent, LinkState, Reply, SerialLink
+from foosball_bridge.protocol import Heartbeat, Hello, Status
+from foosball_sim.table import Team
+from foosball_sim.types import RodTargets
+
+
+class EmulatorThread:
+    """An EmulatorServer served from a thread; faults are requested, the thread applies them."""
+
+    def __init__(self, tmp_path, **options) -> None:
+        self.events: list[dict] = []
+        firmware_options = {key: options.pop(key) for key in ('report_positions', 'homing_time')
+                            if key in options}
+        self.server = EmulatorServer(
+            lambda: Firmware(log=self.events.append, **firmware_options),
+            link=str(tmp_path / 'tty'), log=self.events.append, seed=1, **options)
+        self.link_path = str(tmp_path / 'tty')
+        self._requests: list[Callable[[], None]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> EmulatorThread:
+        self.server.open()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        self.server.close()
+
+    def request(self, action: Callable[[], None]) -> None:
+        self._requests.append(action)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            while self._requests:
+                self._requests.pop(0)()
+            self.server.serve_once(0.002)
+
+
+@pytest.fixture
+def emulator(tmp_path) -> Iterator[Callable[..., EmulatorThread]]:
+    started = []
+
+    def start(**options) -> EmulatorThread:
+        thread = EmulatorThread(tmp_path, **options).__enter__()
+        started.append(thread)
+        return thread
+
+    yield start
+    for thread in started:
+        thread.__exit__()
+
+
+@pytest.fixture
+def make_link() -> Iterator[Callable[..., SerialLink]]:
+    links = []
+
+    def make(port: str, **options) -> SerialLink:
+        options = {'reply_timeout': 0.2, 'backoff_min': 0.05, 'backoff_max': 0.2, **options}
+        link = SerialLink(port, 921600, Hello(watchdog_ms=1000), **options)
+        link.start()
+        links.append(link)
+        return link
+
+    yield make
+    for link in links:
+        link.close()
+
+
+def wait_for(condition, timeout: float = 10.0, step: Callable[[], None] | None = None) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, 'timed out'
+        if step is not None:
+            step()
+        time.sleep(0.01)
+
+
+def test_the_link_greets_the_firmware_and_measures_the_round_trip(emulator, make_link):
+    emu = emulator()
+    link = make_link(emu.link_path)
+    items: list = []
+    wait_for(lambda: items.extend(link.poll()) or any(
+        isinstance(i, LinkEvent) and i.up for i in items))
+    up = next(i for i in items if isinstance(i, LinkEvent))
+    assert up.status.firmware_text == '1.0.0'
+    assert link.send(Heartbeat()) is not None
+    wait_for(lambda: items.extend(link.poll()) or sum(isinstance(i, Reply) for i in items) >= 2)
+    reply = [i for i in items if isinstance(i, Reply)][-1]
+    assert isinstance(reply.message, Status) and reply.rtt is not None and reply.rtt < 1.0
+    stats = link.stats()
+    assert stats.state == LinkState.UP and stats.frames_sent == stats.frames_received == 2
+    assert 0 < stats.rtt_mean < 1.0
+
+
+def test_a_missing_device_is_retried_with_growing_back_off(tmp_path, make_link):
+    link = make_link(str(tmp_path / 'nothing'), backoff_min=0.02, backoff_max=0.16)
+    time.sleep(0.6)
+    stats = link.stats()
+    assert stats.state == LinkState.DOWN and 'cannot open' in stats.last_error
+    assert link.send(Heartbeat()) is None  # nothing is queued while down
+    # 0.02 + 0.04 + 0.08 + 0.16 + 0.16 ...: a handful of attempts, not hundreds.
+    assert link._backoff == 0.16
+
+
+def test_a_vanished_device_is_reconnected(emulator, make_link):
+    emu = emulator()
+    link = make_link(emu.link_path)
+    wait_for(lambda: link.state == LinkState.UP)
+    emu.request(emu.server.vanish)
+    events: list = []
+    wait_for(lambda: events.extend(i for i in link.poll() if isinstance(i, LinkEvent))
+             or any(not e.up for e in events))
+    assert link.state != LinkState.UP
+    emu.request(emu.server.reappear)
+    wait_for(lambda: link.state == LinkState.UP)
+    stats = link.stats()
+    assert stats.connects == 2 and stats.disconnects == 1
+
+
+def test_a_silent_device_is_detected_and_the_link_resumes(emulator, make_link):
+    emu = emulator()
+    link = make_link(emu.link_path)
+    wait_for(lambda: link.state == LinkState.UP)
+    emu.request(emu.server.toggle_mute)
+    wait_for(lambda: link.state != LinkState.UP, step=lambda: link.send(Heartbeat()))
+    assert 'stopped answering' in link.stats().last_error
+    time.sleep(0.5)  # a few unanswered HELLOs
+    assert 'no answer to HELLO' in link.stats().last_error
+    emu.request(emu.server.toggle_mute)
+    wait_for(lambda: link.state == LinkState.UP)
+    assert link.stats().connects == 2
+
+
+def test_corrupted_replies_are_counted_and_the_link_stays_up(emulator, make_link):
+    emu = emulator(corrupt=0.3, drop=0.05)
+    link = make_link(emu.link_path, reply_timeout=0.5)
+    wait_for(lambda: link.state == LinkState.UP)
+    replies = []
+    for _ in range(150):
+        link.send(Heartbeat())
+        time.sleep(0.005)
+        replies += [i for i in link.poll() if isinstance(i, Reply)]
+    time.sleep(0.6)
+    replies += [i for i in link.poll() if isinstance(i, Reply)]
+    stats = link.stats()
+    assert stats.crc_errors + stats.bad_frames > 10
+    assert stats.reply_timeouts > 10
+    assert len(replies) > 50 and all(isinstance(r.message, Status) for r in replies)
+    assert link.state == LinkState.UP or stats.connects > 1
+
+
+# --- the bridge's control logic over the pty ------------------------------------------------
+
+
+def run_controller(controller: BridgeController, seconds: float, before_tick=None) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        now = time.monotonic()
+        if before_tick is not None:
+            before_tick(now)
+        controller.tick(now)
+        time.sleep(controller.dt)
+
+
+def test_the_controller_homes_enables_streams_steps_then_holds_and_disables(emulator,
+                                                                            make_link):
+    emu = emulator(report_positions=True, homing_time=0.2)
+    hardware = load_hardware().with_driven(['away'])
+    link = make_link(emu.link_path)
+    settings = BridgeSettings(send_rate=100.0, heartbeat_rate=20.0, target_timeout=0.3,
+                              hold_timeout=0.3)
+    reports = []
+    controller = BridgeController(hardware, link, settings,
+                                  lambda level, key, text: reports.append(text))
+    targets = RodTargets(np.array([0.1, -0.05, 0.02, 9.0]), np.array([0.5, -0.3, 0.0, 1.0]))
+    run_controller(controller, 1.5, lambda now: controller.set_targets(Team.AWAY, targets, now))
+    firmware = emu.server.firmware
+    assert firmware.homed == 0xF0 and firmware.enabled == 0xF0
+    expected = hardware.targets_to_steps(Team.AWAY, targets)
+    assert expected[4] == (4650, -255)
+    for channel, steps in expected.items():
+        assert firmware.motors.steps(channel) == steps
+    assert expected[7][0] == 100  # the attack rod's 9 m clamped to its travel
+    position, _, source = controller.joint_state(time.monotonic())
+    assert source == 'measured'
+    np.testing.assert_allclose(position[Team.AWAY, :4], [0.1, -0.05, 0.02, 0.1275], atol=1e-4)
+    assert controller.set_targets(Team.HOME, targets, time.monotonic()) is False
+
+    run_controller(controller, 0.4)  # stale: hold
+    assert controller.teams[Team.AWAY].state == TeamState.HOLDING
+    assert firmware.enabled == 0xF0
+    run_controller(controller, 0.4)  # still stale: disabled
+    assert controller.teams[Team.AWAY].state == TeamState.DISABLED
+    assert firmware.enabled == 0
+    assert any('holding' in r for r in reports) and any('disabling' in r for r in reports)
+
+    assert controller.emergency_stop()
+    assert firmware.estop
+
+
+def test_the_controller_sets_the_firmware_up_through_a_lossy_link(emulator, make_link):
+    """Lost ENABLE/HOME/CONFIGURE frames or acknowledgements are sent again."""
+    emu = emulator(corrupt=0.25, drop=0.1, homing_time=0.1)
+    hardware = load_hardware().with_driven(['home_goalkeeper'])
+    link = make_link(emu.link_path, reply_timeout=0.3)
+    controller = BridgeController(hardware, link, BridgeSettings(
+        send_rate=100.0, heartbeat_rate=20.0, target_timeout=5.0, command_timeout=0.1))
+    targets = RodTargets(np.array([0.2, 0.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0, 0.0]))
+
+    def firmware() -> Firmware:
+        return emu.server.firmware
+
+    expected = hardware.targets_to_steps(Team.HOME, targets)[0]
+    deadline = time.monotonic() + 20
+    while not (firmware().homed & 1 and firmware().enabled == 1
+               and firmware().motors.steps(0) == expected):
+        assert time.monotonic() < deadline, (firmware().homed, firmware().enabled)
+        run_controller(controller, 0.1,
+                       lambda now: controller.set_targets(Team.HOME, targets, now))
+    assert firmware().motors.limits[0].maximum == hardware.rods[0].slide.limits_in_steps().maximum
+    assert emu.server.counts['corrupted_tx'] + emu.server.counts['dropped_rx'] > 0
