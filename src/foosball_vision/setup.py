@@ -18,7 +18,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'camera_node = foosball_vision.camera_node:main',
+            'tracker_node = foosball_vision.tracker_node:main',
         ],
     },
 )

@@ -3,6 +3,7 @@
   foosball bench sim             simulator steps per second and real-time factor
   foosball bench agents          decision time p50/p99/max per agent (budget: 8.3 ms)
   foosball bench forward-model   the planners' forward model against the simulator
+  foosball bench tracker         ball tracker time per frame and accuracy against truth
 
 Benchmarks report; they never fail because a machine is slow.
 """
@@ -39,6 +40,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help='seconds rolled forward (default: 0.25)')
     model.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
     model.set_defaults(bench=bench_forward_model)
+
+    tracker = targets.add_parser('tracker',
+                                 help='ball tracker: time per frame, accuracy against truth')
+    tracker.add_argument('--seconds', type=float, default=30.0,
+                         help='simulated seconds of footage per image size (default: 30)')
+    tracker.add_argument('--seed', type=int, default=0, help='game seed (default: 0)')
+    tracker.add_argument('--noise', type=float, default=3.0,
+                         help='camera noise stddev, intensity units (default: 3)')
+    tracker.add_argument('--occlusions', type=float, default=1.0,
+                         help='occlusions per second of footage (default: 1)')
+    tracker.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
+    tracker.set_defaults(bench=bench_tracker)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -106,4 +119,12 @@ def bench_forward_model(args: argparse.Namespace) -> int:
         targets = random_targets(table, np.random.default_rng(0), count)[:, None, :]
         seconds = time_call(lambda t=targets: model.rollout(observation, t, steps), 50)
         print(f'rollout of {count:>2} candidates x {steps} steps: {seconds * 1e6:8.1f} us')
+    return 0
+
+
+def bench_tracker(args: argparse.Namespace) -> int:
+    from foosball_sim.table import load_table
+    from foosball_vision.benchmark import print_report
+
+    print_report(load_table(args.table), args.seconds, args.seed, args.noise, args.occlusions)
     return 0

@@ -1,0 +1,40 @@
+# Parameters of the ball tracker (foosball_vision.tracking.BallTracker, run by tracker_node
+# and `foosball bench tracker`), loaded by foosball_vision.tracking.load_vision_config().
+# Missing keys keep the defaults of DetectorConfig and FilterConfig, which these values
+# equal; unknown keys are errors. docs/vision.md explains the method. SI units (metres,
+# seconds) unless a name says px. The ball's size comes from table.yaml, the pixel scale from
+# the camera calibration (camera_calibration.yaml, or the file tracker_node is given).
+
+detector:
+  # Ball colour band in HSV, OpenCV scales: hue 0-180, saturation and value 0-255. A low
+  # hue above the high hue wraps through 0 (a red ball). The defaults take the synthetic
+  # camera's orange ball (hue 16) down to a motion-blurred ball half blended into the green
+  # field (hue ~30), and leave out the anti-aliased edges of the crimson home feet against
+  # the field (hue ~8-20 but saturation ~110). For a white ball: [0, 0, 200] to [180, 50, 255].
+  ball_hsv_low: [5, 150, 120]
+  ball_hsv_high: [32, 255, 255]
+  min_area_ratio: 0.2     # blob area over the expected ball area: lower bound (a ball
+                          # half hidden by a foot still counts) ...
+  max_area_ratio: 3.0     # ... and upper bound (a motion-blurred ball is longer)
+  min_circularity: 0.45   # 4 pi area / perimeter^2 of the blob outline (disc ~0.9,
+                          # 2:1 ellipse ~0.8, thin lines and edges far below)
+  open_kernel_px: 3       # morphological opening of the colour mask (removes 1-2 px wide
+                          # edges and speckle noise); 0 or 1 switches it off
+  coarse_radius_px: 4.0   # whole-image search: the image is reduced until the ball is
+                          # about this many pixels in radius (640x360: by 2, 1280x720: by 4)
+  roi_margin_px: 6        # pixels added around the region of interest searched first
+                          # (the predicted position +- gate_sigma sigmas + a ball diameter)
+  field_margin: 0.01      # m: blobs mapping farther than this outside the field are ignored
+
+filter:
+  # Constant-velocity Kalman filter per axis (foosball_vision.kalman.BallFilter).
+  measurement_stddev: 0.0006     # m: centroid noise of the detector (~0.3 px at 2 mm/px)
+  acceleration_stddev: 6.0       # m/s^2: white-noise acceleration (rolling resistance,
+                                 # slopes ~0.4-0.6, damping, soft touches)
+  gate_sigma: 4.5                # a measurement further than this many sigmas from the
+                                 # prediction is a bounce or kick: the filter restarts on it
+  reinit_velocity_stddev: 3.0    # m/s: velocity uncertainty after a restart
+  max_speed: 15.0                # m/s: velocity guesses above this are discarded
+  coast_time: 0.25               # s a hidden ball is predicted ahead; then held in place
+  lost_time: 1.0                 # s without a detection before the track is dropped
+  max_position_stddev: 1.0       # m: cap of the growing position_stddev of a hidden ball

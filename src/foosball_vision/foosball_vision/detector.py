@@ -1,0 +1,381 @@
+"""Finding things in camera images: the ball (an HSV colour blob) and the field's corners.
+
+Plain numpy and OpenCV, no rclpy. Pixels follow OpenCV (u right, v down, integers at pixel
+centres), as in foosball_sim.camera; docs/vision.md explains the method and every parameter.
+
+Ball: threshold the image in HSV around the ball's colour, open the mask (removes one or two
+pixel wide anti-aliased edges of the feet and the lines), and keep the blob whose area is near
+the expected ball area and whose outline is round enough; its centroid is the detection. A
+search is either in a region of interest around where the ball should be (cheap: a few
+thousand pixels), or over the whole image at a reduced resolution followed by a full
+resolution look in a small window around the coarse hit.
+
+Field corners: the green field's quadrilateral (largest green contour, convex hull,
+approxPolyDP), then every edge refined to a fraction of a pixel from the colour step across
+it, and the corners intersected from the four fitted lines.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+import cv2
+import numpy as np
+
+# --- ball -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Ball detector parameters (`detector:` in config/vision.yaml, docs/vision.md).
+
+    Hues are on OpenCV's 0-180 scale; a low hue above the high hue wraps through 0 (a red
+    ball). The defaults match the synthetic camera's orange ball (BGR (0, 140, 255), hue 16).
+    """
+
+    ball_hsv_low: tuple[int, int, int] = (5, 150, 120)
+    ball_hsv_high: tuple[int, int, int] = (32, 255, 255)
+    min_area_ratio: float = 0.2  # blob area over the expected ball area, lower bound ...
+    max_area_ratio: float = 3.0  # ... and upper bound (a motion-blurred ball is longer)
+    min_circularity: float = 0.45  # 4 pi area / perimeter^2 of the blob's outline (disc: ~0.9)
+    open_kernel_px: int = 3  # morphological opening of the mask; 0 or 1 switches it off
+    coarse_radius_px: float = 4.0  # whole-image search: reduce until the ball is this big
+    roi_margin_px: int = 6  # extra pixels around the region of interest
+    field_margin: float = 0.01  # m: detections farther outside the field are ignored
+
+    def __post_init__(self) -> None:
+        for name in ('ball_hsv_low', 'ball_hsv_high'):
+            value = tuple(getattr(self, name))
+            limits = (180, 255, 255)
+            if len(value) != 3 or not all(
+                isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= top
+                for c, top in zip(value, limits, strict=False)
+            ):
+                raise ValueError(
+                    f'detector {name} must be [hue 0-180, saturation 0-255, value 0-255], '
+                    f'got {getattr(self, name)!r}'
+                )
+            object.__setattr__(self, name, value)
+        for index, channel in ((1, 'saturation'), (2, 'value')):
+            if self.ball_hsv_low[index] > self.ball_hsv_high[index]:
+                raise ValueError(f'detector {channel} range is empty')
+        for name in ('min_area_ratio', 'max_area_ratio', 'min_circularity', 'coarse_radius_px',
+                     'field_margin'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                math.isfinite(value) and value >= 0
+            ):
+                raise ValueError(f'detector {name} must be a number >= 0, got {value!r}')
+            object.__setattr__(self, name, float(value))
+        if not self.min_area_ratio < self.max_area_ratio:
+            raise ValueError('detector min_area_ratio must be below max_area_ratio')
+        for name in ('open_kernel_px', 'roi_margin_px'):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise ValueError(f'detector {name} must be an integer >= 0, got {value!r}')
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any] | None) -> DetectorConfig:
+        values = dict(raw or {})
+        unknown = sorted(set(values) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f'unknown detector parameters: {unknown}')
+        for name in ('ball_hsv_low', 'ball_hsv_high'):
+            if isinstance(values.get(name), Sequence):
+                values[name] = tuple(values[name])
+        return cls(**values)
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """A ball blob: centroid (u, v) in full-image pixels, its area (pixels, at full
+    resolution) and the circularity of its outline."""
+
+    u: float
+    v: float
+    area: float
+    circularity: float
+
+
+class BallDetector:
+    """Finds the ball blob in BGR images of one size.
+
+    `ball_radius_px` is the ball's expected radius in the image (from the calibration); it
+    sets the area bounds, the reduction of the whole-image search and the refinement window.
+    """
+
+    def __init__(self, config: DetectorConfig | None, ball_radius_px: float) -> None:
+        self.config = config if config is not None else DetectorConfig()
+        if not ball_radius_px > 0:
+            raise ValueError(f'ball radius must be positive, got {ball_radius_px!r} px')
+        cfg = self.config
+        self.radius_px = float(ball_radius_px)
+        self._low = np.array(cfg.ball_hsv_low, np.uint8)
+        self._high = np.array(cfg.ball_hsv_high, np.uint8)
+        self._wraps = cfg.ball_hsv_low[0] > cfg.ball_hsv_high[0]
+        if self._wraps:  # hue from low to 180, and from 0 to high
+            self._ranges = (
+                (self._low, np.array((180, *cfg.ball_hsv_high[1:]), np.uint8)),
+                (np.array((0, *cfg.ball_hsv_low[1:]), np.uint8), self._high),
+            )
+        self._kernel = (
+            cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (cfg.open_kernel_px,) * 2)
+            if cfg.open_kernel_px > 1 else None
+        )
+        self.coarse_factor = max(1, int(self.radius_px // max(cfg.coarse_radius_px, 1.0)))
+        area = math.pi * self.radius_px**2
+        self._min_area = cfg.min_area_ratio * area
+        self._max_area = cfg.max_area_ratio * area
+        # A window around a coarse hit, at full resolution: the ball and its smear.
+        self._refine_half = (math.ceil(2.5 * self.radius_px) + self.coarse_factor
+                             + cfg.roi_margin_px)
+
+    # --- public ---------------------------------------------------------------------------
+
+    def mask(self, image: np.ndarray) -> np.ndarray:
+        """The opened ball-colour mask of a BGR image (uint8, 255 where ball-coloured)."""
+        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        if self._wraps:
+            (low_a, high_a), (low_b, high_b) = self._ranges
+            mask = cv2.inRange(hsv, low_a, high_a) | cv2.inRange(hsv, low_b, high_b)
+        else:
+            mask = cv2.inRange(hsv, self._low, self._high)
+        if self._kernel is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._kernel)
+        return mask
+
+    def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
+                  near: tuple[float, float] | None = None) -> Detection | None:
+        """The ball inside roi = (u0, v0, u1, v1) (half-open, clipped to the image), or None.
+        Among several blobs the one nearest `near` (pixels) wins, else the best sized."""
+        height, width = frame.shape[:2]
+        u0, v0, u1, v1 = roi
+        u0, v0 = max(0, int(u0)), max(0, int(v0))
+        u1, v1 = min(width, int(u1)), min(height, int(v1))
+        if u1 - u0 < 3 or v1 - v0 < 3:
+            return None
+        return self._best(self.mask(frame[v0:v1, u0:u1]), 1, u0, v0, near)
+
+    def detect(self, frame: np.ndarray) -> Detection | None:
+        """Search the whole image: at reduced resolution, then refined at full resolution."""
+        factor = self.coarse_factor
+        if factor == 1:
+            return self._best(self.mask(frame), 1, 0, 0, None)
+        height, width = frame.shape[:2]
+        small = cv2.resize(frame, (width // factor, height // factor),
+                           interpolation=cv2.INTER_NEAREST)
+        coarse = self._best(self.mask(small), factor, 0, 0, None, coarse=True)
+        if coarse is None:
+            return None
+        half = self._refine_half
+        u, v = round(coarse.u), round(coarse.v)
+        return self.detect_in(frame, (u - half, v - half, u + half + 1, v + half + 1),
+                              (coarse.u, coarse.v))
+
+    # --- blobs ----------------------------------------------------------------------------
+
+    def _best(self, mask: np.ndarray, scale: int, u0: int, v0: int,
+              near: tuple[float, float] | None, coarse: bool = False) -> Detection | None:
+        """The best ball-like blob of a mask whose pixel (0, 0) is image pixel (u0, v0) and
+        whose pixels are `scale` image pixels wide."""
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return None
+        best, best_score = None, math.inf
+        area_scale = scale * scale
+        # Outline polygons through the boundary pixels' centres enclose about half a pixel
+        # less all round than the blob covers; compare areas on the covered size.
+        min_area = self._min_area / area_scale
+        max_area = self._max_area / area_scale
+        if coarse:  # nearest-neighbour reduction: sizes are rough
+            min_area *= 0.5
+            max_area *= 1.5
+        expected = math.pi * (self.radius_px / scale) ** 2
+        for contour in contours:
+            if len(contour) < 4:
+                continue
+            moments = cv2.moments(contour)
+            polygon = moments['m00']
+            perimeter = cv2.arcLength(contour, True)
+            if polygon <= 0 or perimeter <= 0:
+                continue
+            covered = polygon + 0.5 * perimeter + math.pi / 4
+            if not min_area <= covered <= max_area:
+                continue
+            # Circularity of the covered shape: the outline grown by half a pixel.
+            circularity = 4 * math.pi * covered / (perimeter + math.pi) ** 2
+            if circularity < self.config.min_circularity:
+                continue
+            cu = moments['m10'] / polygon
+            cv = moments['m01'] / polygon
+            u = u0 + cu * scale + (scale - 1) / 2
+            v = v0 + cv * scale + (scale - 1) / 2
+            if near is not None:
+                score = (u - near[0]) ** 2 + (v - near[1]) ** 2
+            else:
+                score = abs(math.log(covered / expected))
+            if score < best_score:
+                best_score = score
+                best = Detection(u, v, covered * area_scale, circularity)
+        return best
+
+
+# --- field corners --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FieldColour:
+    """HSV band of the field (the synthetic camera's green: hue 60)."""
+
+    hsv_low: tuple[int, int, int] = (40, 60, 40)
+    hsv_high: tuple[int, int, int] = (85, 255, 255)
+
+
+# The synthetic camera fills the field with OpenCV's anti-aliased polygon fill, which draws it
+# 0.6 to 1.0 px (0.77 px on average) larger all round than its calibration says; the ball
+# (an anti-aliased circle) is drawn centred where the calibration puts it.
+SYNTHETIC_EDGE_OFFSET_PX = 0.77
+
+
+class FieldNotFoundError(ValueError):
+    """No field quadrilateral in the image."""
+
+
+def find_field_quadrilateral(image: np.ndarray, colour: FieldColour | None = None) -> np.ndarray:
+    """(4, 2) rough pixels of the field's corners (to about a pixel), in calibration order
+    (0,0), (L,0), (L,W), (0,W), assuming the synthetic camera's orientation: the home goal
+    end on the left of the image, table y up the image."""
+    colour = colour or FieldColour()
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+    mask = cv2.inRange(hsv, np.array(colour.hsv_low, np.uint8),
+                       np.array(colour.hsv_high, np.uint8))
+    # Close the gaps of the one-pixel lines and rods across the field, and the feet.
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (7, 7))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        raise FieldNotFoundError('no field-coloured region in the image')
+    contour = max(contours, key=cv2.contourArea)
+    image_area = image.shape[0] * image.shape[1]
+    if cv2.contourArea(contour) < 0.05 * image_area:
+        raise FieldNotFoundError(
+            'the largest field-coloured region covers under 5 % of the image')
+    hull = cv2.convexHull(contour)
+    perimeter = cv2.arcLength(hull, True)
+    quad = None
+    for fraction in (0.01, 0.02, 0.03, 0.05, 0.08):
+        approx = cv2.approxPolyDP(hull, fraction * perimeter, True)
+        if len(approx) == 4:
+            quad = approx.reshape(4, 2).astype(float)
+            break
+    if quad is None:
+        raise FieldNotFoundError('the field region is not a quadrilateral')
+    return order_corners(quad)
+
+
+def order_corners(points: Any) -> np.ndarray:
+    """Four pixels in calibration order: (0,0) bottom-left, (L,0) bottom-right, (L,W)
+    top-right, (0,W) top-left of the image (home goal end on the left)."""
+    points = np.asarray(points, dtype=float).reshape(4, 2)
+    by_u = points[np.argsort(points[:, 0], kind='stable')]
+    left, right = by_u[:2], by_u[2:]
+    bottom_left, top_left = left[np.argsort(-left[:, 1], kind='stable')]
+    bottom_right, top_right = right[np.argsort(-right[:, 1], kind='stable')]
+    return np.array([bottom_left, bottom_right, top_right, top_left])
+
+
+def refine_field_corners(image: np.ndarray, corners: Any, edge_offset_px: float = 0.0,
+                         search_px: float = 6.0) -> np.ndarray:
+    """Corners to a fraction of a pixel: along each edge of the rough quadrilateral, find the
+    half-way point of the colour step across it (field greenness G - (R + B) / 2 against the
+    wall), fit a line through those points (dropping outliers: rods, feet, goal mouths),
+    move it `edge_offset_px` into the field (for a picture whose field is drawn larger than
+    it is, as the synthetic camera's: SYNTHETIC_EDGE_OFFSET_PX) and intersect neighbouring
+    edges. Raises FieldNotFoundError when an edge has no clear step."""
+    corners = np.asarray(corners, dtype=float).reshape(4, 2)
+    bgr = image.astype(np.float32)
+    greenness = bgr[:, :, 1] - 0.5 * (bgr[:, :, 0] + bgr[:, :, 2])
+    centre = corners.mean(axis=0)
+    lines = []
+    for index in range(4):
+        a, b = corners[index], corners[(index + 1) % 4]
+        point, unit, outward = _fit_edge(greenness, a, b, centre, search_px)
+        lines.append((point - edge_offset_px * outward, unit))
+    refined = []
+    for index in range(4):
+        point = _intersect(lines[index - 1], lines[index])
+        if point is None:
+            raise FieldNotFoundError('two field edges are parallel')
+        refined.append(point)
+    refined = np.array(refined)
+    if np.abs(refined - corners).max() > 2 * search_px:
+        raise FieldNotFoundError('refined field corners moved too far from the rough ones')
+    return refined
+
+
+def _fit_edge(greenness: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
+              search_px: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(point, unit direction, outward unit normal) of the field edge near the segment a-b."""
+    direction = (b - a) / np.linalg.norm(b - a)
+    normal = np.array((-direction[1], direction[0]))
+    if np.dot(normal, (a + b) / 2 - centre) < 0:
+        normal = -normal  # pointing out of the field
+    length = float(np.linalg.norm(b - a))
+    along = np.arange(0.08 * length, 0.92 * length, 1.0)
+    across = np.arange(-search_px, search_px + 1e-9, 0.25)
+    points = a + along[:, None, None] * direction + across[None, :, None] * normal
+    map_x = points[:, :, 0].astype(np.float32)
+    map_y = points[:, :, 1].astype(np.float32)
+    profiles = cv2.remap(greenness, map_x, map_y, cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+    inside = np.median(profiles[:, :8], axis=1)
+    outside = np.median(profiles[:, -8:], axis=1)
+    contrast = inside - outside
+    edges = []
+    for row in np.nonzero(contrast > 20.0)[0]:
+        level = 0.5 * (inside[row] + outside[row])
+        profile = profiles[row]
+        below = np.nonzero(profile < level)[0]
+        if len(below) == 0 or below[0] == 0:
+            continue
+        k = below[0]  # first sample outside the level, walking out of the field
+        p0, p1 = profile[k - 1], profile[k]
+        offset = across[k - 1] + (p0 - level) / (p0 - p1) * (across[k] - across[k - 1])
+        edges.append(a + along[row] * direction + offset * normal)
+    if len(edges) < 10:
+        raise FieldNotFoundError('a field edge shows no clear colour step')
+    edges = np.array(edges)
+    keep = np.ones(len(edges), bool)
+    for _ in range(3):  # fit, drop points far off the line, refit
+        point, unit = _line_through(edges[keep])
+        residual = np.abs((edges - point) @ np.array((-unit[1], unit[0])))
+        threshold = max(0.3, 3.0 * np.median(residual[keep]))
+        keep = residual <= threshold
+        if keep.sum() < 10:
+            raise FieldNotFoundError('a field edge is not straight')
+    return (*_line_through(edges[keep]), normal)
+
+
+def _line_through(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    centre = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
+    return centre, vt[0]
+
+
+def _intersect(first: tuple[np.ndarray, np.ndarray],
+               second: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
+    (p, r), (q, s) = first, second
+    cross = r[0] * s[1] - r[1] * s[0]
+    if abs(cross) < 1e-9:
+        return None
+    t = ((q[0] - p[0]) * s[1] - (q[1] - p[1]) * s[0]) / cross
+    return p + t * r
+
+
+def detect_field_corners(image: np.ndarray, colour: FieldColour | None = None,
+                         edge_offset_px: float = 0.0) -> np.ndarray:
+    """(4, 2) sub-pixel field corners in calibration order, found automatically."""
+    return refine_field_corners(image, find_field_quadrilateral(image, colour), edge_offset_px)

@@ -1,0 +1,222 @@
+"""The ball tracker's pipeline: detector, calibration and filter, one frame at a time.
+
+No rclpy: tracker_node wraps a BallTracker, the benchmark and the tests drive it directly.
+Per frame (`BallTracker.process(frame, stamp)`):
+
+1. predict the filter to the frame's capture time;
+2. look for the ball in a region of interest around the predicted pixel (sized by the
+   prediction's uncertainty), and over the whole image (at reduced resolution) when it is not
+   there or there is no track;
+3. map the blob's centroid to the table frame with the calibration's homography; blobs
+   off the field are ignored;
+4. update the filter with it, or count a miss; the result is the filtered state, `visible`
+   when this frame had a detection, with the filter's growing position uncertainty when not.
+
+docs/vision.md describes the parameters (config/vision.yaml).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from foosball_sim.camera import CALIBRATION_FILE, Calibration
+from foosball_sim.table import Table, config_dir, load_table
+from foosball_vision.detector import BallDetector, Detection, DetectorConfig
+from foosball_vision.kalman import BallFilter, FilterConfig
+
+VISION_CONFIG_FILE = 'vision.yaml'
+
+
+# --- configuration --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    """config/vision.yaml: `detector:` and `filter:` sections."""
+
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    filter: FilterConfig = field(default_factory=FilterConfig)
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any] | None) -> VisionConfig:
+        values = dict(raw or {})
+        unknown = sorted(set(values) - {'detector', 'filter'})
+        if unknown:
+            raise ValueError(f'unknown vision sections: {unknown} (expected detector, filter)')
+        return cls(DetectorConfig.from_dict(values.get('detector')),
+                   FilterConfig.from_dict(values.get('filter')))
+
+
+def load_vision_config(path: str | Path | None = None) -> VisionConfig:
+    """Tracker parameters (default: config/vision.yaml; missing keys keep the defaults)."""
+    path = Path(path) if path is not None else config_dir() / VISION_CONFIG_FILE
+    with open(path) as stream:
+        raw = yaml.safe_load(stream)
+    if raw is not None and not isinstance(raw, Mapping):
+        raise ValueError(f'{path}: expected a mapping with detector and filter sections')
+    try:
+        return VisionConfig.from_dict(raw)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'{path}: {error}') from error
+
+
+def load_calibration(path: str | Path | None = None) -> Calibration:
+    """A calibration file (default: config/camera_calibration.yaml, the synthetic camera's)."""
+    return Calibration.load_yaml(Path(path) if path else config_dir() / CALIBRATION_FILE)
+
+
+# --- calibration helpers --------------------------------------------------------------------
+
+
+def scale_calibration(calibration: Calibration, width: int, height: int) -> Calibration:
+    """The same camera at another resolution (a sensor mode that scales the whole picture):
+    pixel centres map as u' = (u + 0.5) * sx - 0.5."""
+    if (width, height) == (calibration.width, calibration.height):
+        return calibration
+    sx, sy = width / calibration.width, height / calibration.height
+    scale = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+    return Calibration(scale @ calibration.homography, width, height, calibration.field_size)
+
+
+def pixels_per_metre(calibration: Calibration, point: tuple[float, float]) -> float:
+    """Local image scale at a table point: square root of the homography's Jacobian
+    determinant there."""
+    x, y = point
+    step = 0.01
+    pixels = calibration.table_to_pixel(np.array([(x, y), (x + step, y), (x, y + step)]))
+    du, dv = pixels[1] - pixels[0], pixels[2] - pixels[0]
+    return math.sqrt(abs(du[0] * dv[1] - du[1] * dv[0])) / step
+
+
+# --- the tracker ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class TrackResult:
+    """One frame's estimate, table frame, SI units. `visible` is true when the ball was
+    detected in this frame; otherwise the position is the filter's prediction and
+    position_stddev (per axis, metres) grows with the time hidden."""
+
+    stamp: float
+    x: float
+    y: float
+    vx: float
+    vy: float
+    visible: bool
+    position_stddev: float
+    detection: Detection | None = None  # the blob, in pixels
+    measured: tuple[float, float] | None = None  # the blob's table-frame position
+    search: str = 'none'  # where the ball was found: 'roi', 'full' or 'none'
+    reinitialised: bool = False  # the filter restarted on this frame (bounce, kick, new track)
+
+
+class BallTracker:
+    """Detector + calibration + filter for images of one camera.
+
+    `calibration` maps table metres to this camera's pixels; images of another size are
+    handled through `scale_calibration` by the caller (tracker_node does). The table gives
+    the ball's size and the field bounds.
+    """
+
+    def __init__(self, calibration: Calibration, config: VisionConfig | None = None,
+                 table: Table | None = None) -> None:
+        self.config = config if config is not None else VisionConfig()
+        self.table = table if table is not None else load_table()
+        self.calibration = calibration
+        field_spec = self.table.field
+        centre = field_spec.centre
+        self.px_per_m = pixels_per_metre(calibration, centre)
+        self.ball_radius_px = self.table.ball.radius * self.px_per_m
+        self.detector = BallDetector(self.config.detector, self.ball_radius_px)
+        self.filter = BallFilter(self.config.filter,
+                                 bounds=(0.0, field_spec.length, 0.0, field_spec.width))
+        margin = self.config.detector.field_margin
+        self._field = (-margin, field_spec.length + margin, -margin, field_spec.width + margin)
+        self._centre = centre
+        self._h = calibration.homography.tolist()
+        inverse = np.linalg.inv(calibration.homography)
+        self._inv = (inverse / inverse[2, 2]).tolist()
+        self._gate = self.config.filter.gate_sigma
+        self._roi_base = 2.0 * self.ball_radius_px + self.config.detector.roi_margin_px
+        self._roi_max = max(calibration.width, calibration.height) / 4
+        self.last: TrackResult | None = None
+
+    @property
+    def width(self) -> int:
+        return self.calibration.width
+
+    @property
+    def height(self) -> int:
+        return self.calibration.height
+
+    def reset(self) -> None:
+        """Forget the ball (a new game, a camera that was reopened)."""
+        self.filter.reset()
+        self.last = None
+
+    def to_pixel(self, x: float, y: float) -> tuple[float, float]:
+        h = self._h
+        w = h[2][0] * x + h[2][1] * y + h[2][2]
+        return ((h[0][0] * x + h[0][1] * y + h[0][2]) / w,
+                (h[1][0] * x + h[1][1] * y + h[1][2]) / w)
+
+    def to_table(self, u: float, v: float) -> tuple[float, float]:
+        h = self._inv
+        w = h[2][0] * u + h[2][1] * v + h[2][2]
+        return ((h[0][0] * u + h[0][1] * v + h[0][2]) / w,
+                (h[1][0] * u + h[1][1] * v + h[1][2]) / w)
+
+    def process(self, frame: np.ndarray, stamp: float) -> TrackResult:
+        """Track the ball in one BGR frame captured at `stamp` seconds. A frame not newer
+        than the last one (a republished image) returns the last result unchanged."""
+        if self.last is not None and stamp <= self.last.stamp:
+            return self.last
+        kalman = self.filter
+        kalman.predict(stamp)
+        found, search = None, 'none'
+        if kalman.initialised and kalman.t == stamp:
+            u, v = self.to_pixel(kalman.x, kalman.y)
+            half = self._roi_base + self._gate * kalman.innovation_stddev * self.px_per_m
+            if half <= self._roi_max and math.isfinite(u) and math.isfinite(v):
+                roi = (math.floor(u - half), math.floor(v - half),
+                       math.ceil(u + half) + 1, math.ceil(v + half) + 1)
+                found = self._locate(self.detector.detect_in(frame, roi, (u, v)))
+                search = 'roi'
+        if found is None:
+            found = self._locate(self.detector.detect(frame))
+            search = 'full'
+        detection = measured = None
+        if found is not None:
+            detection, measured = found
+            kalman.update(*measured, t=stamp)
+        else:
+            search = 'none'
+            kalman.miss()
+        if kalman.initialised:
+            result = TrackResult(stamp, kalman.x, kalman.y, kalman.vx, kalman.vy,
+                                 detection is not None, kalman.position_stddev, detection,
+                                 measured, search, kalman.reinitialised)
+        else:  # no track: nothing known beyond "on the table"
+            x, y = self._centre if self.last is None else (self.last.x, self.last.y)
+            result = TrackResult(stamp, x, y, 0.0, 0.0, False,
+                                 self.config.filter.max_position_stddev)
+        self.last = result
+        return result
+
+    def _locate(self, detection: Detection | None
+                ) -> tuple[Detection, tuple[float, float]] | None:
+        """The detection and its table-frame position, or None when it lies off the field."""
+        if detection is None:
+            return None
+        x, y = self.to_table(detection.u, detection.v)
+        x_min, x_max, y_min, y_max = self._field
+        if x_min <= x <= x_max and y_min <= y <= y_max:
+            return detection, (x, y)
+        return None

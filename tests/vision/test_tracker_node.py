@@ -1,0 +1,174 @@
+"""tracker_node over ROS: fed by sim_node's synthetic camera, its /ball follows /ball/truth;
+fed by camera_node playing recorded footage, it finds the ball where it was filmed."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import rclpy
+from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from vision_support import camera, lift_all_rods, spin_until
+
+from foosball_interfaces.msg import BallState
+from foosball_sim.physics import TablePhysics
+from foosball_sim.table import load_table
+
+pytestmark = pytest.mark.ros
+
+ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture
+def test_node(ros_domain):
+    rclpy.init(domain_id=ros_domain)
+    node = rclpy.create_node('tracker_node_test')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def stamp_key(msg) -> int:
+    """Nanoseconds of a message's (or a header's) stamp."""
+    stamp = msg.stamp if hasattr(msg, 'stamp') else msg.header.stamp
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+@pytest.fixture
+def sim_pipeline(ros_node):
+    """sim_node (realtime, synthetic camera on) and tracker_node, as the sim pipeline runs
+    them; returns both processes."""
+
+    def start(**sim_parameters):
+        sim = ros_node('foosball_sim', 'sim_node', mode='realtime', camera_enabled=True,
+                       **sim_parameters)
+        tracker = ros_node('foosball_vision', 'tracker_node', stats_period=2.0)
+        return sim, tracker
+
+    return start
+
+
+def test_ball_from_the_synthetic_camera_follows_the_truth(test_node, sim_pipeline):
+    truth: dict[int, BallState] = {}
+    measured: list[BallState] = []
+    test_node.create_subscription(BallState, '/ball/truth',
+                                  lambda m: truth.__setitem__(stamp_key(m), m), ALL)
+    test_node.create_subscription(BallState, '/ball', measured.append, ALL)
+    sim, tracker = sim_pipeline(seed=3, time_limit=120.0)
+    processes = (sim, tracker)
+    # Both subscriptions matched (discovery may take a while), then 300 estimates.
+    spin_until(test_node, lambda: len(measured) >= 5 and len(truth) >= 5, timeout=60,
+               processes=processes)
+    start = len(measured)
+    spin_until(test_node, lambda: len(measured) >= start + 300, timeout=60,
+               processes=processes)
+    pairs = [(m, truth[stamp_key(m)]) for m in measured[start:] if stamp_key(m) in truth]
+    assert len(pairs) >= 200  # /ball carries the image (= truth) stamps
+    seen = [(m, t) for m, t in pairs if m.visible]
+    assert len(seen) >= 0.95 * len(pairs)
+    errors = np.array([np.hypot(m.x - t.x, m.y - t.y) for m, t in seen])
+    assert np.median(errors) < 0.003
+    assert np.percentile(errors, 95) < 0.010
+    speed_errors = np.array([np.hypot(m.vx - t.vx, m.vy - t.vy) for m, t in seen])
+    assert np.median(speed_errors) < 0.2
+    assert all(m.header.frame_id == 'table' for m, _ in pairs)
+    tracker.terminate()
+    output = tracker.communicate(timeout=10)[0]
+    assert 'processing p50' in output
+
+
+def test_recorded_footage_through_camera_node(test_node, ros_node, tmp_path):
+    table = load_table()
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    physics.set_ball(0.42, 0.23)
+    video = tmp_path / 'footage.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 120.0, (640, 360))
+    for _ in range(60):
+        writer.write(cam.capture(physics))
+    writer.release()
+    balls: list[BallState] = []
+    test_node.create_subscription(BallState, '/ball', balls.append, ALL)
+    player = ros_node('foosball_vision', 'camera_node', video_file=str(video))
+    tracker = ros_node('foosball_vision', 'tracker_node')
+    spin_until(test_node, lambda: sum(b.visible for b in balls) >= 30, timeout=60,
+               processes=(player, tracker))
+    seen = [b for b in balls if b.visible]
+    errors = [np.hypot(b.x - 0.42, b.y - 0.23) for b in seen]
+    assert max(errors) < 0.002  # JPEG compressed, still within a pixel
+    stamps = [stamp_key(b) for b in seen]
+    assert stamps == sorted(stamps)
+
+
+def test_images_are_read_newest_first_and_any_encoding_is_converted():
+    from rclpy.qos import QoSReliabilityPolicy as Reliability
+    from sensor_msgs.msg import Image
+
+    from foosball_vision.tracker_node import IMAGE_QOS, image_to_bgr
+
+    assert IMAGE_QOS.depth == 1 and IMAGE_QOS.reliability == Reliability.BEST_EFFORT
+    bgr = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3)
+    padded = np.zeros((2, 12), np.uint8)
+    padded[:, :9] = bgr.reshape(2, 9)
+    msg = Image(height=2, width=3, encoding='bgr8', step=12, data=padded.tobytes())
+    np.testing.assert_array_equal(image_to_bgr(msg), bgr)
+    msg = Image(height=2, width=3, encoding='rgb8', step=9, data=bgr[:, :, ::-1].tobytes())
+    np.testing.assert_array_equal(image_to_bgr(msg), bgr)
+    grey = np.array([[1, 2, 3], [4, 5, 6]], np.uint8)
+    msg = Image(height=2, width=3, encoding='mono8', step=3, data=grey.tobytes())
+    np.testing.assert_array_equal(image_to_bgr(msg), np.repeat(grey[:, :, None], 3, axis=2))
+    assert image_to_bgr(Image(height=1, width=1, encoding='yuv422', step=2,
+                              data=b'ab')) is None
+
+
+def test_a_burst_of_images_leaves_no_lag(test_node, ros_node):
+    """Images published faster than they are processed: the newest is tracked at once (best
+    effort may lose any image of a burst, so the last one is sent again until it is seen),
+    and there is at most one estimate per image."""
+    import time
+
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    from foosball_sim.messages import stamp_from_seconds
+
+    table = load_table()
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    balls: list[BallState] = []
+    test_node.create_subscription(BallState, '/ball', balls.append, ALL)
+    publisher = test_node.create_publisher(Image, '/camera/image_raw', qos_profile_sensor_data)
+    tracker = ros_node('foosball_vision', 'tracker_node')
+
+    def image(k: int) -> Image:
+        physics.set_ball(0.2 + 0.004 * k, 0.3)
+        msg = Image(height=360, width=640, encoding='bgr8', step=1920,
+                    data=cam.capture(physics).tobytes())
+        msg.header.stamp = stamp_from_seconds(100.0 + k / 120)
+        return msg
+
+    frames = [image(k) for k in range(200)]
+    k = 0
+    while not balls:  # until the tracker is up and matched
+        assert tracker.poll() is None and k < 600, 'no /ball from tracker_node'
+        publisher.publish(frames[k % 10])
+        k += 1
+        rclpy.spin_once(test_node, timeout_sec=0.1)
+    balls.clear()
+    for msg in frames[10:]:
+        publisher.publish(msg)
+    last = stamp_key(frames[-1].header)
+    sent = time.monotonic()
+    while not balls or stamp_key(balls[-1]) != last:
+        assert time.monotonic() - sent < 15.0, (
+            'the newest image was not tracked; last estimates for frames',
+            [round((stamp_key(b) * 1e-9 - 100.0) * 120) for b in balls[-5:]])
+        rclpy.spin_once(test_node, timeout_sec=0.05)
+        if not balls or stamp_key(balls[-1]) != last:
+            publisher.publish(frames[-1])
+    stamps = [stamp_key(ball) for ball in balls]
+    assert stamps == sorted(stamps)  # oldest first, each image once: no queue replayed
+    assert len(set(stamps)) <= 190
+    assert abs(balls[-1].x - (0.2 + 0.004 * 199)) < 0.002 and balls[-1].visible

@@ -1,0 +1,175 @@
+"""Table calibration: round trips table -> pixel -> table, the corner detection of
+`foosball calibrate` on synthetic frames, and the command itself."""
+
+from __future__ import annotations
+
+import argparse
+
+import cv2
+import numpy as np
+import pytest
+from vision_support import camera, field_grid, lift_all_rods
+
+from foosball_sim.camera import Calibration, field_corners, orthographic_calibration
+from foosball_sim.physics import TablePhysics
+from foosball_sim.table import Table, load_table
+from foosball_vision import calibrate
+from foosball_vision.detector import (
+    SYNTHETIC_EDGE_OFFSET_PX,
+    FieldNotFoundError,
+    detect_field_corners,
+    find_field_quadrilateral,
+    order_corners,
+)
+from foosball_vision.tracking import load_calibration, scale_calibration
+
+MM = 1e-3
+
+
+@pytest.fixture(scope='module')
+def table() -> Table:
+    return load_table()
+
+
+def round_trip_error(table: Table, to_pixel: Calibration, to_table: Calibration) -> np.ndarray:
+    """Metres between field points and their image through one calibration mapped back to
+    the table through another."""
+    points = field_grid(table, 25, 15)
+    return np.linalg.norm(to_table.pixel_to_table(to_pixel.table_to_pixel(points)) - points,
+                          axis=1)
+
+
+def calibration_from_frame(table: Table, frame: np.ndarray, offset: float) -> Calibration:
+    corners = detect_field_corners(frame, edge_offset_px=offset)
+    height, width = frame.shape[:2]
+    return Calibration.from_correspondences(field_corners(table), corners, width, height,
+                                            (table.field.length, table.field.width))
+
+
+def test_configured_calibration_round_trip(table):
+    calibration = load_calibration()  # config/camera_calibration.yaml
+    assert round_trip_error(table, calibration, calibration).max() < 1e-9
+    assert round_trip_error(table, calibration, camera(table).calibration).max() < 1e-9
+
+
+@pytest.mark.parametrize(('width', 'height', 'margin', 'noise'), [
+    (640, 360, 12, 0.0), (640, 360, 12, 4.0), (640, 360, 17, 2.0), (1280, 720, 24, 3.0),
+    (800, 600, 20, 0.0)])
+def test_detected_corners_give_the_synthetic_cameras_calibration(table, width, height, margin,
+                                                                 noise):
+    cam = camera(table, width, height, noise=noise, margin_px=margin, seed=5)
+    physics = TablePhysics(table)  # feet down, ball at the centre
+    detected = calibration_from_frame(table, cam.capture(physics), SYNTHETIC_EDGE_OFFSET_PX)
+    assert round_trip_error(table, detected, detected).max() < 1e-9
+    assert round_trip_error(table, cam.calibration, detected).max() < 1 * MM
+    np.testing.assert_allclose(detected.field_corners_px, cam.calibration.field_corners_px,
+                               atol=0.35)
+
+
+def test_detection_on_a_tilted_view(table):
+    """A camera that is not straight above the table: the synthetic frame warped by a
+    perspective homography (corners moved by up to 15 px)."""
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    frame = cam.capture(physics)
+    source = cam.calibration.field_corners_px.astype(np.float32)
+    target = source + np.array([(9, -4), (-15, 6), (-6, 12), (12, 3)], np.float32)
+    warp = cv2.getPerspectiveTransform(source, target)
+    tilted = cv2.warpPerspective(frame, warp, (640, 360), flags=cv2.INTER_LINEAR,
+                                 borderMode=cv2.BORDER_REPLICATE)
+    truth = Calibration(warp @ cam.calibration.homography, 640, 360, (1.2, 0.68))
+    detected = calibration_from_frame(table, tilted, SYNTHETIC_EDGE_OFFSET_PX)
+    assert round_trip_error(table, truth, detected).max() < 1 * MM
+
+
+def test_rough_quadrilateral_and_corner_order(table):
+    cam = camera(table)
+    rough = find_field_quadrilateral(cam.capture(TablePhysics(table)))
+    np.testing.assert_allclose(rough, cam.calibration.field_corners_px, atol=1.5)
+    shuffled = rough[[2, 0, 3, 1]]
+    np.testing.assert_array_equal(order_corners(shuffled), rough)
+
+
+def test_no_field_is_an_error():
+    grey = np.full((360, 640, 3), 90, np.uint8)
+    with pytest.raises(FieldNotFoundError):
+        detect_field_corners(grey)
+
+
+def test_scaled_calibration_is_the_same_camera_at_another_size(table):
+    small = orthographic_calibration(table, 640, 360, 12)
+    large = orthographic_calibration(table, 1280, 720, 24)
+    np.testing.assert_allclose(scale_calibration(small, 1280, 720).homography,
+                               large.homography, atol=1e-9)
+    assert scale_calibration(small, 640, 360) is small
+
+
+# --- foosball calibrate -----------------------------------------------------------------------
+
+
+def run_calibrate(*argv: str) -> int:
+    parser = argparse.ArgumentParser()
+    calibrate.add_arguments(parser)
+    return calibrate.run(parser.parse_args(list(argv)))
+
+
+def test_calibrate_synthetic_writes_the_camera_calibration(table, tmp_path, capsys):
+    output = tmp_path / 'calibration.yaml'
+    assert run_calibrate('--synthetic', '-o', str(output)) == 0
+    assert 'wrote' in capsys.readouterr().out
+    written = Calibration.load_yaml(output)
+    assert (written.width, written.height) == (640, 360)
+    assert round_trip_error(table, camera(table).calibration, written).max() < 1 * MM
+    assert 'foosball calibrate' in output.read_text().splitlines()[0]
+
+
+def test_calibrate_an_image_file(table, tmp_path):
+    cam = camera(table, noise=3.0)
+    image = tmp_path / 'table.png'
+    cv2.imwrite(str(image), cam.capture(TablePhysics(table)))
+    truth = cam.calibration
+
+    detected = tmp_path / 'detected.yaml'
+    assert run_calibrate(str(image), '--edge-offset', str(SYNTHETIC_EDGE_OFFSET_PX),
+                         '-o', str(detected), '--debug-image', str(tmp_path / 'debug.png')) == 0
+    assert round_trip_error(table, truth, Calibration.load_yaml(detected)).max() < 1 * MM
+    assert cv2.imread(str(tmp_path / 'debug.png')) is not None
+
+    given = tmp_path / 'given.yaml'
+    corners = [f'{u},{v}' for u, v in truth.field_corners_px]
+    assert run_calibrate(str(image), '--corners', *corners, '-o', str(given)) == 0
+    assert round_trip_error(table, truth, Calibration.load_yaml(given)).max() < 1e-6
+
+    refined = tmp_path / 'refined.yaml'
+    shifted = truth.field_corners_px + np.array((1.0, -1.0))
+    rough = [f'{round(u)},{round(v)}' for u, v in shifted]
+    assert run_calibrate(str(image), '--corners', *rough, '--refine', '--edge-offset',
+                         str(SYNTHETIC_EDGE_OFFSET_PX), '-o', str(refined)) == 0
+    assert round_trip_error(table, truth, Calibration.load_yaml(refined)).max() < 1 * MM
+
+
+def test_calibrate_reports_bad_input(tmp_path, capsys):
+    output = tmp_path / 'never.yaml'
+    assert run_calibrate(str(tmp_path / 'missing.png'), '-o', str(output)) == 2
+    assert 'cannot read' in capsys.readouterr().err
+    blank = tmp_path / 'blank.png'
+    cv2.imwrite(str(blank), np.full((360, 640, 3), 90, np.uint8))
+    assert run_calibrate(str(blank), '-o', str(output)) == 2
+    assert '--corners' in capsys.readouterr().err
+    assert run_calibrate(str(blank), '--corners', '1,2', '3,4', '5', '7,8', '-o',
+                         str(output)) == 2
+    assert 'U,V' in capsys.readouterr().err
+    assert run_calibrate('-o', str(output)) == 2
+    assert not output.exists()
+
+
+def test_calibrate_and_bench_tracker_are_foosball_commands():
+    from foosball_bringup import bench
+    from foosball_bringup.cli import COMMANDS
+
+    assert COMMANDS['calibrate'][0] == 'foosball_vision.calibrate'
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    args = parser.parse_args(['tracker', '--seconds', '2'])
+    assert args.bench is bench.bench_tracker and args.seconds == 2.0

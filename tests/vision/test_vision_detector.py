@@ -1,0 +1,146 @@
+"""The ball detector on rendered frames: many positions and speeds, clean and noisy, small and
+large images; nothing found where there is no ball; a configurable colour."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from vision_support import camera, field_grid, lift_all_rods
+
+from foosball_sim.physics import TablePhysics
+from foosball_sim.table import Table, Team, load_table
+from foosball_vision.detector import BallDetector, DetectorConfig
+from foosball_vision.tracking import pixels_per_metre
+
+
+@pytest.fixture(scope='module')
+def table() -> Table:
+    return load_table()
+
+
+def detector_for(table: Table, cam, config: DetectorConfig | None = None) -> BallDetector:
+    radius = table.ball.radius * pixels_per_metre(cam.calibration, table.field.centre)
+    return BallDetector(config, radius)
+
+
+def pixel_error(cam, detection, x: float, y: float) -> float:
+    u, v = cam.calibration.table_to_pixel((x, y))
+    return math.hypot(detection.u - u, detection.v - v)
+
+
+@pytest.mark.parametrize(('width', 'height', 'noise', 'blur'), [
+    (640, 360, 0.0, False), (640, 360, 4.0, True), (1280, 720, 3.0, True)])
+def test_finds_the_ball_at_many_positions_and_speeds(table, width, height, noise, blur):
+    cam = camera(table, width, height, noise=noise, blur=blur, seed=2)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)  # outlined feet only: the whole field is open
+    detector = detector_for(table, cam)
+    rng = np.random.default_rng(1)
+    errors = []
+    for x, y in field_grid(table, 11, 7, inset=table.ball.radius + 0.001):
+        for speed in (0.0, 1.5, 4.0, 8.0):
+            angle = rng.uniform(0, 2 * math.pi)
+            physics.set_ball(x, y, speed * math.cos(angle), speed * math.sin(angle))
+            frame = cam.capture(physics)
+            found = detector.detect(frame)
+            assert found is not None, (x, y, speed)
+            errors.append(pixel_error(cam, found, x, y))
+            u, v = cam.calibration.table_to_pixel((x, y))
+            half = 3 * detector.radius_px
+            local = detector.detect_in(frame, (u - half, v - half, u + half, v + half), (u, v))
+            assert local is not None and pixel_error(cam, local, x, y) < 1.0
+    errors = np.array(errors)
+    assert errors.max() < 1.0, errors.max()  # pixels (2 mm at 640 x 360, 1 mm at 1280 x 720)
+    assert np.median(errors) < 0.25
+
+
+def test_finds_the_ball_beside_lowered_feet(table):
+    cam = camera(table, noise=3.0, blur=True)
+    physics = TablePhysics(table)  # all feet down
+    detector = detector_for(table, cam)
+    gap = table.ball.radius + table.player.thickness / 2 + 0.001
+    for team in Team:
+        for rod in range(4):
+            for fx, fy in physics.foot_positions(team, rod):
+                for side in (-1, 1):
+                    x = fx + side * gap
+                    if not table.ball.radius < x < table.field.length - table.ball.radius:
+                        continue
+                    physics.set_ball(x, fy, side * 1.0, 0.0)
+                    found = detector.detect(cam.capture(physics))
+                    assert found is not None, (team, rod, x, fy)
+                    assert pixel_error(cam, found, x, fy) < 1.0
+
+
+@pytest.mark.parametrize('lifted', [False, True])
+@pytest.mark.parametrize('noise', [0.0, 6.0])
+def test_no_ball_no_detection(table, lifted, noise):
+    cam = camera(table, noise=noise, blur=True, seed=3)
+    physics = TablePhysics(table)
+    if lifted:
+        lift_all_rods(table, physics)
+    detector = detector_for(table, cam)
+    centre_y = table.field.width / 2
+    # Off the table, and deep in each goal pocket (past the goal line: out of view).
+    for x, y in ((-1.0, -1.0), (-table.ball.diameter, centre_y),
+                 (table.field.length + table.ball.diameter, centre_y)):
+        physics.set_ball(x, y, 0.0, 0.0)
+        for _ in range(5):
+            frame = cam.capture(physics)
+            assert detector.detect(frame) is None
+            # Regions of interest over feet and field lines find nothing either.
+            for fx, fy in physics.foot_positions(Team.HOME, 2):
+                u, v = cam.calibration.table_to_pixel((fx, fy))
+                assert detector.detect_in(frame, (u - 30, v - 30, u + 30, v + 30)) is None
+
+
+def test_the_ball_colour_is_configurable(table):
+    white = camera(table, noise=3.0, ball_bgr=(250, 250, 250))
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    config = DetectorConfig(ball_hsv_low=(0, 0, 200), ball_hsv_high=(180, 50, 255))
+    white_detector = detector_for(table, white, config)
+    orange_detector = detector_for(table, white)
+    centre_x = table.field.centre[0]
+    for x, y in ((centre_x, 0.3), (0.3, 0.5), (centre_x + 0.005, 0.1), (1.0, 0.2)):
+        physics.set_ball(x, y)
+        frame = white.capture(physics)
+        found = white_detector.detect(frame)
+        assert found is not None and pixel_error(white, found, x, y) < 1.0
+        assert orange_detector.detect(frame) is None
+
+
+def test_hue_band_may_wrap_through_zero():
+    config = DetectorConfig(ball_hsv_low=(170, 150, 120), ball_hsv_high=(10, 255, 255))
+    detector = BallDetector(config, 5.0)
+    hsv = np.zeros((1, 4, 3), np.uint8)
+    hsv[0, :, 0] = (175, 5, 90, 160)
+    hsv[0, :, 1:] = 230
+    mask = detector.mask(cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR))
+    assert mask[0].tolist() == [255, 255, 0, 0]
+
+
+def test_blob_checks_reject_wrong_sizes_and_shapes(table):
+    detector = BallDetector(None, 8.0)
+    frame = np.zeros((120, 200, 3), np.uint8)
+    frame[:] = (40, 130, 40)
+    orange = (0, 140, 255)
+    cv2.rectangle(frame, (10, 10), (12, 100), orange, -1)  # a thin stripe
+    cv2.circle(frame, (60, 60), 3, orange, -1)  # far too small
+    cv2.circle(frame, (130, 60), 30, orange, -1)  # far too large
+    assert detector.detect(frame) is None
+    cv2.circle(frame, (180, 30), 8, orange, -1, cv2.LINE_AA)
+    found = detector.detect(frame)
+    assert found is not None and math.hypot(found.u - 180, found.v - 30) < 0.5
+
+
+@pytest.mark.parametrize('values', [
+    {'ball_hsv_low': (200, 0, 0)}, {'ball_hsv_low': (5, 200, 0), 'ball_hsv_high': (9, 100, 9)},
+    {'min_area_ratio': 4.0}, {'min_circularity': -1}, {'open_kernel_px': 1.5},
+    {'colour': 'red'}])
+def test_bad_detector_config_is_an_error(values):
+    with pytest.raises(ValueError):
+        DetectorConfig.from_dict(values)
