@@ -91,3 +91,29 @@ def ros_node(node_process):
         return node_process(args)
 
     return start
+
+
+@pytest.fixture
+def test_node(ros_domain):
+    """An rclpy node of the test process itself, in the test's own domain."""
+    import rclpy
+
+    rclpy.init(domain_id=ros_domain)
+    node = rclpy.create_node('test_observer')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def spin_until(node, condition, timeout: float, processes=()) -> None:
+    """Spin a test node until condition() holds; fail if a process dies or time runs out."""
+    import time
+
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while not condition():
+        for process in processes:
+            assert process.poll() is None, process.stdout.read()
+        assert time.monotonic() < deadline, 'timed out'
+        rclpy.spin_once(node, timeout_sec=0.05)

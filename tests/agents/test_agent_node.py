@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import package_executable
+from conftest import package_executable, spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -35,13 +35,6 @@ LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
-@pytest.fixture
-def test_node(ros_domain):
-    rclpy.init(domain_id=ros_domain)
-    node = rclpy.create_node('agent_node_test')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
 
 
 @pytest.fixture
@@ -59,13 +52,6 @@ def agent_node(node_process):
     return start
 
 
-def spin_until(node, condition, timeout: float, processes=()) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        for process in processes:
-            assert process.poll() is None, process.stdout.read()
-        assert time.monotonic() < deadline, 'timed out'
-        rclpy.spin_once(node, timeout_sec=0.05)
 
 
 def test_two_agent_nodes_play_the_in_process_game(test_node, ros_node, agent_node):

@@ -3,11 +3,10 @@ and bad targets never crash it."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import rclpy
+from conftest import spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -24,22 +23,8 @@ LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
-@pytest.fixture
-def test_node(ros_domain):
-    rclpy.init(domain_id=ros_domain)
-    node = rclpy.create_node('sim_node_test')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
 
 
-def spin_until(node, condition, timeout: float, processes=()) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        for process in processes:
-            assert process.poll() is None, process.stdout.read()
-        assert time.monotonic() < deadline, 'timed out'
-        rclpy.spin_once(node, timeout_sec=0.05)
 
 
 def test_lockstep_game_over_ros_matches_the_in_process_runner(test_node, ros_node, python_node):

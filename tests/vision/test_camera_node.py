@@ -6,23 +6,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-import rclpy
+from conftest import spin_until
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
-from vision_support import ProcessOutput, spin_for, spin_until
+from vision_support import ProcessOutput, spin_for
 
 pytestmark = pytest.mark.ros
 
 FRAMES = 24
 
 
-@pytest.fixture
-def test_node(ros_domain):
-    rclpy.init(domain_id=ros_domain)
-    node = rclpy.create_node('camera_node_test')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
 
 
 def write_video(path, frames: int):

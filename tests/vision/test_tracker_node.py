@@ -7,8 +7,9 @@ import cv2
 import numpy as np
 import pytest
 import rclpy
+from conftest import spin_until
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
-from vision_support import camera, lift_all_rods, spin_until
+from vision_support import camera, lift_all_rods
 
 from foosball_interfaces.msg import BallState
 from foosball_sim.physics import TablePhysics
@@ -19,13 +20,6 @@ pytestmark = pytest.mark.ros
 ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPolicy.RELIABLE)
 
 
-@pytest.fixture
-def test_node(ros_domain):
-    rclpy.init(domain_id=ros_domain)
-    node = rclpy.create_node('tracker_node_test')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
 
 
 def stamp_key(msg) -> int:

@@ -33,16 +33,6 @@ def field_grid(table: Table, nx: int = 13, ny: int = 9, inset: float = 0.0) -> n
     return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
 
 
-def spin_until(node, condition, timeout: float, processes=()) -> None:
-    """Spin a test node until condition() holds; fail if a process dies or time runs out."""
-    import rclpy
-
-    deadline = time.monotonic() + timeout
-    while not condition():
-        for process in processes:
-            assert process.poll() is None, process.stdout.read()
-        assert time.monotonic() < deadline, 'timed out'
-        rclpy.spin_once(node, timeout_sec=0.05)
 
 
 def spin_for(node, seconds: float) -> None:
