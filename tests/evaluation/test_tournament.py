@@ -113,3 +113,18 @@ def test_plot_draws_every_figure_from_the_jsonl_alone(tmp_path):
                    'dominance', 'draw_rate'):
         assert (tmp_path / f'tournament_{metric}.png').stat().st_size > 5000
     assert (tmp_path / 'heatmaps' / 'ib_vs_sb.png').is_file()
+
+
+def test_more_games_extend_a_run_and_another_config_is_refused(tmp_path):
+    out = tmp_path / 'run'
+    base = ['foosball', 'tournament', '--entrants', 'sb', 'ib', '--time-limit', '2',
+            '--backend', 'serial', '--no-plots', '-o', str(out)]
+    subprocess.run([*base, '--games', '1'], check=True, capture_output=True)
+    first = ResultStore(out / 'games.jsonl').load()
+    subprocess.run([*base, '--games', '2'], check=True, capture_output=True)
+    extended = ResultStore(out / 'games.jsonl').load()
+    assert len(first) == 4 and len(extended) == 8
+    assert all(extended[key] == row for key, row in first.items())
+    refused = subprocess.run([*base, '--games', '2', '--seed', '9'], capture_output=True,
+                             text=True)
+    assert refused.returncode != 0 and 'another configuration' in refused.stderr

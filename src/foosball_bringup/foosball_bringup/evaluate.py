@@ -137,11 +137,13 @@ def run_directory(args: argparse.Namespace, config: dict, kind: str) -> Path:
     saved = directory / 'run.yaml'
     if saved.exists():
         previous = yaml.safe_load(saved.read_text())
-        if previous != config:
+        # More games per pairing extend a run: the first games keep their keys and seeds.
+        extended = ({**previous, 'games': config['games']} == config
+                    and config['games'] >= previous['games'])
+        if previous != config and not extended:
             raise SystemExit(f'{directory} holds a run with another configuration '
                              f'({saved}); choose another --output or delete it')
-    else:
-        saved.write_text(yaml.safe_dump(config, sort_keys=False))
+    saved.write_text(yaml.safe_dump(config, sort_keys=False))
     return directory
 
 
