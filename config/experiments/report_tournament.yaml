@@ -3,7 +3,7 @@
 #   foosball tournament --config config/experiments/report_tournament.yaml
 kind: tournament
 entrants: [sb, ib, rs, ea, rhea]
-games: 16
+games: 32
 seed: 2026
 time_limit: 120.0
 goal_limit: 10
