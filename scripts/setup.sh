@@ -26,8 +26,13 @@ lock_hash="$(sha256sum requirements.lock | cut -c1-16)"
 stamp="$venv/.installed-$lock_hash"
 if [ ! -f "$stamp" ]; then
   log "installing pinned packages from requirements.lock"
-  "$venv/bin/python" -m pip install --quiet --upgrade pip
-  "$venv/bin/python" -m pip install --quiet -r requirements.lock
+  # (This machine's pip configuration names index folders that may not exist; pip warns about
+  # each package it looks up there. Those warnings are filtered, every other message stays.)
+  quiet_pip() {
+    "$venv/bin/python" -m pip "$@" 2> >(grep -v 'is ignored: it is neither a file nor a directory' >&2)
+  }
+  quiet_pip install --quiet --upgrade pip
+  quiet_pip install --quiet -r requirements.lock
   rm -f "$venv"/.installed-*
   touch "$stamp"
 fi
