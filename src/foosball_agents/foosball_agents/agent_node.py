@@ -43,6 +43,7 @@ from foosball_agents.registry import agent_config_path, load_agent_params, make_
 from foosball_interfaces.msg import BallState, GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_sim.messages import ObservationBuilder, rod_targets_msg
+from foosball_sim.shutdown import ShutdownSignals
 from foosball_sim.table import ROD_COUNT, Team, load_table
 from foosball_sim.throttle import WarningThrottle
 from foosball_sim.types import Observation, RodTargets
@@ -237,6 +238,7 @@ class AgentNode(Node):
 
 
 def main(args=None) -> None:
+    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
     rclpy.init(args=args)
     node = None
     try:
@@ -245,7 +247,7 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and signals.received is None:
             raise  # a real error; otherwise a callback raced the shutdown signal
     finally:
         if node is not None:

@@ -65,6 +65,7 @@ from foosball_sim.messages import (
     rod_targets_from_msg,
 )
 from foosball_sim.physics import JointController
+from foosball_sim.shutdown import ShutdownSignals
 from foosball_sim.table import ROD_COUNT, Team, load_table
 from foosball_sim.throttle import WarningThrottle
 from foosball_sim.types import RodTargets
@@ -702,6 +703,7 @@ class BridgeNode(Node):
 
 
 def main(args=None) -> None:
+    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
     rclpy.init(args=args)
     node = None
     try:
@@ -710,7 +712,7 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and signals.received is None:
             raise  # a real error; otherwise a callback raced the shutdown signal
     finally:
         if node is not None:

@@ -42,6 +42,7 @@ from foosball_sim.messages import (
     rod_targets_from_msg,
     stamp_from_seconds,
 )
+from foosball_sim.shutdown import ShutdownSignals
 from foosball_sim.table import Team, load_table
 from foosball_sim.throttle import WarningThrottle
 from foosball_sim.types import Phase
@@ -248,6 +249,7 @@ class SimNode(Node):
 
 
 def main(args=None) -> None:
+    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
     rclpy.init(args=args)
     node = None
     try:
@@ -262,7 +264,7 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and signals.received is None:
             raise  # a real error; otherwise a callback raced the shutdown signal
     finally:
         if node is not None:

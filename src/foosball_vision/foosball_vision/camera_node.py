@@ -25,6 +25,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
 from foosball_sim.messages import stamp_from_seconds
+from foosball_sim.shutdown import ShutdownSignals
 from foosball_sim.throttle import WarningThrottle
 
 WARN_PERIOD = 10.0  # seconds between repeats of the same warning
@@ -249,6 +250,7 @@ class CameraNode(Node):
 
 
 def main(args=None) -> None:
+    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
     rclpy.init(args=args)
     node = None
     try:
@@ -257,7 +259,7 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and signals.received is None:
             raise  # a real error; otherwise a callback raced the shutdown signal
     finally:
         if node is not None:

@@ -25,6 +25,7 @@ from sensor_msgs.msg import Image
 
 from foosball_interfaces.msg import BallState
 from foosball_sim.messages import ball_state_msg
+from foosball_sim.shutdown import ShutdownSignals
 from foosball_sim.table import load_table
 from foosball_sim.throttle import WarningThrottle
 from foosball_vision.tracking import (
@@ -155,6 +156,7 @@ class TrackerNode(Node):
 
 
 def main(args=None) -> None:
+    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
     rclpy.init(args=args)
     node = None
     try:
@@ -163,7 +165,7 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and signals.received is None:
             raise  # a real error; otherwise a callback raced the shutdown signal
     finally:
         if node is not None:
