@@ -311,34 +311,32 @@ class Enable:
         return cls(payload[0])
 
 
+class _NoPayload:
+    """A request that carries nothing but its type."""
+
+    TYPE: ClassVar[MsgType]
+
+    def encode(self) -> bytes:
+        return b''
+
+    @classmethod
+    def decode(cls, payload: bytes):
+        _check_length(cls.TYPE.name, payload, 0)
+        return cls()
+
+
 @dataclass(frozen=True)
-class EStop:
+class EStop(_NoPayload):
     """Emergency stop: every motor stops at once and is disabled; latched. Answered by ACK."""
 
     TYPE: ClassVar[MsgType] = MsgType.ESTOP
 
-    def encode(self) -> bytes:
-        return b''
-
-    @classmethod
-    def decode(cls, payload: bytes) -> EStop:
-        _check_length('ESTOP', payload, 0)
-        return cls()
-
 
 @dataclass(frozen=True)
-class Heartbeat:
+class Heartbeat(_NoPayload):
     """Keep-alive and status request. Answered by STATUS."""
 
     TYPE: ClassVar[MsgType] = MsgType.HEARTBEAT
-
-    def encode(self) -> bytes:
-        return b''
-
-    @classmethod
-    def decode(cls, payload: bytes) -> Heartbeat:
-        _check_length('HEARTBEAT', payload, 0)
-        return cls()
 
 
 @dataclass(frozen=True)

@@ -164,8 +164,8 @@ class TablePhysics:
         ball.elasticity = 1.0  # restitution comes from the surfaces (pymunk multiplies)
         ball.friction = 0.0
         ball.filter = pymunk.ShapeFilter(categories=_BALL)
-        self.ball_body.position = self.table.field.centre
         self.space.add(self.ball_body, ball)
+        self.set_ball(*self.table.field.centre)
 
     def _build_rods(self) -> None:
         """One kinematic body per rod, its feet as boxes around the rod's player offsets."""
@@ -231,9 +231,14 @@ class TablePhysics:
     def set_ball(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> None:
         self.ball_body.position = (x, y)
         self.ball_body.velocity = (vx, vy)
+        self._ball = (float(x), float(y), float(vx), float(vy))
 
     def ball_state(self) -> tuple[float, float, float, float]:
-        """Ball (x, y, vx, vy) in the table frame."""
+        """Ball (x, y, vx, vy) in the table frame. Only set_ball and step move the ball, so
+        this is their cached result: the observers of a step do not read pymunk again."""
+        return self._ball
+
+    def _read_ball(self) -> tuple[float, float, float, float]:
         position = self.ball_body.position
         velocity = self.ball_body.velocity
         return position.x, position.y, velocity.x, velocity.y
@@ -270,7 +275,8 @@ class TablePhysics:
         sub_dt = self.dt / substeps
         for _ in range(substeps):
             self.space.step(sub_dt)
-        return self._contain_ball(*self.ball_state())
+        self._ball = self._contain_ball(*self._read_ball())
+        return self._ball
 
     def _contain_ball(self, x: float, y: float, vx: float, vy: float):
         """Keep the ball inside the walls when a foot pins it against one; return its state.
