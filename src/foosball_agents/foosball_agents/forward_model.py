@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from foosball_sim.physics import wall_segments
+from foosball_sim.physics import control_joints, wall_segments
 from foosball_sim.table import ROD_COUNT, Table
 from foosball_sim.types import Observation
 
@@ -150,7 +150,7 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 r = player_rod[p]
                 own_x[p] = rod_x_own[r] + offset[r]
                 own_y[p] = width / 2 + joints[r] + player_offset[p]
-            _control(joints, joint_velocity, target, max_speed, max_accel, dt, rate)
+            control_joints(joints, joint_velocity, target, max_speed, max_accel, dt, rate)
             rod_speed = 0.0
             for r in range(rods):
                 new_offset[r] = depth * math.tan(min(max(joints[rods + r], -contact),
@@ -198,20 +198,6 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 break
         final_ball[n, 0], final_ball[n, 1] = x, y
         final_ball[n, 2], final_ball[n, 3] = vx, vy
-
-
-@numba.njit(cache=True)
-def _control(position, velocity, target, max_speed, max_accel, dt, rate):  # pragma: no cover
-    """foosball_sim.physics.JointController.step, one joint at a time."""
-    for j in range(position.shape[0]):
-        error = target[j] - position[j]
-        distance = abs(error)
-        wanted = min(math.sqrt(2.0 * max_accel[j] * distance), max_speed[j])
-        wanted = min(wanted, distance * rate)
-        wanted = math.copysign(wanted, error) - velocity[j]
-        max_dv = max_accel[j] * dt
-        velocity[j] += max(min(wanted, max_dv), -max_dv)
-        position[j] += velocity[j] * dt
 
 
 @numba.njit(cache=True)

@@ -35,6 +35,9 @@ def benchmark_sim(table: Table, games: int = 3, game_seconds: float = 120.0,
         'idle policies': lambda: (HoldPolicy(), HoldPolicy()),
         'two trivial blockers': lambda: (TrackingBlocker(table), TrackingBlocker(table)),
     }
+    # Untimed warm-up: loads the compiled joint controller (numba's on-disk cache) once.
+    run_match(TrackingBlocker(table), TrackingBlocker(table), seed=seed, table=table,
+              time_limit=1.0)
     results = []
     for name, make in scenarios.items():
         steps, elapsed = 0, 0.0

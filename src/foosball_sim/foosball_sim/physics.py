@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import pymunk
 
@@ -81,28 +82,40 @@ class JointController:
         self.max_speed = np.asarray(max_speed, dtype=float)
         self.max_acceleration = np.asarray(max_acceleration, dtype=float)
         self.dt = dt
-        self._max_dv = self.max_acceleration * dt
-        self._min_dv = -self._max_dv
-        self._two_a = 2.0 * self.max_acceleration
         self._rate = 1.0 / dt
+        self._flat_limits: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def step(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> None:
-        """Advance position and velocity (in place) by one step towards target."""
-        error = target - position
-        distance = np.abs(error)
-        wanted = self._two_a * distance
-        np.sqrt(wanted, out=wanted)
-        np.minimum(wanted, self.max_speed, out=wanted)
-        distance *= self._rate
-        np.minimum(wanted, distance, out=wanted)
-        np.copysign(wanted, error, out=wanted)
-        wanted -= velocity
-        np.minimum(wanted, self._max_dv, out=wanted)
-        np.maximum(wanted, self._min_dv, out=wanted)
-        velocity += wanted
-        wanted[...] = velocity
-        wanted *= self.dt
-        position += wanted
+        """Advance position and velocity (in place) by one step towards target; the limits
+        broadcast against the joints' shape (e.g. per-rod limits for (teams, rods))."""
+        limits = self._flat_limits.get(position.shape)
+        if limits is None:
+            limits = tuple(np.ascontiguousarray(np.broadcast_to(limit, position.shape)).ravel()
+                           for limit in (self.max_speed, self.max_acceleration))
+            self._flat_limits[position.shape] = limits
+        flat_position, flat_velocity = position.reshape(-1), velocity.reshape(-1)
+        control_joints(flat_position, flat_velocity,
+                       np.ascontiguousarray(target, dtype=float).reshape(-1), *limits,
+                       self.dt, self._rate)
+        if not np.shares_memory(flat_position, position):  # not contiguous: write back
+            position[...] = flat_position.reshape(position.shape)
+        if not np.shares_memory(flat_velocity, velocity):
+            velocity[...] = flat_velocity.reshape(velocity.shape)
+
+
+@numba.njit(cache=True)
+def control_joints(position, velocity, target, max_speed, max_accel, dt, rate):
+    """JointController's law, joint by joint, compiled: shared by the simulator and the
+    agents' forward model (foosball_agents.forward_model), so both move rods identically."""
+    for j in range(position.shape[0]):
+        error = target[j] - position[j]
+        distance = abs(error)
+        wanted = min(math.sqrt(2.0 * max_accel[j] * distance), max_speed[j])
+        wanted = min(wanted, distance * rate)
+        wanted = math.copysign(wanted, error) - velocity[j]
+        max_dv = max_accel[j] * dt
+        velocity[j] += max(min(wanted, max_dv), -max_dv)
+        position[j] += velocity[j] * dt
 
 
 class TablePhysics:
