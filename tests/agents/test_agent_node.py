@@ -65,6 +65,9 @@ def test_two_agent_nodes_play_the_in_process_game(test_node, ros_node, agent_nod
     test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
     sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
                    mode='lockstep')
+    # The agents start once this test receives step 0 (republished while sim_node waits), so
+    # no later step is published before our subscriptions are matched.
+    spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
     home = agent_node('home_agent', agent='ib', team='home')
     away = agent_node('away_agent', agent='sb', team='away', seed=seed)
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
