@@ -10,7 +10,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_STATIC_PEERS=""
 export ROS_DOMAIN_ID="${FOOSBALL_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
-export FOOSBALL_CONFIG_DIR="${FOOSBALL_CONFIG_DIR:-$_foosball_root/config}"
+# Always this checkout's config/ (a value inherited from another checkout would mislead).
+export FOOSBALL_CONFIG_DIR="$_foosball_root/config"
 export PYTHONUNBUFFERED=1
 
 export VIRTUAL_ENV="$_foosball_root/.venv"
