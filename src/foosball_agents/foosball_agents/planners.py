@@ -1,5 +1,5 @@
 """Simulation-based planners of thesis chapter 3: EA (3.1.1), Random Search (3.1.2) and the
-Rolling Horizon EA (3.1.3).
+Rolling Horizon EA (3.1.3), plus the project's Coordinate Search (the learned agent's teacher).
 
 Each decision they roll candidate rod targets forward on the forward model (the opponent held
 static) and keep the one whose fitness, eq. 3.1, is lowest:
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from foosball_agents.forward_model import ForwardModel
+from foosball_agents.reference import InterpolatedBlock
 from foosball_sim.table import ROD_COUNT, Table
 from foosball_sim.types import Observation, RodTargets
 
@@ -308,3 +309,68 @@ class RollingHorizonAgent:
         self.population[[0, best]] = self.population[[best, 0]]
         first = self.decode(observation.targets, self.population[:1, :1])[0, 0]
         return RodTargets(first[:ROD_COUNT].copy(), first[ROD_COUNT:].copy())
+
+
+# --- Coordinate Search --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CoordinateSearchConfig:
+    """Coordinate Search hyperparameters (the project's; not in the thesis)."""
+
+    look_ahead: float = 0.25  # seconds simulated per candidate, as Random Search
+    resolution: float = 0.02  # m between a rod's slide candidates
+    min_gain: float = 1e-4  # fitness a rod's change must gain over IB's targets to be taken
+    goal_weight: float = 5.0  # eq. 3.1
+
+
+class CoordinateSearchAgent:
+    """Exhaustive one-rod-at-a-time search around Interpolated Block's targets.
+
+    Each decision starts from IB's targets (a sound defence) and, for every rod alone, rolls
+    out every slide on a `resolution` grid with each of the three spin presets while the
+    other rods keep IB's targets. A rod takes its best candidate when that beats IB's targets
+    by `min_gain` (eq. 3.1 fitness), else IB's. Deterministic, so its choices are clean
+    labels for imitation (foosball_agents.imitation), unlike Random Search's random draws.
+    """
+
+    def __init__(self, table: Table, config: CoordinateSearchConfig | None = None,
+                 seed: int = 0) -> None:
+        self.table = table
+        self.config = config or CoordinateSearchConfig()
+        self.model = ForwardModel(table)
+        self.baseline = InterpolatedBlock(table)
+        self.steps = max(1, round(self.config.look_ahead * table.physics.rate))
+        presets = table.spin_presets.as_array()
+        rods, slides, spins = [], [], []
+        for rod, travel in enumerate(table.slide_travel):
+            half = int(np.ceil(travel / self.config.resolution - 1e-9))
+            for slide in np.clip(np.arange(-half, half + 1) * self.config.resolution,
+                                 -travel, travel):
+                rods += [rod] * len(presets)
+                slides += [slide] * len(presets)
+                spins += list(presets)
+        self._rod = np.array(rods)
+        self._slide, self._spin = np.array(slides), np.array(spins)
+        self._rows = np.arange(len(rods))
+        self._members = [np.flatnonzero(self._rod == rod) for rod in range(ROD_COUNT)]
+        # Candidates, then IB's targets unchanged as the last row.
+        self._candidates = np.empty((len(rods) + 1, 1, 2 * ROD_COUNT))
+
+    def act(self, observation: Observation) -> RodTargets:
+        base = self.baseline.act(observation)
+        candidates = self._candidates
+        candidates[:, 0, :ROD_COUNT] = base.slide
+        candidates[:, 0, ROD_COUNT:] = base.spin
+        candidates[self._rows, 0, self._rod] = self._slide
+        candidates[self._rows, 0, self._rod + ROD_COUNT] = self._spin
+        result = self.model.rollout(observation, candidates, self.steps)
+        scores = fitness(self.table, result.ball, result.goals_for, result.goals_against,
+                         self.config.goal_weight)
+        threshold = scores[-1] - self.config.min_gain
+        slide, spin = base.slide.copy(), base.spin.copy()
+        for rod, members in enumerate(self._members):
+            best = members[np.argmin(scores[members])]
+            if scores[best] < threshold:
+                slide[rod], spin[rod] = self._slide[best], self._spin[best]
+        return RodTargets(slide, spin)

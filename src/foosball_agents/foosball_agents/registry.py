@@ -18,7 +18,10 @@ from pathlib import Path
 
 import yaml
 
+from foosball_agents.learned import DQNAgent, DQNAgentConfig
 from foosball_agents.planners import (
+    CoordinateSearchAgent,
+    CoordinateSearchConfig,
     EAConfig,
     EvolutionaryAgent,
     RandomSearchConfig,
@@ -40,6 +43,8 @@ _AGENTS: dict[str, tuple[type, type]] = {
     'rs': (EvolutionaryAgent, RandomSearchConfig),  # thesis 3.1.2
     'ea': (EvolutionaryAgent, EAConfig),  # thesis 3.1.1, Table 3.2
     'rhea': (RollingHorizonAgent, RHEAConfig),  # thesis 3.1.3, Table 3.4
+    'cs': (CoordinateSearchAgent, CoordinateSearchConfig),  # the learned agent's teacher
+    'dqn': (DQNAgent, DQNAgentConfig),  # a trained checkpoint (thesis 4, docs/learning.md)
     # Further agents: one line each (plus its import above), with a config/agents/<name>.yaml.
 }
 

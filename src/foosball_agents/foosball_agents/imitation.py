@@ -1,0 +1,412 @@
+"""The project's learned agent: DAgger (Ross et al. 2011) from a planner into the rod networks.
+
+The thesis' DQN never got from random flailing to touching the ball (chapter 4, section 6).
+Here the same four rod networks (foosball_agents.networks, absolute actions by default)
+learn by imitation instead: a strong planner (Coordinate Search, foosball_agents.planners:
+an exhaustive one-rod search around Interpolated Block's targets) labels every
+state the learner visits with the choice it would make, and the networks learn to predict
+those labels (cross-entropy, the Q outputs read as logits). Iteration i plays games in which
+each step the expert acts with probability expert_share[i], else the current networks; all
+visited states join one growing data set, so the networks are trained on the states their
+own play leads to (DAgger's answer to the compounding errors of plain behaviour cloning).
+
+Every iteration ends with a checkpoint that agent_node and the tournament load as `dqn`, and
+optionally an evaluation against SB and IB. A run directory keeps the data of each finished
+iteration (data/iteration_<i>.npz), so an interrupted run resumes at the next iteration.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from foosball_agents.envs import ActionDecoder, FrameStack, ObservationEncoder
+from foosball_agents.metrics import team_metrics
+from foosball_agents.networks import (
+    InferencePolicy,
+    NetworkConfig,
+    QNetworks,
+    load_checkpoint,
+    save_checkpoint,
+)
+from foosball_agents.registry import AGENT_NAMES, make_agent
+from foosball_sim.game import Game
+from foosball_sim.match import run_match
+from foosball_sim.table import ROD_COUNT, Table, Team, load_table
+from foosball_sim.types import RodTargets
+
+__all__ = ['DAggerConfig', 'expert_choices', 'train']
+
+_SEED_LIMIT = 2**31 - 1
+
+
+@dataclass(frozen=True)
+class DAggerConfig:
+    """Options of a DAgger run (YAML: `algorithm: dagger` plus these keys).
+
+    network: NetworkConfig options (layers, dueling, batch_norm, frames, action_mode...).
+    expert, expert_params: the labelling planner (a registry agent) and its parameters.
+    opponents: registry agents the learner plays during collection, in turn.
+    iterations, games_per_iteration, game_seconds: how much is played per iteration.
+    expert_share: per iteration, the probability the expert acts in a step (the last value
+        repeats); 1.0 in the first iteration is plain behaviour cloning.
+    epochs, batch_size, learning_rate, weight_decay: training on the aggregated data after
+        each iteration (Adam, fresh epochs over everything collected so far).
+    eval_games, eval_seconds: games per opponent (SB and IB) after each iteration; 0: none.
+    workers: processes that play collection and evaluation games.
+    """
+
+    seed: int = 0
+    network: NetworkConfig = field(
+        default_factory=lambda: NetworkConfig(layers=(256, 256), action_mode='absolute'))
+    expert: str = 'cs'
+    expert_params: Mapping[str, Any] = field(default_factory=dict)
+    opponents: tuple[str, ...] = ('sb', 'ib')
+    iterations: int = 8
+    games_per_iteration: int = 8
+    game_seconds: float = 30.0
+    expert_share: tuple[float, ...] = (1.0, 0.5, 0.3, 0.2, 0.1, 0.0)
+    epochs: int = 4
+    batch_size: int = 1024
+    learning_rate: float = 1e-3
+    weight_decay: float = 0.0
+    eval_games: int = 6
+    eval_seconds: float = 120.0
+    workers: int = 2
+    torch_threads: int = 2
+
+    def __post_init__(self) -> None:
+        for name in (self.expert, *self.opponents):
+            if name not in AGENT_NAMES:
+                raise ValueError(f'unknown agent {name!r}; valid agents: '
+                                 f'{", ".join(AGENT_NAMES)}')
+        if not self.opponents:
+            raise ValueError('opponents must name at least one agent')
+        if not self.expert_share or not all(0.0 <= p <= 1.0 for p in self.expert_share):
+            raise ValueError(f'expert_share must be probabilities, not {self.expert_share!r}')
+        for name in ('iterations', 'games_per_iteration', 'epochs', 'batch_size', 'workers',
+                     'torch_threads'):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f'{name} must be >= 1, not {getattr(self, name)!r}')
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> DAggerConfig:
+        """From the YAML mapping (without its `algorithm` key); unknown keys are errors."""
+        values = dict(values)
+        values.pop('algorithm', None)
+        known = {item.name for item in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f'unknown dagger options {unknown}; valid: {", ".join(known)}')
+        if 'network' in values:
+            values['network'] = NetworkConfig.from_dict(values['network'] or {})
+        for key in ('opponents', 'expert_share'):
+            if key in values:
+                values[key] = tuple(values[key])
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        values = dataclasses.asdict(self)
+        values['network'] = self.network.to_dict()
+        values['expert_params'] = dict(self.expert_params)
+        return {'algorithm': 'dagger', **values}
+
+    def share(self, iteration: int) -> float:
+        return self.expert_share[min(iteration, len(self.expert_share) - 1)]
+
+
+# --- labels -------------------------------------------------------------------------------
+
+
+class ChoiceEncoder:
+    """Rod targets -> the nearest discrete choice per rod of an action mode (the inverse of
+    ActionDecoder for absolute actions; for relative ones, the move nearest the change)."""
+
+    def __init__(self, decoder: ActionDecoder) -> None:
+        self.decoder = decoder
+        presets = decoder.table.spin_presets.as_array()
+        self._presets = presets
+        spins = len(presets)
+        self._slides = [decoder.slide_values(rod)[::spins] for rod in range(ROD_COUNT)]
+        self._spins = spins
+
+    def encode(self, targets: RodTargets, current_slide: np.ndarray) -> np.ndarray:
+        spin = np.abs(np.asarray(targets.spin)[:, None] - self._presets).argmin(axis=1)
+        wanted = np.asarray(targets.slide, dtype=float)
+        if self.decoder.mode == 'relative':
+            wanted = wanted - current_slide
+        choices = np.empty(ROD_COUNT, dtype=np.int64)
+        for rod in range(ROD_COUNT):
+            position = int(np.abs(self._slides[rod] - wanted[rod]).argmin())
+            choices[rod] = self._spins * position + spin[rod]
+        return choices
+
+
+def expert_choices(table: Table, targets: RodTargets, current_slide: np.ndarray,
+                   mode: str = 'absolute') -> np.ndarray:
+    """(4,) choices of `mode` nearest to `targets` (a convenience for one-off use)."""
+    return ChoiceEncoder(ActionDecoder(table, mode)).encode(targets, current_slide)
+
+
+# --- collection ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CollectionJob:
+    """One game of data collection, everything a worker process needs."""
+
+    seed: int
+    learner: int  # Team value
+    opponent: str
+    expert: str
+    expert_params: Mapping[str, Any]
+    expert_share: float
+    game_seconds: float
+    checkpoint: str | None  # None: the expert plays every step
+    network: NetworkConfig
+
+
+def collect_game(job: CollectionJob) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Play one game; return the learner's states, the expert's choices and a summary."""
+    torch.set_num_threads(1)
+    table = load_table()
+    learner, other = Team(job.learner), Team(job.learner).opponent
+    seeds = np.random.SeedSequence(job.seed).generate_state(3)
+    rng = np.random.default_rng(seeds[0])
+    expert = make_agent(job.expert, table, dict(job.expert_params), seed=int(seeds[1]))
+    opponent = make_agent(job.opponent, table, None, seed=int(seeds[2]))
+    network = None
+    if job.checkpoint is not None and job.expert_share < 1.0:
+        network = InferencePolicy(load_checkpoint(job.checkpoint)[0])
+    encoder = ObservationEncoder(table)
+    decoder = ActionDecoder(table, job.network.action_mode)
+    labels = ChoiceEncoder(decoder)
+    stack = FrameStack(job.network.frames)
+    game = Game.with_limits(table, job.seed, time_limit=job.game_seconds, goal_limit=1000)
+    steps = round(job.game_seconds * table.physics.rate)
+    states = np.empty((steps, job.network.input_size), dtype=np.float32)
+    choices = np.empty((steps, ROD_COUNT), dtype=np.int64)
+    count, expert_steps, last_score = 0, 0, None
+    while not game.finished and count < steps:
+        observation = game.observe(learner)
+        frame = encoder.from_observation(observation)
+        score = (observation.own_score, observation.opponent_score)
+        state = stack.reset(frame) if score != last_score else stack.push(frame)
+        last_score = score
+        current = np.asarray(observation.targets.slide, dtype=float)
+        wanted = expert.act(observation)
+        states[count] = state
+        choices[count] = labels.encode(wanted, current)
+        if network is not None and rng.random() >= job.expert_share:
+            slide, spin = decoder.decode(network.choose(state), current)
+            wanted = RodTargets(slide, spin)
+        else:
+            expert_steps += 1
+        game.set_targets(learner, wanted)
+        game.set_targets(other, opponent.act(game.observe(other)))
+        game.step()
+        count += 1
+    summary = {'steps': count, 'expert_steps': expert_steps,
+               'goals_for': game.score[learner], 'goals_against': game.score[other]}
+    return states[:count], choices[:count], summary
+
+
+# --- evaluation ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EvaluationJob:
+    checkpoint: str
+    opponent: str
+    seed: int
+    learner: int
+    game_seconds: float
+
+
+def evaluate_game(job: EvaluationJob) -> dict[str, Any]:
+    """One 120 s (by default) game of the checkpoint against an opponent: its metrics."""
+    torch.set_num_threads(1)
+    table = load_table()
+    learned = make_agent('dqn', table, {'checkpoint': job.checkpoint}, seed=job.seed)
+    opponent = make_agent(job.opponent, table, None, seed=job.seed + 1)
+    learner = Team(job.learner)
+    home, away = (learned, opponent) if learner == Team.HOME else (opponent, learned)
+    record = run_match(home, away, job.seed, table, time_limit=job.game_seconds)
+    metrics = team_metrics(record, learner, table.field.length)
+    return {'opponent': job.opponent, 'seed': job.seed, **metrics.as_dict()}
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Win/draw/loss shares, mean AGS and dominance of evaluation rows (one opponent)."""
+    count = max(1, len(rows))
+    return {
+        'games': len(rows),
+        'win_rate': sum(row['result'] == 'win' for row in rows) / count,
+        'loss_rate': sum(row['result'] == 'loss' for row in rows) / count,
+        'goals_for': float(np.mean([row['goals_for'] for row in rows])) if rows else 0.0,
+        'goals_against': float(np.mean([row['goals_against'] for row in rows])) if rows else 0.0,
+        'ags': float(np.mean([row['average_goal_speed'] for row in rows])) if rows else 0.0,
+        'dominance': float(np.mean([row['dominance'] for row in rows])) if rows else 0.0,
+    }
+
+
+def evaluate(pool: ProcessPoolExecutor, checkpoint: Path, opponents: Sequence[str],
+             games: int, game_seconds: float, seed: int) -> dict[str, dict[str, float]]:
+    """Games per opponent, sides alternating, seeds derived from `seed`: per-opponent summary."""
+    jobs = [EvaluationJob(str(checkpoint), opponent, seed + game, game % 2, game_seconds)
+            for opponent in opponents for game in range(games)]
+    rows = list(pool.map(evaluate_game, jobs))
+    return {opponent: summarise([row for row in rows if row['opponent'] == opponent])
+            for opponent in opponents}
+
+
+# --- training -----------------------------------------------------------------------------
+
+
+def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, states: np.ndarray,
+        choices: np.ndarray, config: DAggerConfig, rng: np.random.Generator) -> dict[str, float]:
+    """`config.epochs` passes of cross-entropy over the data set; mean loss and accuracy."""
+    networks.train()
+    loss_function = nn.CrossEntropyLoss()
+    states_t, choices_t = torch.from_numpy(states), torch.from_numpy(choices)
+    total, correct, batches = 0.0, 0.0, 0
+    for _ in range(config.epochs):
+        order = torch.from_numpy(rng.permutation(len(states)))
+        for start in range(0, len(order) - 1, config.batch_size):  # BN needs 2+ rows
+            index = order[start:start + config.batch_size]
+            if len(index) < 2:
+                continue
+            q_values = networks(states_t[index])
+            target = choices_t[index]
+            loss = sum(loss_function(q, target[:, rod]) for rod, q in enumerate(q_values))
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            total += float(loss.detach()) / ROD_COUNT
+            correct += float(sum((q.argmax(dim=1) == target[:, rod]).float().mean()
+                                 for rod, q in enumerate(q_values))) / ROD_COUNT
+            batches += 1
+    networks.eval()
+    return {'loss': total / max(1, batches), 'accuracy': correct / max(1, batches)}
+
+
+class RunLog:
+    """log.csv of a run: one row per iteration, header once, flushed per row."""
+
+    COLUMNS = ('iteration', 'wall_seconds', 'samples', 'expert_share', 'loss', 'accuracy',
+               'collect_goals_for', 'collect_goals_against',
+               'sb_win_rate', 'sb_loss_rate', 'sb_ags', 'sb_dominance',
+               'ib_win_rate', 'ib_loss_rate', 'ib_ags', 'ib_dominance')
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        if not path.exists():
+            with open(path, 'w', newline='') as stream:
+                csv.writer(stream).writerow(self.COLUMNS)
+
+    def append(self, row: dict[str, Any]) -> None:
+        with open(self.path, 'a', newline='') as stream:
+            csv.writer(stream).writerow([row.get(column, '') for column in self.COLUMNS])
+
+
+def _iteration_files(run_dir: Path) -> list[Path]:
+    return sorted((run_dir / 'data').glob('iteration_*.npz'))
+
+
+def train(config: DAggerConfig | Mapping[str, Any], run_dir: str | Path, *,
+          resume: bool = False, progress: bool = True) -> Path:
+    """Run DAgger into `run_dir`; returns the final checkpoint (run_dir/checkpoints/latest.pt).
+
+    With `resume`, the data of finished iterations is reloaded and the run continues with
+    the next iteration (the networks are retrained on everything, as every iteration does).
+    """
+    if not isinstance(config, DAggerConfig):
+        config = DAggerConfig.from_dict(config)
+    run_dir = Path(run_dir)
+    done = _iteration_files(run_dir) if resume else []
+    if not resume and (run_dir / 'log.csv').exists():
+        raise FileExistsError(f'{run_dir} holds a run already: pass --resume or another '
+                              f'--run-dir')
+    (run_dir / 'data').mkdir(parents=True, exist_ok=True)
+    (run_dir / 'checkpoints').mkdir(exist_ok=True)
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.torch_threads)
+    rng = np.random.default_rng(config.seed)
+    table = load_table()
+    networks = QNetworks.for_table(config.network, table)
+    optimizer = torch.optim.Adam(networks.parameters(), lr=config.learning_rate,
+                                 weight_decay=config.weight_decay)
+    log = RunLog(run_dir / 'log.csv')
+    states: list[np.ndarray] = []
+    choices: list[np.ndarray] = []
+    for path in done:
+        with np.load(path) as saved:
+            states.append(saved['states'])
+            choices.append(saved['choices'])
+    latest = run_dir / 'checkpoints' / 'latest.pt'
+    started = time.perf_counter()
+    context = get_context('spawn')  # torch and fork do not mix
+    with ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+        for iteration in range(len(done), config.iterations):
+            share = config.share(iteration) if latest.exists() else 1.0
+            jobs = [CollectionJob(
+                seed=int(np.random.SeedSequence((config.seed, iteration, game))
+                         .generate_state(1)[0] % _SEED_LIMIT),
+                learner=game % 2, opponent=config.opponents[game % len(config.opponents)],
+                expert=config.expert, expert_params=dict(config.expert_params),
+                expert_share=share, game_seconds=config.game_seconds,
+                checkpoint=str(latest) if latest.exists() else None, network=config.network)
+                for game in range(config.games_per_iteration)]
+            results = list(pool.map(collect_game, jobs))
+            new_states = np.concatenate([result[0] for result in results])
+            new_choices = np.concatenate([result[1] for result in results])
+            np.savez(run_dir / 'data' / f'iteration_{iteration:03d}.npz',
+                     states=new_states, choices=new_choices)
+            states.append(new_states)
+            choices.append(new_choices)
+            fitted = fit(networks, optimizer, np.concatenate(states),
+                         np.concatenate(choices), config, rng)
+            metadata = {'algorithm': 'dagger', 'iteration': iteration,
+                        'samples': int(sum(len(s) for s in states)),
+                        'config': config.to_dict()}
+            checkpoint = save_checkpoint(
+                run_dir / 'checkpoints' / f'iteration_{iteration:03d}.pt', networks, metadata)
+            save_checkpoint(latest, networks, metadata)
+            row = {'iteration': iteration, 'samples': metadata['samples'],
+                   'expert_share': share, **fitted,
+                   'collect_goals_for': sum(r[2]['goals_for'] for r in results),
+                   'collect_goals_against': sum(r[2]['goals_against'] for r in results)}
+            if config.eval_games:
+                results_by_opponent = evaluate(pool, checkpoint, ('sb', 'ib'),
+                                               config.eval_games, config.eval_seconds,
+                                               seed=10_000 + 100 * iteration)
+                for opponent, summary in results_by_opponent.items():
+                    for key in ('win_rate', 'loss_rate', 'ags', 'dominance'):
+                        row[f'{opponent}_{key}'] = round(summary[key], 4)
+            row['wall_seconds'] = round(time.perf_counter() - started, 1)
+            log.append(row)
+            if progress:
+                print(_progress_line(row, config.iterations), flush=True)
+    return latest
+
+
+def _progress_line(row: dict[str, Any], iterations: int) -> str:
+    line = (f'iteration {row["iteration"] + 1}/{iterations}: {row["samples"]} samples, '
+            f'expert share {row["expert_share"]:.2f}, loss {row["loss"]:.3f}, '
+            f'accuracy {row["accuracy"]:.3f}')
+    if 'sb_win_rate' in row:
+        line += (f'; vs SB win {row["sb_win_rate"]:.0%} loss {row["sb_loss_rate"]:.0%}, '
+                 f'vs IB win {row["ib_win_rate"]:.0%} loss {row["ib_loss_rate"]:.0%}')
+    return line + f' ({row["wall_seconds"]:.0f} s)'
+
