@@ -7,6 +7,8 @@ import pytest
 
 from foosball_agents.fidelity import sample_states
 from foosball_agents.planners import (
+    CoordinateSearchAgent,
+    CoordinateSearchConfig,
     EAConfig,
     EvolutionaryAgent,
     RandomSearchConfig,
@@ -17,6 +19,7 @@ from foosball_agents.planners import (
     sbx_crossover,
     tournament,
 )
+from foosball_agents.reference import InterpolatedBlock
 from foosball_sim.table import ROD_COUNT, load_table
 
 
@@ -150,3 +153,40 @@ def test_ea_finds_a_shot_a_random_individual_misses(table, observation):
     best = agent.plan(observation)
     chosen = agent.evaluate(observation, np.concatenate([best.slide, best.spin])[None])[0]
     assert chosen < np.median(random_scores)
+
+
+def test_coordinate_search_improves_on_ib_where_it_departs_from_it(table):
+    """Over sampled game states it changes IB's targets often, and its changes gain fitness
+    (eq. 3.1 over its look-ahead) rather than lose it."""
+    agent = CoordinateSearchAgent(table)
+    baseline_agent = InterpolatedBlock(table)
+    departures, gains = 0, 0
+    for observation in sample_states(table, 30, seed=3):
+        baseline, chosen = baseline_agent.act(observation), agent.act(observation)
+        if np.array_equal(chosen.slide, baseline.slide) and np.array_equal(chosen.spin,
+                                                                            baseline.spin):
+            continue
+        departures += 1
+        candidates = np.array([np.concatenate([baseline.slide, baseline.spin]),
+                               np.concatenate([chosen.slide, chosen.spin])])[:, None, :]
+        result = agent.model.rollout(observation, candidates, agent.steps)
+        scores = fitness(table, result.ball, result.goals_for, result.goals_against)
+        gains += bool(scores[1] < scores[0])
+    assert departures >= 8
+    assert gains >= 0.9 * departures
+
+
+def test_coordinate_search_is_deterministic(table, observation):
+    first = CoordinateSearchAgent(table, seed=1).act(observation)
+    second = CoordinateSearchAgent(table, seed=2).act(observation)
+    assert np.array_equal(first.slide, second.slide)
+    assert np.array_equal(first.spin, second.spin)
+
+
+def test_coordinate_search_keeps_ib_targets_when_no_change_gains(table, observation):
+    """With an unreachable gain threshold every rod keeps Interpolated Block's targets."""
+    agent = CoordinateSearchAgent(table, CoordinateSearchConfig(min_gain=1e9))
+    baseline = InterpolatedBlock(table).act(observation)
+    chosen = agent.act(observation)
+    assert np.array_equal(chosen.slide, baseline.slide)
+    assert np.array_equal(chosen.spin, baseline.spin)

@@ -5,7 +5,9 @@ Here the same four rod networks (foosball_agents.networks, absolute actions by d
 learn by imitation instead: a strong planner (Coordinate Search, foosball_agents.planners:
 an exhaustive one-rod search around Interpolated Block's targets) labels every
 state the learner visits with the choice it would make, and the networks learn to predict
-those labels (cross-entropy, the Q outputs read as logits). Iteration i plays games in which
+those labels: with the networks' 'regression' output (the default) the slide target by
+least squares and the spin preset by cross-entropy; with the thesis' 'q' output the
+discrete choice by cross-entropy, the Q outputs read as logits. Iteration i plays games in which
 each step the expert acts with probability expert_share[i], else the current networks; all
 visited states join one growing data set, so the networks are trained on the states their
 own play leads to (DAgger's answer to the compounding errors of plain behaviour cloning).
@@ -29,7 +31,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
+from torch.nn import functional
 
 from foosball_agents.envs import ActionDecoder, FrameStack, ObservationEncoder
 from foosball_agents.metrics import team_metrics
@@ -63,13 +65,15 @@ class DAggerConfig:
         repeats); 1.0 in the first iteration is plain behaviour cloning.
     epochs, batch_size, learning_rate, weight_decay: training on the aggregated data after
         each iteration (Adam, fresh epochs over everything collected so far).
+    slide_loss_weight: weight of the slide regression loss against the spin cross-entropy.
     eval_games, eval_seconds: games per opponent (SB and IB) after each iteration; 0: none.
     workers: processes that play collection and evaluation games.
     """
 
     seed: int = 0
     network: NetworkConfig = field(
-        default_factory=lambda: NetworkConfig(layers=(256, 256), action_mode='absolute'))
+        default_factory=lambda: NetworkConfig(layers=(256, 256), action_mode='absolute',
+                                              output='regression'))
     expert: str = 'cs'
     expert_params: Mapping[str, Any] = field(default_factory=dict)
     opponents: tuple[str, ...] = ('sb', 'ib')
@@ -81,6 +85,7 @@ class DAggerConfig:
     batch_size: int = 1024
     learning_rate: float = 1e-3
     weight_decay: float = 0.0
+    slide_loss_weight: float = 20.0  # squared slide error (travel units) vs spin entropy
     eval_games: int = 6
     eval_seconds: float = 120.0
     workers: int = 2
@@ -141,8 +146,12 @@ class ChoiceEncoder:
         self._slides = [decoder.slide_values(rod)[::spins] for rod in range(ROD_COUNT)]
         self._spins = spins
 
+    def spin_index(self, targets: RodTargets) -> np.ndarray:
+        """(4,) index of the preset nearest each rod's spin target."""
+        return np.abs(np.asarray(targets.spin)[:, None] - self._presets).argmin(axis=1)
+
     def encode(self, targets: RodTargets, current_slide: np.ndarray) -> np.ndarray:
-        spin = np.abs(np.asarray(targets.spin)[:, None] - self._presets).argmin(axis=1)
+        spin = self.spin_index(targets)
         wanted = np.asarray(targets.slide, dtype=float)
         if self.decoder.mode == 'relative':
             wanted = wanted - current_slide
@@ -177,8 +186,9 @@ class CollectionJob:
     network: NetworkConfig
 
 
-def collect_game(job: CollectionJob) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """Play one game; return the learner's states, the expert's choices and a summary."""
+def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Play one game; return the learner's states with the expert's labels (choices, slide
+    targets in travel units, spin preset indices) and a summary."""
     torch.set_num_threads(1)
     table = load_table()
     learner, other = Team(job.learner), Team(job.learner).opponent
@@ -197,6 +207,9 @@ def collect_game(job: CollectionJob) -> tuple[np.ndarray, np.ndarray, dict[str, 
     steps = round(job.game_seconds * table.physics.rate)
     states = np.empty((steps, job.network.input_size), dtype=np.float32)
     choices = np.empty((steps, ROD_COUNT), dtype=np.int64)
+    slides = np.empty((steps, ROD_COUNT), dtype=np.float32)
+    spins = np.empty((steps, ROD_COUNT), dtype=np.int64)
+    travel = table.slide_travel
     count, expert_steps, last_score = 0, 0, None
     while not game.finished and count < steps:
         observation = game.observe(learner)
@@ -208,6 +221,8 @@ def collect_game(job: CollectionJob) -> tuple[np.ndarray, np.ndarray, dict[str, 
         wanted = expert.act(observation)
         states[count] = state
         choices[count] = labels.encode(wanted, current)
+        slides[count] = np.clip(wanted.slide / travel, -1.0, 1.0)
+        spins[count] = labels.spin_index(wanted)
         if network is not None and rng.random() >= job.expert_share:
             slide, spin = decoder.decode(network.choose(state), current)
             wanted = RodTargets(slide, spin)
@@ -219,7 +234,9 @@ def collect_game(job: CollectionJob) -> tuple[np.ndarray, np.ndarray, dict[str, 
         count += 1
     summary = {'steps': count, 'expert_steps': expert_steps,
                'goals_for': game.score[learner], 'goals_against': game.score[other]}
-    return states[:count], choices[:count], summary
+    data = {'states': states[:count], 'choices': choices[:count], 'slides': slides[:count],
+            'spins': spins[:count]}
+    return data, summary
 
 
 # --- evaluation ---------------------------------------------------------------------------
@@ -274,37 +291,57 @@ def evaluate(pool: ProcessPoolExecutor, checkpoint: Path, opponents: Sequence[st
 # --- training -----------------------------------------------------------------------------
 
 
-def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, states: np.ndarray,
-        choices: np.ndarray, config: DAggerConfig, rng: np.random.Generator) -> dict[str, float]:
-    """`config.epochs` passes of cross-entropy over the data set; mean loss and accuracy."""
+LABELS = ('states', 'choices', 'slides', 'spins')
+
+
+def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, data: dict[str, np.ndarray],
+        config: DAggerConfig, rng: np.random.Generator) -> dict[str, float]:
+    """`config.epochs` passes over the data set; mean loss, choice accuracy (q output) or
+    spin accuracy and mean |slide error| in units of the rod's travel (regression output)."""
     networks.train()
-    loss_function = nn.CrossEntropyLoss()
-    states_t, choices_t = torch.from_numpy(states), torch.from_numpy(choices)
-    total, correct, batches = 0.0, 0.0, 0
+    regression = networks.config.output == 'regression'
+    tensors = {key: torch.from_numpy(data[key]) for key in LABELS}
+    totals = {'loss': 0.0, 'accuracy': 0.0, 'slide_error': 0.0}
+    batches = 0
     for _ in range(config.epochs):
-        order = torch.from_numpy(rng.permutation(len(states)))
-        for start in range(0, len(order) - 1, config.batch_size):  # BN needs 2+ rows
+        order = torch.from_numpy(rng.permutation(len(tensors['states'])))
+        for start in range(0, len(order), config.batch_size):
             index = order[start:start + config.batch_size]
-            if len(index) < 2:
+            if len(index) < 2:  # batch norm needs two rows
                 continue
-            q_values = networks(states_t[index])
-            target = choices_t[index]
-            loss = sum(loss_function(q, target[:, rod]) for rod, q in enumerate(q_values))
+            states = tensors['states'][index]
+            loss = torch.zeros(())
+            accuracy, slide_error = 0.0, 0.0
+            for rod, network in enumerate(networks.rods):
+                if regression:
+                    slide, spin = network.regression(states)
+                    target = tensors['slides'][index, rod]
+                    spins = tensors['spins'][index, rod]
+                    loss = loss + (config.slide_loss_weight * functional.mse_loss(slide, target)
+                                   + functional.cross_entropy(spin, spins))
+                    accuracy += float((spin.argmax(dim=1) == spins).float().mean())
+                    slide_error += float((slide.detach() - target).abs().mean())
+                else:
+                    q_values = network(states)
+                    choices = tensors['choices'][index, rod]
+                    loss = loss + functional.cross_entropy(q_values, choices)
+                    accuracy += float((q_values.argmax(dim=1) == choices).float().mean())
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
-            total += float(loss.detach()) / ROD_COUNT
-            correct += float(sum((q.argmax(dim=1) == target[:, rod]).float().mean()
-                                 for rod, q in enumerate(q_values))) / ROD_COUNT
+            totals['loss'] += float(loss.detach()) / ROD_COUNT
+            totals['accuracy'] += accuracy / ROD_COUNT
+            totals['slide_error'] += slide_error / ROD_COUNT
             batches += 1
     networks.eval()
-    return {'loss': total / max(1, batches), 'accuracy': correct / max(1, batches)}
+    return {key: value / max(1, batches) for key, value in totals.items()}
 
 
 class RunLog:
     """log.csv of a run: one row per iteration, header once, flushed per row."""
 
     COLUMNS = ('iteration', 'wall_seconds', 'samples', 'expert_share', 'loss', 'accuracy',
+               'slide_error',
                'collect_goals_for', 'collect_goals_against',
                'sb_win_rate', 'sb_loss_rate', 'sb_ags', 'sb_dominance',
                'ib_win_rate', 'ib_loss_rate', 'ib_ags', 'ib_dominance')
@@ -348,12 +385,11 @@ def train(config: DAggerConfig | Mapping[str, Any], run_dir: str | Path, *,
     optimizer = torch.optim.Adam(networks.parameters(), lr=config.learning_rate,
                                  weight_decay=config.weight_decay)
     log = RunLog(run_dir / 'log.csv')
-    states: list[np.ndarray] = []
-    choices: list[np.ndarray] = []
+    data: dict[str, list[np.ndarray]] = {key: [] for key in LABELS}
     for path in done:
         with np.load(path) as saved:
-            states.append(saved['states'])
-            choices.append(saved['choices'])
+            for key in LABELS:
+                data[key].append(saved[key])
     latest = run_dir / 'checkpoints' / 'latest.pt'
     started = time.perf_counter()
     context = get_context('spawn')  # torch and fork do not mix
@@ -369,24 +405,25 @@ def train(config: DAggerConfig | Mapping[str, Any], run_dir: str | Path, *,
                 checkpoint=str(latest) if latest.exists() else None, network=config.network)
                 for game in range(config.games_per_iteration)]
             results = list(pool.map(collect_game, jobs))
-            new_states = np.concatenate([result[0] for result in results])
-            new_choices = np.concatenate([result[1] for result in results])
-            np.savez(run_dir / 'data' / f'iteration_{iteration:03d}.npz',
-                     states=new_states, choices=new_choices)
-            states.append(new_states)
-            choices.append(new_choices)
-            fitted = fit(networks, optimizer, np.concatenate(states),
-                         np.concatenate(choices), config, rng)
+            collected = {key: np.concatenate([game[key] for game, _ in results])
+                         for key in LABELS}
+            np.savez(run_dir / 'data' / f'iteration_{iteration:03d}.npz', **collected)
+            for key in LABELS:
+                data[key].append(collected[key])
+            fitted = fit(networks, optimizer,
+                         {key: np.concatenate(parts) for key, parts in data.items()},
+                         config, rng)
             metadata = {'algorithm': 'dagger', 'iteration': iteration,
-                        'samples': int(sum(len(s) for s in states)),
+                        'samples': int(sum(len(part) for part in data['states'])),
                         'config': config.to_dict()}
             checkpoint = save_checkpoint(
                 run_dir / 'checkpoints' / f'iteration_{iteration:03d}.pt', networks, metadata)
             save_checkpoint(latest, networks, metadata)
             row = {'iteration': iteration, 'samples': metadata['samples'],
                    'expert_share': share, **fitted,
-                   'collect_goals_for': sum(r[2]['goals_for'] for r in results),
-                   'collect_goals_against': sum(r[2]['goals_against'] for r in results)}
+                   'collect_goals_for': sum(summary['goals_for'] for _, summary in results),
+                   'collect_goals_against': sum(summary['goals_against']
+                                                for _, summary in results)}
             if config.eval_games:
                 results_by_opponent = evaluate(pool, checkpoint, ('sb', 'ib'),
                                                config.eval_games, config.eval_seconds,
@@ -404,7 +441,7 @@ def train(config: DAggerConfig | Mapping[str, Any], run_dir: str | Path, *,
 def _progress_line(row: dict[str, Any], iterations: int) -> str:
     line = (f'iteration {row["iteration"] + 1}/{iterations}: {row["samples"]} samples, '
             f'expert share {row["expert_share"]:.2f}, loss {row["loss"]:.3f}, '
-            f'accuracy {row["accuracy"]:.3f}')
+            f'accuracy {row["accuracy"]:.3f}, slide error {row["slide_error"]:.3f} travel')
     if 'sb_win_rate' in row:
         line += (f'; vs SB win {row["sb_win_rate"]:.0%} loss {row["sb_loss_rate"]:.0%}, '
                  f'vs IB win {row["ib_win_rate"]:.0%} loss {row["ib_loss_rate"]:.0%}')

@@ -6,7 +6,12 @@ One network per rod, all fed the same state (4.1.3: 44 values per frame, `frames
                   -> dueling value and advantage streams (eq. 4.3) -> one Q per choice
 
 The fully connected part follows a Table 4.3 layout (`layers`), each layer Linear -> batch
-norm -> ReLU (4.1.5). With `convolution`, the frames become a time series with one channel
+norm -> ReLU (4.1.5). The thesis' output is one Q per choice (`output: q`). The learned
+agent's imitation (foosball_agents.imitation) uses `output: regression` instead: the rod's
+slide target as one number plus one score per spin preset, written out as choice scores
+whose argmax is the spin with the best score at the slide position nearest the regressed
+target (see RodNetwork.regression_scores), so every consumer still takes an argmax.
+With `convolution`, the frames become a time series with one channel
 per input value and pass four Conv1d -> batch norm -> ReLU layers (kernels 21, 11, 5, 3;
 channels 32, 64, 128, 128; 'same' padding, so any frame count works) before the linear part.
 
@@ -34,6 +39,7 @@ from foosball_sim.table import ROD_COUNT, Table
 __all__ = [
     'CHECKPOINT_FORMAT',
     'LAYOUTS',
+    'BatchedInference',
     'InferencePolicy',
     'NetworkConfig',
     'QNetworks',
@@ -44,6 +50,8 @@ __all__ = [
 ]
 
 CHECKPOINT_FORMAT = 'foosball-qnetworks/1'
+OUTPUTS = ('q', 'regression')
+SPIN_COUNT = 3  # AVOID, BLOCK, SHOOT: absolute choice = SPIN_COUNT * position + spin
 
 # Thesis Table 4.3: the fully connected layouts of the neuron layer experiments, by index.
 LAYOUTS: dict[int, tuple[int, ...]] = {
@@ -70,6 +78,8 @@ class NetworkConfig:
     frames: input frames of FRAME_SIZE values each (4.1.10: 1, 4, 30, 60, 120).
     convolution: the 1-D convolution stack over the frames (4.1.10).
     action_mode: 'relative' (15 choices per rod) or 'absolute' (1 cm positions x 3 spins).
+    output: 'q' (the thesis: a Q-value per choice) or 'regression' (absolute actions only:
+        a slide target and spin scores, expressed as choice scores).
     """
 
     layers: tuple[int, ...] = LAYOUTS[4]
@@ -80,6 +90,7 @@ class NetworkConfig:
     conv_kernels: tuple[int, ...] = (21, 11, 5, 3)
     conv_channels: tuple[int, ...] = (32, 64, 128, 128)
     action_mode: str = 'relative'
+    output: str = 'q'
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'layers', tuple(int(width) for width in self.layers))
@@ -94,6 +105,10 @@ class NetworkConfig:
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f'action_mode must be one of {ACTION_MODES}, not '
                              f'{self.action_mode!r}')
+        if self.output not in OUTPUTS:
+            raise ValueError(f'output must be one of {OUTPUTS}, not {self.output!r}')
+        if self.output == 'regression' and self.action_mode != 'absolute':
+            raise ValueError("output 'regression' needs action_mode 'absolute'")
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> NetworkConfig:
@@ -133,7 +148,11 @@ def _hidden(width_in: int, width_out: int, batch_norm: bool) -> list[nn.Module]:
 
 
 class RodNetwork(nn.Module):
-    """The Q-network of one rod: state (B, frames * 44) -> Q (B, actions)."""
+    """The network of one rod: state (B, frames * 44) -> choice scores (B, actions).
+
+    With output 'regression', `positions` holds the rod's absolute slide positions in units
+    of its travel (set from the table by QNetworks.for_table, saved with the weights).
+    """
 
     def __init__(self, config: NetworkConfig, actions: int) -> None:
         super().__init__()
@@ -154,14 +173,41 @@ class RodNetwork(nn.Module):
             hidden += _hidden(width, out, config.batch_norm)
             width = out
         self.hidden = nn.Sequential(*hidden)
-        self.advantage = nn.Linear(width, actions)
-        self.value = nn.Linear(width, 1) if config.dueling else None
+        self.value = None
+        if config.output == 'regression':
+            if actions % SPIN_COUNT:
+                raise ValueError(f'{actions} absolute choices are not positions x spins')
+            self.slide = nn.Linear(width, 1)
+            self.spin = nn.Linear(width, SPIN_COUNT)
+            self.register_buffer('positions', torch.zeros(actions // SPIN_COUNT))
+        else:
+            self.advantage = nn.Linear(width, actions)
+            if config.dueling:
+                self.value = nn.Linear(width, 1)
 
-    def forward(self, state: torch.Tensor) -> torch.Tensor:
+    def features(self, state: torch.Tensor) -> torch.Tensor:
         if self.config.convolution:
             series = state.view(-1, self.config.frames, FRAME_SIZE).transpose(1, 2)
             state = self.convolutions(series).flatten(1)
-        features = self.hidden(state)
+        return self.hidden(state)
+
+    def regression(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(slide target in travel units (B,), spin scores (B, 3)) of a regression head."""
+        features = self.features(state)
+        return self.slide(features)[:, 0], self.spin(features)
+
+    def regression_scores(self, slide: torch.Tensor, spin: torch.Tensor) -> torch.Tensor:
+        """Choice scores p * slide - p^2 / 2 + spin score (p a position): for each spin the
+        argmax over positions is the position nearest `slide`, and the score is linear in
+        the head's outputs (so InferencePolicy folds it into one matrix)."""
+        positions = self.positions
+        slide_scores = slide[:, None] * positions - 0.5 * positions ** 2  # (B, P)
+        return (slide_scores[:, :, None] + spin[:, None, :]).flatten(1)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        if self.config.output == 'regression':
+            return self.regression_scores(*self.regression(state))
+        features = self.features(state)
         advantage = self.advantage(features)
         if self.value is None:
             return advantage
@@ -181,7 +227,13 @@ class QNetworks(nn.Module):
 
     @classmethod
     def for_table(cls, config: NetworkConfig, table: Table) -> QNetworks:
-        return cls(config, ActionDecoder(table, config.action_mode).nvec.tolist())
+        decoder = ActionDecoder(table, config.action_mode)
+        networks = cls(config, decoder.nvec.tolist())
+        if config.output == 'regression':
+            for rod, network in enumerate(networks.rods):
+                positions = decoder.slide_values(rod)[::SPIN_COUNT] / decoder.travel[rod]
+                network.positions.copy_(torch.as_tensor(positions))
+        return networks
 
     def forward(self, state: torch.Tensor) -> list[torch.Tensor]:
         return [rod(state) for rod in self.rods]
@@ -251,6 +303,17 @@ def _fold_mlp(rod: RodNetwork) -> list[tuple[np.ndarray, np.ndarray]]:
             following = modules[index + 1] if index + 1 < len(modules) else None
             norm = following if isinstance(following, nn.BatchNorm1d) else None
             affine.append(_folded_linear(module, norm))
+    if rod.config.output == 'regression':  # regression_scores is linear in the head
+        slide_weight, slide_bias = _folded_linear(rod.slide, None)
+        spin_weight, spin_bias = _folded_linear(rod.spin, None)
+        positions = rod.positions.double().numpy()
+        constant = np.repeat(-0.5 * positions ** 2, SPIN_COUNT)
+        by_position = np.repeat(positions, SPIN_COUNT)[:, None]
+        weight = by_position * slide_weight + np.tile(spin_weight, (len(positions), 1))
+        bias = (by_position[:, 0] * slide_bias[0] + np.tile(spin_bias, len(positions))
+                + constant)
+        affine.append((weight, bias))
+        return [(w.astype(np.float32), b.astype(np.float32)) for w, b in affine]
     weight, bias = _folded_linear(rod.advantage, None)
     if rod.value is not None:  # eq. 4.3 is linear in the last features: fold it in
         value_weight, value_bias = _folded_linear(rod.value, None)
@@ -294,3 +357,66 @@ class InferencePolicy:
     def choose(self, state: np.ndarray) -> np.ndarray:
         """(4,) int64 greedy choices for one state."""
         return np.array([int(np.argmax(q)) for q in self.q_values(state)], dtype=np.int64)
+
+
+class BatchedInference:
+    """Greedy choices of the four rod networks for a batch of states (data collection on many
+    tables at once), as fast as possible on one core.
+
+    Fully connected networks fold as InferencePolicy does (batch norm and eq. 4.3 into the
+    matrices), with the four rods stacked so that each layer is one batched matrix product
+    (torch.baddbmm; numpy's stacked matmul is several times slower at these sizes). Rods
+    with fewer choices (absolute actions) are padded with -inf. The folded matrices are a
+    snapshot: build a new BatchedInference after the weights change. Networks with
+    convolutions run the live networks in eval mode, in torch's inference mode.
+    """
+
+    def __init__(self, networks: QNetworks) -> None:
+        self.networks = networks
+        self.action_counts = networks.action_counts
+        self.width = max(self.action_counts)
+        self._layers: list[tuple[torch.Tensor, torch.Tensor]] | None = None
+        if networks.config.convolution:
+            return
+        was_training = networks.training
+        networks.eval()
+        folded = [_fold_mlp(rod) for rod in networks.rods]
+        networks.train(was_training)
+        self._layers = []
+        for depth in range(len(folded[0])):
+            weights = [rod[depth][0] for rod in folded]
+            biases = [rod[depth][1] for rod in folded]
+            if depth == len(folded[0]) - 1:  # the Q heads: pad to the widest
+                weights = [np.pad(w, ((0, self.width - len(w)), (0, 0))) for w in weights]
+                biases = [np.pad(b, (0, self.width - len(b)), constant_values=-np.inf)
+                          for b in biases]
+            self._layers.append(
+                (torch.from_numpy(np.ascontiguousarray(np.stack(weights).transpose(0, 2, 1))),
+                 torch.from_numpy(np.stack(biases)[:, None, :])))
+
+    @torch.inference_mode()
+    def _q(self, states: torch.Tensor) -> torch.Tensor:
+        if self._layers is None:
+            networks = self.networks
+            was_training = networks.training
+            networks.eval()
+            values = networks(states)
+            networks.train(was_training)
+            out = torch.full((len(values), len(states), self.width), -torch.inf)
+            for rod, q in enumerate(values):
+                out[rod, :, :q.shape[1]] = q
+            return out
+        activation = states.expand(len(self._layers[0][0]), *states.shape)
+        for weight, bias in self._layers[:-1]:
+            activation = torch.baddbmm(bias, activation, weight).relu_()
+        weight, bias = self._layers[-1]
+        return torch.baddbmm(bias, activation, weight)
+
+    def q_values(self, states: np.ndarray) -> np.ndarray:
+        """(4, B, max choices) float32 Q-values for (B, input) states; padding is -inf."""
+        return self._q(torch.from_numpy(np.asarray(states, dtype=np.float32))).numpy()
+
+    def greedy(self, states: np.ndarray) -> np.ndarray:
+        """(B, 4) int64 argmax choices."""
+        states = torch.from_numpy(np.asarray(states, dtype=np.float32))
+        return self._q(states).argmax(dim=-1).T.numpy()

@@ -1,0 +1,133 @@
+"""DAgger: expert labels in the networks' action space, and a short run end to end."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from foosball_agents.envs import ActionDecoder
+from foosball_agents.imitation import ChoiceEncoder, DAggerConfig, fit, train
+from foosball_agents.networks import NetworkConfig, QNetworks, load_checkpoint
+from foosball_agents.registry import make_agent
+from foosball_sim.match import run_match
+from foosball_sim.table import ROD_COUNT, load_table
+from foosball_sim.types import RodTargets
+
+
+@pytest.fixture(scope='module')
+def table():
+    return load_table()
+
+
+@pytest.mark.parametrize('mode', ['absolute', 'relative'])
+def test_choice_encoder_inverts_the_action_decoder(table, mode):
+    decoder = ActionDecoder(table, mode)
+    encoder = ChoiceEncoder(decoder)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        current = rng.uniform(-0.5, 0.5, ROD_COUNT) * table.slide_travel
+        choices = np.array([rng.integers(count) for count in decoder.nvec])
+        slide, spin = decoder.decode(choices, current)
+        again = encoder.encode(RodTargets(slide, spin), current)
+        # The same targets again (a clamped relative move may equal another choice's).
+        assert np.allclose(decoder.decode(again, current)[0], slide)
+        assert np.array_equal(decoder.decode(again, current)[1], spin)
+
+
+def test_choice_encoder_rounds_a_target_to_the_nearest_centimetre(table):
+    encoder = ChoiceEncoder(ActionDecoder(table, 'absolute'))
+    spins = table.spin_presets
+    targets = RodTargets(np.array([0.0134, -0.0251, 0.0, 0.0]),
+                         np.array([spins.shoot, spins.avoid, spins.block, 0.1]))
+    choices = encoder.encode(targets, np.zeros(ROD_COUNT))
+    slide, spin = ActionDecoder(table, 'absolute').decode(choices, np.zeros(ROD_COUNT))
+    np.testing.assert_allclose(slide, [0.01, -0.03, 0.0, 0.0])
+    assert spin.tolist() == [spins.shoot, spins.avoid, spins.block, spins.block]
+
+
+def test_config_refuses_unknown_options_and_agents():
+    with pytest.raises(ValueError, match='unknown dagger options'):
+        DAggerConfig.from_dict({'algorithm': 'dagger', 'itrations': 3})
+    with pytest.raises(ValueError, match='unknown agent'):
+        DAggerConfig.from_dict({'expert': 'alphafoos'})
+
+
+def test_fit_learns_choices_that_follow_the_state(table):
+    """Cross-entropy on the Q outputs: labels that are a function of the state are learnt."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    config = NetworkConfig(layers=(32,), action_mode='absolute', output='q')
+    networks = QNetworks.for_table(config, table)
+    data = _labelled_states(rng, config.input_size)
+    data['choices'] = np.stack([np.where(data['states'][:, rod] > 0, 3 * rod + 1, 2)
+                                for rod in range(ROD_COUNT)], axis=1).astype(np.int64)
+    optimizer = torch.optim.Adam(networks.parameters(), lr=3e-3)
+    first = fit(networks, optimizer, {key: value[:200] for key, value in data.items()},
+                DAggerConfig(network=config, epochs=1, batch_size=128), rng)
+    fitted = fit(networks, optimizer, data,
+                 DAggerConfig(network=config, epochs=15, batch_size=128), rng)
+    assert fitted['loss'] < first['loss']
+    predicted = networks.greedy(torch.from_numpy(data['states'][:500])).numpy()
+    assert (predicted == data['choices'][:500]).mean() > 0.9
+
+
+def test_fit_regresses_slides_and_classifies_spins(table):
+    """The regression output learns a slide that follows the state and the spin presets;
+    its greedy choice is then the position nearest the target with the labelled spin."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(1)
+    config = NetworkConfig(layers=(64,), action_mode='absolute', output='regression')
+    networks = QNetworks.for_table(config, table)
+    data = _labelled_states(rng, config.input_size)
+    data['slides'] = np.tanh(data['states'][:, :ROD_COUNT]).astype(np.float32)
+    data['spins'] = (data['states'][:, ROD_COUNT:2 * ROD_COUNT] > 0).astype(np.int64) * 2
+    fitted = fit(networks, torch.optim.Adam(networks.parameters(), lr=3e-3), data,
+                 DAggerConfig(network=config, epochs=20, batch_size=128), rng)
+    assert fitted['accuracy'] > 0.8 and fitted['slide_error'] < 0.25  # means over all epochs
+    decoder = ActionDecoder(table, 'absolute')
+    chosen = networks.greedy(torch.from_numpy(data['states'][:300])).numpy()
+    slide_hits, spin_hits = 0, 0
+    for row, choices in enumerate(chosen):
+        slide, spin = decoder.decode(choices, np.zeros(ROD_COUNT))
+        slide_hits += np.sum(np.abs(slide / decoder.travel - data['slides'][row]) < 0.2)
+        spin_hits += np.sum(spin == table.spin_presets.as_array()[data['spins'][row]])
+    assert slide_hits > 0.8 * chosen.size and spin_hits > 0.8 * chosen.size
+
+
+def _labelled_states(rng, size: int, count: int = 2000) -> dict[str, np.ndarray]:
+    """Random states with placeholder labels of every kind fit reads."""
+    return {'states': rng.normal(size=(count, size)).astype(np.float32),
+            'choices': np.zeros((count, ROD_COUNT), dtype=np.int64),
+            'slides': np.zeros((count, ROD_COUNT), dtype=np.float32),
+            'spins': np.zeros((count, ROD_COUNT), dtype=np.int64)}
+
+
+def test_a_short_run_trains_resumes_and_leaves_a_playable_checkpoint(tmp_path, table):
+    options = {
+        'algorithm': 'dagger', 'seed': 1, 'expert': 'sb', 'opponents': ['sb'],
+        'network': {'layers': [16], 'action_mode': 'absolute'},
+        'iterations': 1, 'games_per_iteration': 2, 'game_seconds': 1.0,
+        'expert_share': [1.0, 0.0], 'epochs': 2, 'batch_size': 64,
+        'eval_games': 1, 'eval_seconds': 1.0, 'workers': 1, 'torch_threads': 1,
+    }
+    run_dir = tmp_path / 'run'
+    latest = train(options, run_dir, progress=False)
+    with pytest.raises(FileExistsError, match='--resume'):
+        train(options, run_dir, progress=False)
+    latest = train({**options, 'iterations': 2}, run_dir, resume=True, progress=False)
+    with open(run_dir / 'log.csv') as stream:
+        rows = list(csv.DictReader(stream))
+    assert [row['iteration'] for row in rows] == ['0', '1']
+    steps = 2 * round(1.0 * table.physics.rate)
+    assert [int(row['samples']) for row in rows] == [steps, 2 * steps]
+    assert rows[1]['expert_share'] == '0.0' and rows[0]['sb_win_rate'] != ''
+    assert sorted(path.name for path in (run_dir / 'data').iterdir()) == [
+        'iteration_000.npz', 'iteration_001.npz']
+    _, metadata = load_checkpoint(latest)
+    assert metadata['algorithm'] == 'dagger' and metadata['iteration'] == 1
+    agent = make_agent('dqn', table, {'checkpoint': str(latest)})
+    record = run_match(agent, make_agent('sb', table), seed=2, table=table, time_limit=0.5)
+    assert record.steps == round(0.5 * table.physics.rate)

@@ -1,0 +1,116 @@
+"""Rod Q-networks: layouts, checkpoints, folded inference and the 'dqn' agent that plays them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from foosball_agents.envs import FRAME_SIZE, ActionDecoder
+from foosball_agents.fidelity import sample_states
+from foosball_agents.networks import (
+    LAYOUTS,
+    InferencePolicy,
+    NetworkConfig,
+    QNetworks,
+    load_checkpoint,
+    save_checkpoint,
+)
+from foosball_agents.registry import make_agent
+from foosball_sim.match import run_match
+from foosball_sim.table import ROD_COUNT, load_table
+
+
+@pytest.fixture(scope='module')
+def table():
+    return load_table()
+
+
+def _trained_statistics(networks: QNetworks, inputs: int) -> None:
+    """Give batch norm non-trivial running statistics, as training would."""
+    networks.train()
+    with torch.no_grad():
+        for _ in range(3):
+            networks(torch.randn(64, inputs) * 2 + 0.5)
+    networks.eval()
+
+
+def test_layout_index_picks_table_4_3_and_unknown_options_are_refused():
+    assert NetworkConfig.from_dict({'layout': 7}).layers == (512, 512, 512, 512)
+    assert NetworkConfig().layers == LAYOUTS[4] == (500, 400, 300, 200, 100)
+    with pytest.raises(ValueError, match='unknown network options'):
+        NetworkConfig.from_dict({'layerz': [4]})
+    with pytest.raises(ValueError, match='layout'):
+        NetworkConfig.from_dict({'layout': 12})
+
+
+@pytest.mark.parametrize('config', [
+    NetworkConfig(layers=(32, 16), action_mode='relative'),
+    NetworkConfig(layers=(32,), dueling=False, action_mode='absolute'),
+    NetworkConfig(layers=(16,), frames=6, convolution=True, conv_channels=(4, 4, 8, 8)),
+    NetworkConfig(layers=(16, 8), action_mode='absolute', output='regression'),
+], ids=['dueling-relative', 'plain-absolute', 'convolution', 'regression'])
+def test_checkpoint_round_trip_and_inference_match_torch(tmp_path, table, config):
+    torch.manual_seed(0)
+    networks = QNetworks.for_table(config, table)
+    assert networks.action_counts == tuple(ActionDecoder(table, config.action_mode).nvec)
+    _trained_statistics(networks, config.input_size)
+    path = save_checkpoint(tmp_path / 'net.pt', networks, {'note': 'test'})
+    loaded, metadata = load_checkpoint(path)
+    assert metadata == {'note': 'test'} and loaded.config == config
+    state = np.random.default_rng(1).normal(size=config.input_size).astype(np.float32)
+    with torch.no_grad():
+        expected = [q[0].numpy() for q in networks(torch.from_numpy(state)[None])]
+    policy = InferencePolicy(loaded)
+    for got, want in zip(policy.q_values(state), expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)
+    assert policy.choose(state).tolist() == [int(np.argmax(q)) for q in expected]
+
+
+def test_a_damaged_or_foreign_file_is_refused_with_its_name(tmp_path):
+    damaged = tmp_path / 'damaged.pt'
+    damaged.write_bytes(b'not a checkpoint')
+    with pytest.raises(ValueError, match=r'damaged\.pt'):
+        load_checkpoint(damaged)
+    foreign = tmp_path / 'foreign.pt'
+    torch.save({'weights': torch.zeros(2)}, foreign)
+    with pytest.raises(ValueError, match='foosball-qnetworks'):
+        load_checkpoint(foreign)
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / 'missing.pt')
+
+
+def test_dqn_agent_plays_a_checkpoint_within_the_rod_limits(tmp_path, table):
+    torch.manual_seed(3)
+    config = NetworkConfig(layers=(32, 32), frames=2, action_mode='relative')
+    networks = QNetworks.for_table(config, table)
+    _trained_statistics(networks, config.input_size)
+    path = save_checkpoint(tmp_path / 'agent.pt', networks)
+    agent = make_agent('dqn', table, {'checkpoint': str(path)})
+    for observation in sample_states(table, 20, seed=2):
+        targets = agent.act(observation)
+        assert targets.slide.shape == targets.spin.shape == (ROD_COUNT,)
+        assert np.all(np.abs(targets.slide) <= table.slide_travel + 1e-12)
+        assert set(targets.spin.tolist()) <= set(table.spin_presets.as_array().tolist())
+    assert agent.frames.vector.shape == (2 * FRAME_SIZE,)
+    record = run_match(agent, make_agent('sb', table), seed=4, table=table, time_limit=1.0)
+    assert record.steps == round(1.0 * table.physics.rate)
+
+
+def test_dqn_agent_names_a_missing_checkpoint(table):
+    with pytest.raises(FileNotFoundError, match=r'nowhere\.pt'):
+        make_agent('dqn', table, {'checkpoint': 'nowhere.pt'})
+
+
+def test_regression_scores_pick_the_position_nearest_the_slide(table):
+    """Whatever the spin scores, the greedy position is the one nearest the regressed slide,
+    and the greedy spin the best-scored preset."""
+    config = NetworkConfig(layers=(8,), action_mode='absolute', output='regression')
+    rod = QNetworks.for_table(config, table).rods[1]
+    positions = rod.positions.numpy()
+    slide = torch.tensor([0.0, 0.31, -0.77, 1.0])
+    spin = torch.tensor([[0.0, 1.0, 0.0], [5.0, 0.0, -1.0], [0.0, 0.0, 0.1], [-2.0, 3.0, 9.0]])
+    choices = rod.regression_scores(slide, spin).argmax(dim=1).numpy()
+    nearest = [int(np.abs(positions - value).argmin()) for value in slide.tolist()]
+    assert (choices // 3).tolist() == nearest
+    assert (choices % 3).tolist() == [1, 0, 2, 2]
