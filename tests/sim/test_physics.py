@@ -77,6 +77,31 @@ def test_targets_are_clamped_to_travel_and_spin_limits(table):
         assert feet_y.min() - table.player.width / 2 >= -1e-9
 
 
+@pytest.mark.parametrize(('slide', 'spin'), [
+    ([0.1, 9.0, -9.0, 0.0], (0.3, 9.0, -9.0, 0.0)),  # plain sequences
+    (np.array([0.1, 9.0, -9.0, 0.0], dtype=np.float32), np.full(ROD_COUNT, 0.3)),
+    (np.linspace(-0.4, 0.4, 2 * ROD_COUNT)[::2], np.zeros(ROD_COUNT)),  # a strided view
+    (0.05, -0.2),  # one value for every rod
+])
+def test_targets_of_any_vector_form_are_clamped_alike(table, slide, spin):
+    physics = TablePhysics(table)
+    physics.set_targets(Team.AWAY, slide, spin)
+    low = np.concatenate([-table.slide_travel, np.full(ROD_COUNT, table.limits.spin_min)])
+    high = np.concatenate([table.slide_travel, np.full(ROD_COUNT, table.limits.spin_max)])
+    wanted = np.concatenate([np.broadcast_to(np.asarray(value, dtype=float), ROD_COUNT)
+                             for value in (slide, spin)])
+    np.testing.assert_array_equal(physics.joint_target[Team.AWAY], np.clip(wanted, low, high))
+    np.testing.assert_array_equal(physics.joint_target[Team.HOME], 0.0)
+
+
+def test_targets_without_one_value_per_rod_are_refused(table):
+    physics = TablePhysics(table)
+    for slide in (np.zeros(ROD_COUNT - 1), np.zeros(ROD_COUNT + 1), [0.0, 0.0]):
+        with pytest.raises(ValueError):
+            physics.set_targets(Team.HOME, slide, np.zeros(ROD_COUNT))
+    np.testing.assert_array_equal(physics.joint_target, 0.0)
+
+
 def test_positive_slide_moves_each_team_to_its_own_left(table):
     physics = TablePhysics(table)
     for team in Team:

@@ -23,6 +23,10 @@ class StepResult:
     scorer: Team | None = None  # the team that scored in this step, if any
 
 
+# The result of a step without a goal, one per phase (StepResult is immutable: shared).
+_NO_GOAL = {phase: StepResult(phase) for phase in Phase}
+
+
 class Game:
     """One game of foosball between two teams on a simulated table."""
 
@@ -32,6 +36,10 @@ class Game:
         self.physics = TablePhysics(table)
         self.dt = table.physics.dt
         self._stall_steps = max(1, round(self.rules.stall_time / self.dt))
+        # Per-step thresholds, formed once as the rules below state them.
+        radius = table.ball.radius
+        self._home_goal_line, self._away_goal_line = -radius, table.field.length + radius
+        self._end_time = self.rules.time_limit - 1e-9
         self.reset(seed)
 
     @classmethod
@@ -88,7 +96,7 @@ class Game:
     def step(self) -> StepResult:
         """Advance one frame and apply the rules. No-op once the game has finished."""
         if self.phase == Phase.FINISHED:
-            return StepResult(Phase.FINISHED)
+            return _NO_GOAL[Phase.FINISHED]
         x, y, _, _ = self.physics.step()
         self.step_count += 1
         scorer = self._goal_scored(x, y)
@@ -104,17 +112,16 @@ class Game:
             self._kickoff()
         elif self.phase != Phase.PLAYING:
             self.phase = Phase.PLAYING
-        if self.elapsed >= self.rules.time_limit - 1e-9:
+        if self.step_count * self.dt >= self._end_time:  # elapsed reached the time limit
             self.phase = Phase.FINISHED
-        return StepResult(self.phase, scorer)
+        return _NO_GOAL[self.phase] if scorer is None else StepResult(self.phase, scorer)
 
     def _goal_scored(self, x: float, y: float) -> Team | None:
         """The scoring team once the whole ball is past a goal line (only possible through a
         mouth: the walls are closed elsewhere)."""
-        radius = self.table.ball.radius
-        if x < -radius:
+        if x < self._home_goal_line:
             return Team.AWAY
-        if x > self.table.field.length + radius:
+        if x > self._away_goal_line:
             return Team.HOME
         return None
 
@@ -124,10 +131,11 @@ class Game:
         forth along one line, which the thesis' reset ends too ("stopped moving
         dynamically", 2.2.2)."""
         box = self._stall_box
-        box[0], box[1] = min(box[0], x), max(box[1], x)
-        box[2], box[3] = min(box[2], y), max(box[3], y)
+        x_min, x_max, y_min, y_max = box
+        box[0], box[1] = x_min, x_max = min(x_min, x), max(x_max, x)
+        box[2], box[3] = y_min, y_max = min(y_min, y), max(y_max, y)
         rules = self.rules
-        if box[1] - box[0] > rules.stall_length or box[3] - box[2] > rules.stall_width:
+        if x_max - x_min > rules.stall_length or y_max - y_min > rules.stall_width:
             self._stall_box = [x, x, y, y]
             self._stall_count = 0
             return False
@@ -139,11 +147,14 @@ class Game:
     def _joint_snapshot(self) -> tuple[JointState, JointState]:
         """Both teams' joints, copied once per step and shared by both observations."""
         if self._snapshot_step != self.step_count:
-            position = self.physics.joint_position.copy()
-            velocity = self.physics.joint_velocity.copy()
-            self._snapshot = tuple(
-                JointState(position[t, :ROD_COUNT], position[t, ROD_COUNT:],
-                           velocity[t, :ROD_COUNT], velocity[t, ROD_COUNT:]) for t in Team)
+            physics = self.physics
+            # One copy whose eight rows are the JointStates' fields, team by team: slide,
+            # spin, slide velocity, spin velocity.
+            (home_slide, home_spin, home_slide_v, home_spin_v,
+             away_slide, away_spin, away_slide_v, away_spin_v) = np.concatenate(
+                (physics.joint_position, physics.joint_velocity), axis=1).reshape(8, ROD_COUNT)
+            self._snapshot = (JointState(home_slide, home_spin, home_slide_v, home_spin_v),
+                              JointState(away_slide, away_spin, away_slide_v, away_spin_v))
             self._snapshot_step = self.step_count
         return self._snapshot
 
@@ -156,9 +167,9 @@ class Game:
         x, y, vx, vy = ball_to_team_frame(self.table, team, *self.physics.ball_state())
         joints = self._joint_snapshot()
         opponent = 1 - team
+        step, score = self.step_count, self.score
         return Observation(
-            team, self.step_count, self.step_count * self.dt,
-            np.array((x, y)), np.array((vx, vy)), True,
-            joints[team], joints[opponent], self.targets[team],
-            self.score[team], self.score[opponent], self.phase,
+            team, step, step * self.dt, np.array((x, y)), np.array((vx, vy)), True,
+            joints[team], joints[opponent], self.targets[team], score[team], score[opponent],
+            self.phase,
         )

@@ -13,7 +13,9 @@ import numpy as np
 
 from foosball_sim.game import Game
 from foosball_sim.table import Table, Team, load_table
-from foosball_sim.types import Policy
+from foosball_sim.types import Phase, Policy
+
+_TEAMS = tuple(Team)  # iterating the enum itself costs more per step
 
 
 @dataclass
@@ -44,28 +46,32 @@ def run_match(home: Policy, away: Policy, seed: int, table: Table | None = None,
     table = table or load_table()
     game = Game.with_limits(table, seed, time_limit, goal_limit)
     max_steps = round(game.rules.time_limit / game.dt)
-    trace = np.empty((max_steps, 2), dtype=np.float32)
-    decision_times = np.empty((2, max_steps))
+    # The per-step records are Python lists while playing (cheaper to append to than numpy
+    # rows are to fill) and become arrays at the end.
+    trace: list[tuple[float, float]] = []
+    decision_times: tuple[list[float], list[float]] = ([], [])
     goal_times: tuple[list[float], list[float]] = ([], [])
-    policies = (home, away)
+    acts = (home.act, away.act)
+    record_decision = tuple(times.append for times in decision_times)
     stall_resets = 0
     clock = time.perf_counter
     physics = game.physics
+    observe, set_targets, step = game.observe, game.set_targets, game.step
     steps = 0
     while not game.finished and steps < max_steps:
-        for team in Team:
-            observation = game.observe(team)
+        for team in _TEAMS:
+            observation = observe(team)
             started = clock()
-            targets = policies[team].act(observation)
-            decision_times[team, steps] = clock() - started
-            game.set_targets(team, targets)
-        result = game.step()
+            targets = acts[team](observation)
+            record_decision[team](clock() - started)
+            set_targets(team, targets)
+        result = step()
         x, y, _, _ = physics.ball_state()
-        trace[steps] = (x, y)
+        trace.append((x, y))
         steps += 1
         if result.scorer is not None:
             goal_times[result.scorer].append(game.elapsed)
-        elif result.phase == result.phase.STALL_RESET:
+        elif result.phase == Phase.STALL_RESET:
             stall_resets += 1
     return MatchRecord(
         seed=seed,
@@ -73,8 +79,8 @@ def run_match(home: Policy, away: Policy, seed: int, table: Table | None = None,
         goal_limit=game.rules.goal_limit,
         score=(game.score[Team.HOME], game.score[Team.AWAY]),
         goal_times=goal_times,
-        ball_trace=trace[:steps].copy(),
-        decision_times=decision_times[:, :steps].copy(),
+        ball_trace=np.array(trace, dtype=np.float32).reshape(steps, 2),
+        decision_times=np.array(decision_times, dtype=np.float64).reshape(2, steps),
         duration=game.elapsed,
         names=names,
         stall_resets=stall_resets,

@@ -26,6 +26,12 @@ _BALL = 0b01
 _PLAYER = 0b10
 _FEET_DOWN = pymunk.ShapeFilter(categories=_PLAYER)
 _FEET_UP = pymunk.ShapeFilter(categories=_PLAYER, mask=0)
+# The bits set in each mask of the 8 rod bodies (or rods), lowest first: _SET_BITS[mask].
+_SET_BITS = tuple(tuple(bit for bit in range(2 * ROD_COUNT) if mask >> bit & 1)
+                  for mask in range(1 << 2 * ROD_COUNT))
+# pymunk.Body's velocity setter, for the per-step writes: `body.velocity = v` first passes
+# through the __setattr__ of pymunk's typing mixin, which doubles the cost of the write.
+_set_velocity = pymunk.Body.velocity.fset
 WALL_RADIUS = 0.03  # thickness of the wall capsules (only their surface matters)
 NET_RESTITUTION = 0.1  # the goal net swallows the ball
 
@@ -82,7 +88,7 @@ class JointController:
         self.max_speed = np.asarray(max_speed, dtype=float)
         self.max_acceleration = np.asarray(max_acceleration, dtype=float)
         self.dt = dt
-        self._rate = 1.0 / dt
+        self.rate = 1.0 / dt  # steps per second, as control_joints takes it
         self._flat_limits: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def step(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> None:
@@ -96,7 +102,7 @@ class JointController:
         flat_position, flat_velocity = position.reshape(-1), velocity.reshape(-1)
         control_joints(flat_position, flat_velocity,
                        np.ascontiguousarray(target, dtype=float).reshape(-1), *limits,
-                       self.dt, self._rate)
+                       self.dt, self.rate)
         if not np.shares_memory(flat_position, position):  # not contiguous: write back
             position[...] = flat_position.reshape(position.shape)
         if not np.shares_memory(flat_velocity, velocity):
@@ -118,6 +124,114 @@ def control_joints(position, velocity, target, max_speed, max_accel, dt, rate):
         position[j] += velocity[j] * dt
 
 
+@numba.njit(cache=True)
+def _drive_rods(joints, limits, dt, rate, offset, side, physics_rate, contact_angle, feet_down,
+                speed):  # pragma: no cover - compiled
+    """One frame of the rods: control_joints moves both teams' joints, then _rod_motion gives
+    the bodies their velocities.
+
+    joints is (position, velocity, target) x teams x joints, limits (max speed, max
+    acceleration) x joints. Returns (spinning, fastest, moved, lifted, at_rest). spinning is
+    True when a rod spins or moved forward last frame: the feet's offsets then change, and
+    they are numpy's tan (TablePhysics._foot_offsets, so that results do not depend on
+    numba's tan), so this stops after the controller (the other values are then 0 / False)
+    and the caller finishes with _rod_motion. Otherwise the rest is _rod_motion's result.
+    """
+    position, velocity, target = joints[0], joints[1], joints[2]
+    rods = position.shape[1] // 2
+    spinning = False
+    for team in range(position.shape[0]):
+        control_joints(position[team], velocity[team], target[team], limits[0], limits[1],
+                       dt, rate)
+        for rod in range(rods):
+            if velocity[team, rods + rod] != 0.0 or speed[team, rod, 0] != 0.0:
+                spinning = True
+    if spinning:
+        return True, 0.0, 0, 0, False
+    fastest, moved, lifted, at_rest = _rod_motion(joints, offset, offset, False, side,
+                                                  physics_rate, contact_angle, feet_down,
+                                                  speed)
+    return False, fastest, moved, lifted, at_rest
+
+
+@numba.njit(cache=True)
+def _rod_motion(joints, offset, new_offset, spinning, side, rate, contact_angle, feet_down,
+                speed):  # pragma: no cover - compiled
+    """Each rod body's velocity for this frame, from the joints the controller just moved.
+
+    Forward (x): the change of the feet's offset (new_offset, used only when spinning; the
+    offsets are then updated in place), zero otherwise; sideways (y): the slide speed times
+    the team's side sign. speed (teams, rods, 2) holds the velocities the bodies have now and
+    is updated in place. feet_down (teams, rods) is updated when spinning moves a rod's feet
+    across the contact angle. Returns (fastest body speed, bit mask of the bodies whose
+    velocity changed, bit mask of the rods whose feet were lifted or lowered, whether every
+    joint rests on its target); bits are numbered team * rods + rod.
+    """
+    position, velocity, target = joints[0], joints[1], joints[2]
+    teams, rods = position.shape[0], position.shape[1] // 2
+    fastest = 0.0
+    moved = 0
+    lifted = 0
+    at_rest = True
+    for team in range(teams):
+        for rod in range(rods):
+            bit = 1 << (team * rods + rod)
+            speed_x = speed[team, rod, 0]
+            if spinning:
+                speed_x = (new_offset[team, rod] - offset[team, rod]) * rate
+                offset[team, rod] = new_offset[team, rod]
+                down = abs(position[team, rods + rod]) < contact_angle
+                if down != feet_down[team, rod]:
+                    feet_down[team, rod] = down
+                    lifted |= bit
+            speed_y = velocity[team, rod] * side[team]
+            if speed_x != speed[team, rod, 0] or speed_y != speed[team, rod, 1]:
+                speed[team, rod, 0] = speed_x
+                speed[team, rod, 1] = speed_y
+                moved |= bit
+            fastest = max(fastest, abs(speed_x), abs(speed_y))
+        for joint in range(2 * rods):
+            if velocity[team, joint] != 0.0 or position[team, joint] != target[team, joint]:
+                at_rest = False
+    return fastest, moved, lifted, at_rest
+
+
+@numba.njit(cache=True)
+def _clamped_target(slide, spin, low, high, joint):  # pragma: no cover - compiled
+    """Joint's requested value clamped to [low, high] as np.minimum then np.maximum do (a NaN
+    passes through)."""
+    rods = slide.shape[0]
+    value = slide[joint] if joint < rods else spin[joint - rods]
+    if value > high[joint]:
+        value = high[joint]
+    if value < low[joint]:
+        value = low[joint]
+    return value
+
+
+@numba.njit('int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1])',
+            cache=True)
+def _clamp_targets(slide, spin, low, high, target):  # pragma: no cover - compiled
+    """Set one team's target [slide x4, spin x4] to the request clamped to [low, high].
+
+    Returns 1 when target changed, 0 when it already held these values (compared with ==)
+    and -1, leaving target untouched, when slide or spin does not have one value per rod.
+    The explicit signature makes any other argument type a TypeError instead of a new
+    compilation: TablePhysics.set_targets then converts it.
+    """
+    rods = slide.shape[0]
+    joints = target.shape[0]
+    if spin.shape[0] != rods or low.shape[0] != joints or high.shape[0] != joints \
+            or joints != 2 * rods:
+        return -1
+    for joint in range(joints):
+        if _clamped_target(slide, spin, low, high, joint) != target[joint]:
+            for other in range(joints):
+                target[other] = _clamped_target(slide, spin, low, high, other)
+            return 1
+    return 0
+
+
 class TablePhysics:
     """The physical table: ball, walls, goal pockets and the eight driven rods."""
 
@@ -125,11 +239,11 @@ class TablePhysics:
         self.table = table
         self.dt = table.physics.dt
         limits = table.limits
-        # Joint arrays, shape (2 teams, 8): columns 0-3 slide (m), 4-7 spin (rad).
-        self.joint_position = np.zeros((2, 2 * ROD_COUNT))
-        self.joint_velocity = np.zeros((2, 2 * ROD_COUNT))
-        self.joint_target = np.zeros((2, 2 * ROD_COUNT))
-        self._wanted = np.zeros(2 * ROD_COUNT)
+        # Joint arrays, shape (2 teams, 8): columns 0-3 slide (m), 4-7 spin (rad). They are
+        # views of one block, which the compiled rod step takes as one argument.
+        self._joints = np.zeros((3, 2, 2 * ROD_COUNT))
+        self.joint_position, self.joint_velocity, self.joint_target = self._joints
+        self._target_rows = tuple(self.joint_target[team] for team in Team)  # in-place views
         travel = table.slide_travel
         self._target_low = np.concatenate([-travel, np.full(ROD_COUNT, limits.spin_min)])
         self._target_high = np.concatenate([travel, np.full(ROD_COUNT, limits.spin_max)])
@@ -139,15 +253,19 @@ class TablePhysics:
                 [limits.slide_acceleration, limits.spin_acceleration], ROD_COUNT),
             dt=self.dt,
         )
+        # The controller's limits as _drive_rods takes them: (max speed, max acceleration).
+        self._limits = np.stack([self._controller.max_speed, self._controller.max_acceleration])
         # Table-frame placement of each rod body: x = rod_x + fwd * foot_offset(spin),
         # y = width / 2 + side * slide.
         self._rod_x = table.rod_x_table
         self._forward = np.array([[forward_sign_x(t)] for t in Team])
         self._side = np.array([[slide_sign_y(t)] for t in Team])
+        self._side_sign = self._side[:, 0].copy()  # (2,), as _drive_rods takes it
         self._forward_depth = self._forward * table.contact_depth
         self._contact_angle = table.contact_angle
         self.physics_rate = float(table.physics.rate)
         self._at_rest = False
+        self._init_step_constants()
 
         self.space = pymunk.Space()
         self.space.iterations = table.physics.solver_iterations
@@ -203,24 +321,58 @@ class TablePhysics:
                 self.rod_bodies[team].append(body)
                 self._rod_shapes[team].append(feet)
         self._feet_down = np.ones((2, ROD_COUNT), dtype=bool)
-        self._speed_x = np.zeros((2, ROD_COUNT))
-        self._speed_y = np.zeros((2, ROD_COUNT))
+        # Each rod body's velocity as last set, [team, rod, (x, y)]; flat: body by body.
+        self._speed = np.zeros((2, ROD_COUNT, 2))
+        self._flat_speed = self._speed.reshape(-1)
         self._offset = np.zeros((2, ROD_COUNT))
         self._flat_bodies = [body for team_bodies in self.rod_bodies for body in team_bodies]
+        self._flat_shapes = [feet for team_shapes in self._rod_shapes for feet in team_shapes]
+
+    def _init_step_constants(self) -> None:
+        """The per-frame numbers of the ball and substep rules, read once from the table (the
+        products are formed exactly as the rules state them, so the results are the same)."""
+        table, dt = self.table, self.dt
+        field, slopes, ball = table.field, table.slopes, table.ball
+        self._length, self._width = field.length, field.width
+        self._radius = ball.radius
+        self._goal_y0, self._goal_y1 = field.goal_y_range
+        self._wall_restitution = field.wall_restitution
+        self._rolling_step = ball.rolling_deceleration * dt
+        self._edge_width = slopes.edge_width
+        self._edge_step = slopes.edge_acceleration * dt
+        self._corner = slopes.corner_size
+        self._corner_step = slopes.corner_acceleration * dt * math.sqrt(0.5)
+        self._max_substeps = table.physics.max_substeps
+        self._max_travel = table.physics.max_travel_per_substep
+        # The space's time step for each substep count (dt / n, as the rule divides it).
+        self._sub_dt = [0.0] + [dt / n for n in range(1, self._max_substeps + 1)]
 
     # --- commands and state ---------------------------------------------------------------
 
     def set_targets(self, team: Team, slide: np.ndarray, spin: np.ndarray) -> None:
-        """Request joint targets for one team, clamped to travel and spin limits."""
-        wanted = self._wanted
-        wanted[:ROD_COUNT] = slide
-        wanted[ROD_COUNT:] = spin
-        np.minimum(wanted, self._target_high, out=wanted)
-        np.maximum(wanted, self._target_low, out=wanted)
-        target = self.joint_target[team]
-        if not (wanted == target).all():
-            target[:] = wanted
+        """Request joint targets for one team, clamped to travel and spin limits.
+
+        Called twice per step, so float64 vectors go straight to a compiled clamp; anything
+        else (lists, scalars, other dtypes, strided or read-only views) is first broadcast
+        into a fresh vector per rod, which also raises for a shape that does not fit.
+        """
+        low, high, target = self._target_low, self._target_high, self._target_rows[team]
+        try:
+            changed = _clamp_targets(slide, spin, low, high, target)
+        except TypeError:
+            changed = -1
+        if changed < 0:
+            changed = _clamp_targets(self._rod_vector(slide), self._rod_vector(spin), low,
+                                     high, target)
+        if changed:
             self._at_rest = False
+
+    @staticmethod
+    def _rod_vector(values) -> np.ndarray:
+        """values as a new float64 vector of one value per rod (broadcast, or ValueError)."""
+        vector = np.empty(ROD_COUNT)
+        vector[:] = values
+        return vector
 
     def set_joints(self, team: Team, slide: np.ndarray, spin: np.ndarray,
                    slide_velocity=None, spin_velocity=None) -> None:
@@ -235,8 +387,7 @@ class TablePhysics:
             x, y = self._rod_placement(team, rod, self.joint_position[team])
             self.rod_bodies[team][rod].position = (x, y)
             self.rod_bodies[team][rod].velocity = (0.0, 0.0)
-        self._speed_x[team] = 0.0
-        self._speed_y[team] = 0.0
+        self._speed[team] = 0.0
         self._offset = self._foot_offsets(self.joint_position[:, ROD_COUNT:])
         self._update_contact()
         self._at_rest = False
@@ -278,16 +429,15 @@ class TablePhysics:
     def step(self) -> tuple[float, float, float, float]:
         """Advance the table by one frame (1 / rate seconds); return the new ball state."""
         rod_speed = self._move_rods()
-        x, y, vx, vy = self.ball_state()
+        x, y, vx, vy = self._ball
         vx, vy = self._ball_forces(x, y, vx, vy)
-        self.ball_body.velocity = (vx, vy)
+        ball = self.ball_body
+        _set_velocity(ball, (vx, vy))
         travel = (math.hypot(vx, vy) + rod_speed) * self.dt
-        physics = self.table.physics
-        substeps = min(physics.max_substeps,
-                       max(1, math.ceil(travel / physics.max_travel_per_substep)))
-        sub_dt = self.dt / substeps
+        substeps = min(self._max_substeps, max(1, math.ceil(travel / self._max_travel)))
+        space_step, sub_dt = self.space.step, self._sub_dt[substeps]
         for _ in range(substeps):
-            self.space.step(sub_dt)
+            space_step(sub_dt)
         self._ball = self._contain_ball(*self._read_ball())
         return self._ball
 
@@ -298,15 +448,13 @@ class TablePhysics:
         ball through it; on a real table the ball jumps over the foot. Here it is put back on
         the wall's surface with its velocity into the wall reflected.
         """
-        field, radius = self.table.field, self.table.ball.radius
-        low, high = radius, field.width - radius
-        y0, y1 = field.goal_y_range
-        in_mouth = y0 <= y <= y1
-        new_x = x if in_mouth else min(max(x, radius), field.length - radius)
-        new_y = min(max(y, low), high) if (0.0 <= x <= field.length) else y
+        radius, length = self._radius, self._length
+        in_mouth = self._goal_y0 <= y <= self._goal_y1
+        new_x = x if in_mouth else min(max(x, radius), length - radius)
+        new_y = min(max(y, radius), self._width - radius) if (0.0 <= x <= length) else y
         if new_x == x and new_y == y:
             return x, y, vx, vy
-        restitution = field.wall_restitution
+        restitution = self._wall_restitution
         if new_y != y:
             vy = -vy * restitution if (new_y - y) * vy < 0 else vy
         if new_x != x:
@@ -316,32 +464,36 @@ class TablePhysics:
 
     def _move_rods(self) -> float:
         """Run the joint controller and give each rod body the velocity that takes it to its
-        new placement within this frame. Returns the fastest rod body speed (m/s)."""
+        new placement within this frame. Returns the fastest rod body speed (m/s).
+
+        The controller and the bookkeeping are compiled (_drive_rods, _rod_motion); only the
+        feet's offsets (numpy's tan, while a rod spins) and the pymunk writes for the bodies
+        whose velocity changed and the rods whose feet crossed the contact angle are left to
+        Python.
+        """
         if self._at_rest:
             return 0.0
-        position, velocity = self.joint_position, self.joint_velocity
-        self._controller.step(position, velocity, self.joint_target)
-        # Forward: the change of the feet's offset this frame (skipped while no rod spins);
-        # sideways: the slide speed.
-        if velocity[:, ROD_COUNT:].any() or self._speed_x.any():
-            offset = self._foot_offsets(position[:, ROD_COUNT:])
-            speed_x = offset - self._offset
-            speed_x *= self.physics_rate
-            self._offset = offset
-            self._update_contact()
-        else:
-            speed_x = self._speed_x
-        speed_y = velocity[:, :ROD_COUNT] * self._side
-        changed = (speed_x != self._speed_x) | (speed_y != self._speed_y)
-        xs, ys = speed_x.ravel().tolist(), speed_y.ravel().tolist()
-        if changed.any():
-            bodies = self._flat_bodies
-            for index in np.flatnonzero(changed).tolist():
-                bodies[index].velocity = (xs[index], ys[index])
-            self._speed_x, self._speed_y = speed_x, speed_y
-        if not velocity.any() and (position == self.joint_target).all():
-            self._at_rest = True
-        return max(max(xs), -min(xs), max(ys), -min(ys))
+        joints, offset, side, rate = self._joints, self._offset, self._side_sign, self.physics_rate
+        contact_angle, feet_down, speed = self._contact_angle, self._feet_down, self._speed
+        spinning, fastest, moved, lifted, at_rest = _drive_rods(
+            joints, self._limits, self.dt, self._controller.rate, offset, side, rate,
+            contact_angle, feet_down, speed)
+        if spinning:  # forward: the change of the feet's offset this frame
+            fastest, moved, lifted, at_rest = _rod_motion(
+                joints, offset, self._foot_offsets(self.joint_position[:, ROD_COUNT:]), True,
+                side, rate, contact_angle, feet_down, speed)
+        if moved:
+            bodies, flat = self._flat_bodies, self._flat_speed.tolist()
+            for index in _SET_BITS[moved]:
+                _set_velocity(bodies[index], (flat[2 * index], flat[2 * index + 1]))
+        if lifted:
+            feet_down, shapes = self._feet_down.ravel().tolist(), self._flat_shapes
+            for index in _SET_BITS[lifted]:
+                shape_filter = _FEET_DOWN if feet_down[index] else _FEET_UP
+                for foot in shapes[index]:
+                    foot.filter = shape_filter
+        self._at_rest = at_rest
+        return fastest
 
     def _foot_offsets(self, spin: np.ndarray) -> np.ndarray:
         """(2, 4) table-frame x offset of each rod's feet at ball height for its spin."""
@@ -365,22 +517,22 @@ class TablePhysics:
 
     def _ball_forces(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
         """Ball velocity after this frame's rolling resistance and slope accelerations."""
-        table, dt = self.table, self.dt
         speed = math.hypot(vx, vy)
         if speed > 0.0:
-            keep = max(0.0, speed - table.ball.rolling_deceleration * dt) / speed
+            keep = max(0.0, speed - self._rolling_step) / speed
             vx, vy = vx * keep, vy * keep
-        slopes, field = table.slopes, table.field
-        if 0.0 <= x <= field.length:
-            if y < slopes.edge_width:
-                vy += slopes.edge_acceleration * dt
-            elif y > field.width - slopes.edge_width:
-                vy -= slopes.edge_acceleration * dt
-            corner = slopes.corner_size
-            near_x = x < corner or x > field.length - corner
-            near_y = y < corner or y > field.width - corner
+        length = self._length
+        if 0.0 <= x <= length:
+            width, edge = self._width, self._edge_width
+            if y < edge:
+                vy += self._edge_step
+            elif y > width - edge:
+                vy -= self._edge_step
+            corner = self._corner
+            near_x = x < corner or x > length - corner
+            near_y = y < corner or y > width - corner
             if near_x and near_y:
-                push = slopes.corner_acceleration * dt * math.sqrt(0.5)
+                push = self._corner_step
                 vx += push if x < corner else -push
                 vy += push if y < corner else -push
         return vx, vy

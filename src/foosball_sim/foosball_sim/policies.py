@@ -3,6 +3,7 @@ and demos. The thesis' agents live in foosball_agents."""
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from foosball_sim.table import ROD_COUNT, Table
@@ -23,19 +24,30 @@ class TrackingBlocker:
     """Trivial blocker: each rod puts its nearest reachable player on the ball's y, in BLOCK."""
 
     def __init__(self, table: Table) -> None:
-        self._rods = [(rod.players, rod.spacing, rod.travel) for rod in table.rods]
+        self._players = np.array([rod.players for rod in table.rods])
+        self._spacing = np.array([rod.spacing for rod in table.rods])
+        self._travel = table.slide_travel.copy()
         self._centre_y = table.field.width / 2
         self._spin = np.full(ROD_COUNT, table.spin_presets.block)
 
     def act(self, observation: Observation) -> RodTargets:
         wanted = float(observation.ball_position[1]) - self._centre_y
-        slide = []
-        for players, spacing, travel in self._rods:
-            # Player i sits at slide + (i - (players - 1) / 2) * spacing: take the nearest.
-            half = (players - 1) / 2
-            index = min(players - 1, max(0, round(wanted / spacing + half))) if spacing else 0
-            slide.append(min(travel, max(-travel, wanted - (index - half) * spacing)))
-        return RodTargets(np.array(slide), self._spin)
+        slide = np.empty(ROD_COUNT)
+        _track(wanted, self._players, self._spacing, self._travel, slide)
+        return RodTargets(slide, self._spin)
+
+
+@numba.njit(cache=True)
+def _track(wanted, players, spacing, travel, slide):  # pragma: no cover - compiled
+    """TrackingBlocker's slides (into slide) for a ball at `wanted` (m from the centre line),
+    compiled: the simulator benchmark runs two blockers every step."""
+    for rod in range(players.shape[0]):
+        # Player i sits at slide + (i - (players - 1) / 2) * spacing: take the nearest.
+        half = (players[rod] - 1) / 2
+        index = 0
+        if spacing[rod] != 0.0:
+            index = min(players[rod] - 1, max(0, round(wanted / spacing[rod] + half)))
+        slide[rod] = min(travel[rod], max(-travel[rod], wanted - (index - half) * spacing[rod]))
 
 
 class ScriptedPolicy:
