@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import copy
 import csv
 
 import numpy as np
 import pytest
 import torch
 
-from foosball_agents.envs import ActionDecoder
-from foosball_agents.imitation import ChoiceEncoder, DAggerConfig, fit, train
+from foosball_agents.envs import ActionDecoder, ObservationEncoder
+from foosball_agents.fidelity import sample_states
+from foosball_agents.imitation import ChoiceEncoder, DAggerConfig, Mirror, fit, train
+from foosball_agents.learned import InterceptInputs
 from foosball_agents.networks import NetworkConfig, QNetworks, load_checkpoint
 from foosball_agents.registry import make_agent
 from foosball_sim.match import run_match
@@ -66,9 +69,9 @@ def test_fit_learns_choices_that_follow_the_state(table):
                                 for rod in range(ROD_COUNT)], axis=1).astype(np.int64)
     optimizer = torch.optim.Adam(networks.parameters(), lr=3e-3)
     first = fit(networks, optimizer, {key: value[:200] for key, value in data.items()},
-                DAggerConfig(network=config, epochs=1, batch_size=128), rng)
+                DAggerConfig(network=config, epochs=1, batch_size=128, mirror=False), rng)
     fitted = fit(networks, optimizer, data,
-                 DAggerConfig(network=config, epochs=15, batch_size=128), rng)
+                 DAggerConfig(network=config, epochs=15, batch_size=128, mirror=False), rng)
     assert fitted['loss'] < first['loss']
     predicted = networks.greedy(torch.from_numpy(data['states'][:500])).numpy()
     assert (predicted == data['choices'][:500]).mean() > 0.9
@@ -85,7 +88,7 @@ def test_fit_regresses_slides_and_classifies_spins(table):
     data['slides'] = np.tanh(data['states'][:, :ROD_COUNT]).astype(np.float32)
     data['spins'] = (data['states'][:, ROD_COUNT:2 * ROD_COUNT] > 0).astype(np.int64) * 2
     fitted = fit(networks, torch.optim.Adam(networks.parameters(), lr=3e-3), data,
-                 DAggerConfig(network=config, epochs=20, batch_size=128), rng)
+                 DAggerConfig(network=config, epochs=20, batch_size=128, mirror=False), rng)
     assert fitted['accuracy'] > 0.8 and fitted['slide_error'] < 0.25  # means over all epochs
     decoder = ActionDecoder(table, 'absolute')
     chosen = networks.greedy(torch.from_numpy(data['states'][:300])).numpy()
@@ -131,3 +134,44 @@ def test_a_short_run_trains_resumes_and_leaves_a_playable_checkpoint(tmp_path, t
     agent = make_agent('dqn', table, {'checkpoint': str(latest)})
     record = run_match(agent, make_agent('sb', table), seed=2, table=table, time_limit=0.5)
     assert record.steps == round(0.5 * table.physics.rate)
+
+
+def _mirror_observation(observation, width: float):
+    """The observation of the same situation mirrored across the table's long axis."""
+    mirrored = copy.deepcopy(observation)
+    mirrored.ball_position[1] = width - observation.ball_position[1]
+    mirrored.ball_velocity[1] = -observation.ball_velocity[1]
+    for joints in (mirrored.own, mirrored.opponent):
+        joints.slide[:] = -joints.slide
+        joints.slide_velocity[:] = -joints.slide_velocity
+    mirrored.targets.slide[:] = -observation.targets.slide
+    return mirrored
+
+
+def test_mirror_matches_the_inputs_of_the_mirrored_situation(table):
+    """Mirror's sign flips equal encoding the mirrored situation, intercepts included, and
+    the mirrored expert choice is the choice for the mirrored situation."""
+    config = NetworkConfig(layers=(8,), action_mode='absolute', output='regression',
+                           intercepts=True)
+    encoder, intercepts = ObservationEncoder(table), InterceptInputs(table)
+    mirror = Mirror(config, ActionDecoder(table, 'absolute').nvec.tolist())
+    labels = ChoiceEncoder(ActionDecoder(table, 'absolute'))
+    blocker = make_agent('ib', table)
+    for observation in sample_states(table, 25, seed=8):
+        observation.targets.slide[:] = observation.own.slide  # a consistent command
+        flipped = _mirror_observation(observation, table.field.width)
+        state, flipped_state = (
+            np.concatenate([encoder.from_observation(o), intercepts(o)])
+            for o in (observation, flipped))
+        targets = blocker.act(observation)
+        batch = {'states': torch.from_numpy(state[None]),
+                 'slides': torch.from_numpy(targets.slide[None] / table.slide_travel),
+                 'spins': torch.from_numpy(labels.spin_index(targets)[None]),
+                 'choices': torch.from_numpy(labels.encode(targets, observation.own.slide)[None])}
+        both = mirror(batch)
+        np.testing.assert_allclose(both['states'][1].numpy(), flipped_state, atol=1e-6)
+        flipped_targets = blocker.act(flipped)
+        np.testing.assert_allclose(both['slides'][1].numpy(),
+                                   flipped_targets.slide / table.slide_travel, atol=1e-9)
+        assert both['choices'][1].tolist() == labels.encode(flipped_targets,
+                                                           flipped.own.slide).tolist()

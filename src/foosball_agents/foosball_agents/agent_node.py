@@ -10,6 +10,9 @@ Parameters:
 - agent (str, 'sb'): a name of registry.AGENT_NAMES.
 - team (str, 'home'): 'home' or 'away'.
 - agent_config (str, ''): the agent's YAML; '' is config/agents/<agent>.yaml.
+- checkpoint (str, ''): for agent 'dqn', the trained networks to play (overrides the
+  agent_config's checkpoint; a relative path is looked up in the working directory, then in
+  the project root).
 - seed (int, 0): the agent's random seed.
 - table_config (str, ''): the table description; '' is config/table.yaml.
 - sync_inputs (bool, true): act only when /ball, /rods/state and /game/state carry the same
@@ -69,6 +72,7 @@ class AgentNode(Node):
         self.declare_parameter('agent', 'sb')
         self.declare_parameter('team', 'home')
         self.declare_parameter('agent_config', '')
+        self.declare_parameter('checkpoint', '')
         self.declare_parameter('seed', 0, ParameterDescriptor(dynamic_typing=True))  # or '0'
         self.declare_parameter('table_config', '')
         self.declare_parameter('sync_inputs', True)
@@ -87,6 +91,9 @@ class AgentNode(Node):
 
         self.table = load_table(self._param('table_config') or None)
         self.params = load_agent_params(self.agent, config_path)
+        checkpoint = str(self._param('checkpoint'))
+        if checkpoint:
+            self.params['checkpoint'] = checkpoint  # make_agent rejects it for other agents
         self.policy = make_agent(self.agent, self.table, self.params, seed=self.seed)
         self.builder = ObservationBuilder(self.table, self.team)
         self._block = self.table.spin_presets.block

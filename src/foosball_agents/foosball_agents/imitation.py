@@ -33,7 +33,14 @@ import numpy as np
 import torch
 from torch.nn import functional
 
-from foosball_agents.envs import ActionDecoder, FrameStack, ObservationEncoder
+from foosball_agents.envs import (
+    FRAME_SIZE,
+    SPIN_CHOICES,
+    ActionDecoder,
+    FrameStack,
+    ObservationEncoder,
+)
+from foosball_agents.learned import InterceptInputs
 from foosball_agents.metrics import team_metrics
 from foosball_agents.networks import (
     InferencePolicy,
@@ -66,6 +73,8 @@ class DAggerConfig:
     epochs, batch_size, learning_rate, weight_decay: training on the aggregated data after
         each iteration (Adam, fresh epochs over everything collected so far).
     slide_loss_weight: weight of the slide regression loss against the spin cross-entropy.
+    mirror: train on every sample and its mirror image across the table's long axis too
+        (the table is symmetric: y, slides and intercepts change sign, spins stay).
     eval_games, eval_seconds: games per opponent (SB and IB) after each iteration; 0: none.
     workers: processes that play collection and evaluation games.
     """
@@ -86,6 +95,7 @@ class DAggerConfig:
     learning_rate: float = 1e-3
     weight_decay: float = 0.0
     slide_loss_weight: float = 20.0  # squared slide error (travel units) vs spin entropy
+    mirror: bool = True
     eval_games: int = 6
     eval_seconds: float = 120.0
     workers: int = 2
@@ -203,6 +213,8 @@ def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, A
     decoder = ActionDecoder(table, job.network.action_mode)
     labels = ChoiceEncoder(decoder)
     stack = FrameStack(job.network.frames)
+    intercepts = InterceptInputs(table) if job.network.intercepts else None
+    frame_inputs = job.network.frames * FRAME_SIZE
     game = Game.with_limits(table, job.seed, time_limit=job.game_seconds, goal_limit=1000)
     steps = round(job.game_seconds * table.physics.rate)
     states = np.empty((steps, job.network.input_size), dtype=np.float32)
@@ -219,12 +231,14 @@ def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, A
         last_score = score
         current = np.asarray(observation.targets.slide, dtype=float)
         wanted = expert.act(observation)
-        states[count] = state
+        states[count, :frame_inputs] = state
+        if intercepts is not None:
+            states[count, frame_inputs:] = intercepts(observation)
         choices[count] = labels.encode(wanted, current)
         slides[count] = np.clip(wanted.slide / travel, -1.0, 1.0)
         spins[count] = labels.spin_index(wanted)
         if network is not None and rng.random() >= job.expert_share:
-            slide, spin = decoder.decode(network.choose(state), current)
+            slide, spin = decoder.decode(network.choose(states[count]), current)
             wanted = RodTargets(slide, spin)
         else:
             expert_steps += 1
@@ -292,6 +306,36 @@ def evaluate(pool: ProcessPoolExecutor, checkpoint: Path, opponents: Sequence[st
 
 
 LABELS = ('states', 'choices', 'slides', 'spins')
+# Frame inputs that change sign in the mirror image: ball y and vy, and per rod (own, then
+# opponent) its translation target and vertical offset (envs module docstring).
+_MIRRORED_FRAME_INPUTS = [1, 3] + [4 + 5 * rod + part for rod in range(2 * ROD_COUNT)
+                                   for part in (0, 4)]
+
+
+class Mirror:
+    """Mirror images of samples across the table's long axis (y -> width - y)."""
+
+    def __init__(self, config: NetworkConfig, action_counts: Sequence[int]) -> None:
+        signs = np.ones((config.frames, FRAME_SIZE), dtype=np.float32)
+        signs[:, _MIRRORED_FRAME_INPUTS] = -1.0
+        extra = -np.ones(config.input_size - signs.size, dtype=np.float32)  # intercepts
+        self.signs = torch.from_numpy(np.concatenate([signs.ravel(), extra]))
+        spins = len(SPIN_CHOICES)
+        # Choice 3 * k + spin -> 3 * (K - 1 - k) + spin: positions and moves reverse.
+        self.choices = [torch.as_tensor([spins * (count // spins - 1 - choice // spins)
+                                         + choice % spins for choice in range(count)])
+                        for count in action_counts]
+
+    def __call__(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The batch followed by its mirror image."""
+        mirrored = {
+            'states': batch['states'] * self.signs,
+            'slides': -batch['slides'],
+            'spins': batch['spins'],
+            'choices': torch.stack([self.choices[rod][batch['choices'][:, rod]]
+                                    for rod in range(ROD_COUNT)], dim=1),
+        }
+        return {key: torch.cat([batch[key], mirrored[key]]) for key in LABELS}
 
 
 def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, data: dict[str, np.ndarray],
@@ -301,6 +345,7 @@ def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, data: dict[str, n
     networks.train()
     regression = networks.config.output == 'regression'
     tensors = {key: torch.from_numpy(data[key]) for key in LABELS}
+    mirror = Mirror(networks.config, networks.action_counts) if config.mirror else None
     totals = {'loss': 0.0, 'accuracy': 0.0, 'slide_error': 0.0}
     batches = 0
     for _ in range(config.epochs):
@@ -309,21 +354,24 @@ def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, data: dict[str, n
             index = order[start:start + config.batch_size]
             if len(index) < 2:  # batch norm needs two rows
                 continue
-            states = tensors['states'][index]
+            batch = {key: tensors[key][index] for key in LABELS}
+            if mirror is not None:
+                batch = mirror(batch)
+            states = batch['states']
             loss = torch.zeros(())
             accuracy, slide_error = 0.0, 0.0
             for rod, network in enumerate(networks.rods):
                 if regression:
                     slide, spin = network.regression(states)
-                    target = tensors['slides'][index, rod]
-                    spins = tensors['spins'][index, rod]
+                    target = batch['slides'][:, rod]
+                    spins = batch['spins'][:, rod]
                     loss = loss + (config.slide_loss_weight * functional.mse_loss(slide, target)
                                    + functional.cross_entropy(spin, spins))
                     accuracy += float((spin.argmax(dim=1) == spins).float().mean())
                     slide_error += float((slide.detach() - target).abs().mean())
                 else:
                     q_values = network(states)
-                    choices = tensors['choices'][index, rod]
+                    choices = batch['choices'][:, rod]
                     loss = loss + functional.cross_entropy(q_values, choices)
                     accuracy += float((q_values.argmax(dim=1) == choices).float().mean())
             optimizer.zero_grad(set_to_none=True)

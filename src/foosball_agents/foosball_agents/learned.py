@@ -20,6 +20,22 @@ from foosball_sim.table import Table, config_dir
 from foosball_sim.types import Observation, RodTargets
 
 DEFAULT_CHECKPOINT = 'models/learned.pt'
+INTERCEPT_BOUND = 1.5  # |intercept input| clip, in travels (IB may ask beyond the travel)
+
+
+class InterceptInputs:
+    """NetworkConfig.intercepts' extra inputs: Interpolated Block's slide target of each
+    rod (thesis Algorithm 2) divided by the rod's travel, clipped to +-INTERCEPT_BOUND."""
+
+    def __init__(self, table: Table) -> None:
+        from foosball_agents.reference import InterpolatedBlock
+
+        self.blocker = InterpolatedBlock(table)
+        self.travel = table.slide_travel.astype(np.float32)
+
+    def __call__(self, observation: Observation) -> np.ndarray:
+        slide = self.blocker.act(observation).slide.astype(np.float32) / self.travel
+        return np.clip(slide, -INTERCEPT_BOUND, INTERCEPT_BOUND)
 
 
 @dataclass(frozen=True)
@@ -64,6 +80,7 @@ class DQNAgent:
             raise ValueError(f'{self.path}: its action counts {list(networks.action_counts)} '
                              f'do not fit this table ({self.decoder.nvec.tolist()})')
         self.frames = FrameStack(networks.config.frames)
+        self.intercepts = InterceptInputs(table) if networks.config.intercepts else None
         self._frame = np.empty(self.encoder.high.shape, dtype=np.float32)
         self._last: tuple[int, int, int] | None = None  # step, own score, opponent score
 
@@ -76,6 +93,8 @@ class DQNAgent:
         else:
             state = self.frames.push(frame)
         self._last = moment
+        if self.intercepts is not None:
+            state = np.concatenate([state, self.intercepts(observation)])
         choices = self.policy.choose(state)
         slide, spin = self.decoder.decode(choices, np.asarray(observation.targets.slide,
                                                               dtype=float))

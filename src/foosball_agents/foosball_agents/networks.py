@@ -52,6 +52,9 @@ __all__ = [
 CHECKPOINT_FORMAT = 'foosball-qnetworks/1'
 OUTPUTS = ('q', 'regression')
 SPIN_COUNT = 3  # AVOID, BLOCK, SHOOT: absolute choice = SPIN_COUNT * position + spin
+INTERCEPT_INPUTS = ROD_COUNT  # NetworkConfig.intercepts: one value per own rod
+# The own rods' translation and rotation targets in a frame (envs module docstring).
+OWN_TARGET_INPUTS = [4 + 5 * rod + part for rod in range(ROD_COUNT) for part in (0, 1)]
 
 # Thesis Table 4.3: the fully connected layouts of the neuron layer experiments, by index.
 LAYOUTS: dict[int, tuple[int, ...]] = {
@@ -80,6 +83,12 @@ class NetworkConfig:
     action_mode: 'relative' (15 choices per rod) or 'absolute' (1 cm positions x 3 spins).
     output: 'q' (the thesis: a Q-value per choice) or 'regression' (absolute actions only:
         a slide target and spin scores, expressed as choice scores).
+    own_targets: feed the team's current rod targets (4.1.3 added them for the DQN); False
+        zeroes those 8 inputs of every frame, so an imitating network cannot just repeat
+        its previous command (the "copycat" failure of behaviour cloning).
+    intercepts: append INTERCEPT_INPUTS values to the state: Interpolated Block's slide
+        target per rod in units of its travel (foosball_agents.learned.intercept_inputs),
+        the straight-line, wall-reflected interception that a small network learns poorly.
     """
 
     layers: tuple[int, ...] = LAYOUTS[4]
@@ -91,6 +100,8 @@ class NetworkConfig:
     conv_channels: tuple[int, ...] = (32, 64, 128, 128)
     action_mode: str = 'relative'
     output: str = 'q'
+    own_targets: bool = True
+    intercepts: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'layers', tuple(int(width) for width in self.layers))
@@ -109,6 +120,8 @@ class NetworkConfig:
             raise ValueError(f'output must be one of {OUTPUTS}, not {self.output!r}')
         if self.output == 'regression' and self.action_mode != 'absolute':
             raise ValueError("output 'regression' needs action_mode 'absolute'")
+        if self.intercepts and self.convolution:
+            raise ValueError('intercepts are not supported with convolution')
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> NetworkConfig:
@@ -131,7 +144,15 @@ class NetworkConfig:
 
     @property
     def input_size(self) -> int:
-        return self.frames * FRAME_SIZE
+        return self.frames * FRAME_SIZE + (INTERCEPT_INPUTS if self.intercepts else 0)
+
+    def input_mask(self) -> np.ndarray:
+        """(input_size,) float32: 1 for every input the networks see, 0 for masked ones."""
+        mask = np.ones((self.frames, FRAME_SIZE), dtype=np.float32)
+        if not self.own_targets:
+            mask[:, OWN_TARGET_INPUTS] = 0.0
+        extra = np.ones(self.input_size - mask.size, dtype=np.float32)
+        return np.concatenate([mask.ravel(), extra])
 
 
 def dueling_combine(value: torch.Tensor, advantage: torch.Tensor) -> torch.Tensor:
@@ -167,6 +188,8 @@ class RodNetwork(nn.Module):
                 convolutions.append(nn.ReLU())
                 channels = out
         self.convolutions = nn.Sequential(*convolutions)
+        self.register_buffer('input_mask', torch.from_numpy(config.input_mask()),
+                             persistent=False)  # derived from the config
         width = channels * config.frames
         hidden: list[nn.Module] = []
         for out in config.layers:
@@ -186,6 +209,8 @@ class RodNetwork(nn.Module):
                 self.value = nn.Linear(width, 1)
 
     def features(self, state: torch.Tensor) -> torch.Tensor:
+        if not self.config.own_targets:
+            state = state * self.input_mask
         if self.config.convolution:
             series = state.view(-1, self.config.frames, FRAME_SIZE).transpose(1, 2)
             state = self.convolutions(series).flatten(1)
@@ -303,6 +328,8 @@ def _fold_mlp(rod: RodNetwork) -> list[tuple[np.ndarray, np.ndarray]]:
             following = modules[index + 1] if index + 1 < len(modules) else None
             norm = following if isinstance(following, nn.BatchNorm1d) else None
             affine.append(_folded_linear(module, norm))
+    first_weight, first_bias = affine[0]  # masked inputs: zero columns
+    affine[0] = (first_weight * rod.input_mask.double().numpy(), first_bias)
     if rod.config.output == 'regression':  # regression_scores is linear in the head
         slide_weight, slide_bias = _folded_linear(rod.slide, None)
         spin_weight, spin_bias = _folded_linear(rod.spin, None)

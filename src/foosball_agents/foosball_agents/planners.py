@@ -320,7 +320,7 @@ class CoordinateSearchConfig:
 
     look_ahead: float = 0.25  # seconds simulated per candidate, as Random Search
     resolution: float = 0.02  # m between a rod's slide candidates
-    min_gain: float = 1e-4  # fitness a rod's change must gain over IB's targets to be taken
+    min_gain: float = 0.03  # eq. 3.1 fitness a change must gain over IB's targets to be taken
     goal_weight: float = 5.0  # eq. 3.1
 
 
