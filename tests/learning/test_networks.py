@@ -49,7 +49,9 @@ def test_layout_index_picks_table_4_3_and_unknown_options_are_refused():
     NetworkConfig(layers=(32,), dueling=False, action_mode='absolute'),
     NetworkConfig(layers=(16,), frames=6, convolution=True, conv_channels=(4, 4, 8, 8)),
     NetworkConfig(layers=(16, 8), action_mode='absolute', output='regression'),
-], ids=['dueling-relative', 'plain-absolute', 'convolution', 'regression'])
+    NetworkConfig(layers=(16,), action_mode='absolute', output='regression', frames=2,
+                  own_targets=False, intercepts=True),
+], ids=['dueling-relative', 'plain-absolute', 'convolution', 'regression', 'masked'])
 def test_checkpoint_round_trip_and_inference_match_torch(tmp_path, table, config):
     torch.manual_seed(0)
     networks = QNetworks.for_table(config, table)
@@ -114,3 +116,21 @@ def test_regression_scores_pick_the_position_nearest_the_slide(table):
     nearest = [int(np.abs(positions - value).argmin()) for value in slide.tolist()]
     assert (choices // 3).tolist() == nearest
     assert (choices % 3).tolist() == [1, 0, 2, 2]
+
+
+def test_masked_own_targets_do_not_change_the_choice(table):
+    """With own_targets off, the team's current targets are invisible to the networks."""
+    torch.manual_seed(2)
+    config = NetworkConfig(layers=(16,), action_mode='absolute', output='regression',
+                           own_targets=False)
+    networks = QNetworks.for_table(config, table)
+    _trained_statistics(networks, config.input_size)
+    policy = InferencePolicy(networks)
+    state = np.random.default_rng(3).normal(size=config.input_size).astype(np.float32)
+    changed = state.copy()
+    changed[[4, 5, 9, 10, 14, 15, 19, 20]] += 0.7  # the 4 rods' slide and spin targets
+    for got, want in zip(policy.q_values(changed), policy.q_values(state), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    changed[0] += 0.7  # the ball's x is seen
+    assert any(not np.allclose(a, b) for a, b in zip(policy.q_values(changed),
+                                                     policy.q_values(state), strict=True))

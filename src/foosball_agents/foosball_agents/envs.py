@@ -84,6 +84,7 @@ __all__ = [
     'FrameStack',
     'ObservationEncoder',
     'VectorFoosballEnv',
+    'VectorSelfPlayEnv',
     'decode_action',
     'make_async_vector_env',
     'make_sync_vector_env',
@@ -799,6 +800,111 @@ class VectorFoosballEnv(gymnasium.vector.VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self.matches = []
+
+
+class VectorSelfPlayEnv:
+    """N self-play tables (FoosballParallelEnv's episodes) stepped in one loop: 2N streams,
+    table i's home learner at row 2 i and its away learner at row 2 i + 1.
+
+    For batched self-play training (the thesis' opponent mode Self, 4.1.11): one network call
+    answers every stream. reset(seed=s) seeds table i with s + i (a list: one seed per table);
+    step(actions) takes (2N, 4) choices and returns observations (2N, 44 * frames), rewards,
+    terminations and truncations (2N,), and infos with 'score', 'scorer' and 'step' per table
+    (N,). Autoreset is same-step as in VectorFoosballEnv: a table whose episode ended returns
+    its new episode's first observations, the ended ones in infos['final_obs'] (object array
+    over the 2N streams, masked by infos['_final_obs']). Table i equals a FoosballParallelEnv
+    reset with seed s + i and stepped alike, bit for bit.
+    """
+
+    def __init__(self, num_envs: int, config: EnvConfig | None = None,
+                 table: Table | None = None) -> None:
+        if num_envs < 1:
+            raise ValueError(f'num_envs must be >= 1, got {num_envs}')
+        self.num_envs = num_envs
+        self.num_streams = 2 * num_envs
+        self.config = config or EnvConfig()
+        self.table = table if table is not None else _default_table()
+        self.encoder = ObservationEncoder(self.table)
+        self.decoder = ActionDecoder(self.table, self.config.action_mode)
+        self.single_action_space = spaces.MultiDiscrete(self.decoder.nvec)
+        self.single_observation_space = _observation_space(self.encoder, self.config.frames)
+        self.matches = [_Match(self.table, self.config, tuple(Team), self.encoder,
+                               self.decoder) for _ in range(num_envs)]
+        self.teams = [team for _ in range(num_envs) for team in Team]  # per stream
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        self._size = FRAME_SIZE * self.config.frames
+        self._sources = self.encoder.source(self.num_streams)
+
+    def _reset_one(self, index: int, seed: int | None, observations: np.ndarray) -> None:
+        if seed is not None or self._rngs[index] is None:
+            self._rngs[index], _ = seeding.np_random(seed)
+        match = self.matches[index]
+        match.reset(seed if seed is not None else _next_seed(self._rngs[index]))
+        for team in Team:
+            observations[2 * index + team] = match.stacks[team].vector
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f'{len(seeds)} seeds for {self.num_envs} tables')
+        observations = np.empty((self.num_streams, self._size), dtype=np.float32)
+        for index, table_seed in enumerate(seeds):
+            self._reset_one(index, table_seed, observations)
+        return observations, self._infos()
+
+    def _infos(self) -> dict[str, Any]:
+        matches = self.matches
+        return {
+            'score': np.array([match.game.score for match in matches], dtype=np.int64),
+            'scorer': np.array([match.scorer for match in matches], dtype=np.int64),
+            'step': np.array([match.game.step_count for match in matches], dtype=np.int64),
+        }
+
+    def step(self, actions):
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_streams, ROD_COUNT):
+            raise ValueError(f'actions must have shape ({self.num_streams}, {ROD_COUNT}), '
+                             f'not {actions.shape}')
+        matches, sources, teams = self.matches, self._sources, self.teams
+        current = np.array([match.game.targets[team].slide
+                            for match in matches for team in Team])
+        slides, spins = self.decoder.decode(actions, current)
+        rewards = np.empty(self.num_streams)
+        ended = np.zeros(self.num_streams, dtype=np.bool_)
+        terminations = np.zeros(self.num_streams, dtype=np.bool_)
+        for index, match in enumerate(matches):
+            for team in Team:
+                row = 2 * index + team
+                match.game.set_targets(team, RodTargets(slides[row], spins[row]))
+            terminated, truncated = match.advance(encode=False)
+            for team in Team:
+                row = 2 * index + team
+                rewards[row] = match.reward(team)
+                terminations[row] = terminated
+                ended[row] = terminated or truncated
+                match.fill_source(team, sources[row])
+        frames = self.encoder.finish(sources)
+        if self.config.frames == 1:
+            observations = frames
+        else:
+            observations = np.empty((self.num_streams, self._size), dtype=np.float32)
+            for row, team in enumerate(teams):
+                observations[row] = matches[row // 2].stacks[team].push(frames[row])
+        infos = {}
+        if ended.any():
+            final = np.full(self.num_streams, None, dtype=object)
+            for row in np.flatnonzero(ended):
+                final[row] = observations[row].copy()
+            for index in np.flatnonzero(ended[::2]):
+                self._reset_one(int(index), None, observations)
+            infos = {'final_obs': final, '_final_obs': ended}
+        infos.update(self._infos())
+        return observations, rewards, terminations, ended & ~terminations, infos
 
 
 def benchmark(num_envs: int = 8, steps: int = 4000, config: EnvConfig | None = None,

@@ -190,7 +190,7 @@ class RodNetwork(nn.Module):
         self.convolutions = nn.Sequential(*convolutions)
         self.register_buffer('input_mask', torch.from_numpy(config.input_mask()),
                              persistent=False)  # derived from the config
-        width = channels * config.frames
+        width = channels * config.frames if config.convolution else config.input_size
         hidden: list[nn.Module] = []
         for out in config.layers:
             hidden += _hidden(width, out, config.batch_norm)

@@ -4,6 +4,7 @@
   foosball bench agents          decision time p50/p99/max per agent (budget: 8.3 ms)
   foosball bench forward-model   the planners' forward model against the simulator
   foosball bench tracker         ball tracker time per frame and accuracy against truth
+  foosball bench train           DQN training throughput and the projected 2M-step run time
 
 Benchmarks report; they never fail because a machine is slow.
 """
@@ -52,6 +53,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          help='occlusions per second of footage (default: 1)')
     tracker.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
     tracker.set_defaults(bench=bench_tracker)
+
+    train = targets.add_parser('train', help='DQN training throughput, projected run time')
+    train.add_argument('--config', default=None,
+                       help='training YAML (default: the DQNConfig defaults: 1 frame, '
+                            'layout 4, Table 4.1)')
+    train.add_argument('--set', dest='overrides', action='extend', nargs='+', default=[],
+                       metavar='KEY=VALUE', help='override config options (as foosball train)')
+    train.add_argument('--steps', type=int, default=40000,
+                       help='environment steps timed per configuration (default: 40000)')
+    train.add_argument('--gradient-steps', type=int, default=20,
+                       help='gradient steps timed per configuration (default: 20)')
+    train.add_argument('--no-convolution', action='store_true',
+                       help='skip the 120-frame convolution variant (slow to measure)')
+    train.set_defaults(bench=bench_train)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -127,4 +142,29 @@ def bench_tracker(args: argparse.Namespace) -> int:
     from foosball_vision.benchmark import print_report
 
     print_report(load_table(args.table), args.seconds, args.seed, args.noise, args.occlusions)
+    return 0
+
+
+def bench_train(args: argparse.Namespace) -> int:
+    from foosball_agents.dqn import DQNConfig
+    from foosball_agents.dqn_benchmark import measure, report, variants
+    from foosball_agents.training import apply_overrides, load_config
+
+    mapping = (load_config(args.config, args.overrides) if args.config
+               else apply_overrides({}, args.overrides))
+    config = DQNConfig.from_mapping(mapping)
+    print(f'DQN training throughput, one core; batch {config.batch_size}, '
+          f'{config.num_envs} tables, {config.games_per_session} games and '
+          f'{config.train_steps_per_session} gradient steps per session')
+    results = []
+    for label, variant in variants(config, convolution=not args.no_convolution):
+        slow = variant.network.convolution
+        results.append(measure(variant, label,
+                               collect_steps=max(variant.num_envs * 2, args.steps // 20)
+                               if slow else args.steps,
+                               gradient_steps=max(2, args.gradient_steps // 10) if slow
+                               else args.gradient_steps,
+                               single_steps=200 if slow else 2000))
+        print(f'  measured: {label}', flush=True)
+    print(report(results))
     return 0

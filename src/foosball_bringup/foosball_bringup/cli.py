@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
                 'add_heatmap_arguments', 'run_heatmap'),
     'plot': ('foosball_bringup.evaluate', "re-make a run's figures from its games.jsonl",
              'add_plot_arguments', 'run_plot'),
+    'train': ('foosball_bringup.train', 'train a learning agent from a YAML config (DQN, DAgger)'),
     'launch': ('foosball_bringup.launcher', 'run a ROS 2 YAML launch file (config/launch/)'),
     'record': ('foosball_bringup.recorder', 'record topics into a rosbag2 bag (MCAP)'),
     'bag': ('foosball_bringup.bag', 'inspect a recorded bag: topics, counts, duration'),

@@ -1,0 +1,712 @@
+"""The thesis' DQN (chapter 4, section 4.1) and its training algorithm (Algorithm 3), in the
+style of CleanRL: one frozen config of every option (DQNConfig), small pure functions for
+the maths, the moving parts in one Learner (networks, optimizer, tables, replay buffer) and
+one training function, `train`, that reads top to bottom as Algorithm 3 does.
+
+    foosball train config/train/thesis_dqn.yaml            (docs/learning.md)
+
+What it is (section 4.1): four Dueling Double DQNs, one per rod (Figure 4.1), fed the same
+44-value state per frame (4.1.3), 1 to 120 frames, the 1-D convolution stack for many
+frames (4.1.10); relative (15 per rod) or absolute (1 cm) actions (4.1.2); prioritized
+replay with importance-sampling weights (eq. 4.4) and per-rod priorities (4.1.14); the
+double-Q target (eq. 4.2) and the dueling heads (eq. 4.3, foosball_agents.networks); MSE
+loss, Adam. Options of Table 4.2: the layer layout (Table 4.3), absolute actions,
+bootstrapping from SB, frames, opponent mode (self, sb, half), reward (distance eq. 4.5,
+goals eq. 4.6) and solo training of one rod with SB on the other three.
+
+Training (Algorithm 3): the replay buffer is filled first (`learning_starts`, by default its
+whole size, as the thesis does), then sessions repeat until `total_steps`: play
+`games_per_session` games on `num_envs` tables at once, then `train_steps_per_session`
+gradient steps. Over the first `decay_fraction` (10 %) of training a linear decay runs from
+1 to 0; it sets epsilon = clip(decay, 0.1, 0.9), the SB opponent's handicap
+handicaps[max(0, int(decay * 4))] of [0, 3, 7, 36, 69] frames, and with bootstrapping the
+probability that SB's decision replaces the greedy one (bootstrap_start * decay).
+
+Counting: `step` is Algorithm 3's `cur`, environment steps of the learner collected in the
+training phase (in self-play both sides are the learner: two per game step). The warm-up
+that fills the buffer plays at the schedule of step 0 and is counted apart
+(`warmup_steps`), as `cur` stays 0 in Algorithm 3 until the first training session: the
+thesis run plays 1M warm-up steps and then 2M.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.nn import functional
+
+from foosball_agents.envs import (
+    FRAME_SIZE,
+    REWARDS,
+    SPIN_CHOICES,
+    ActionDecoder,
+    EnvConfig,
+    VectorFoosballEnv,
+    VectorSelfPlayEnv,
+)
+from foosball_agents.networks import BatchedInference, NetworkConfig, QNetworks, save_checkpoint
+from foosball_agents.registry import AGENT_NAMES, make_agent
+from foosball_agents.replay import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer
+from foosball_agents.training import (
+    ConfigError,
+    CSVLogger,
+    RunDirectory,
+    StopSignals,
+    config_from_mapping,
+    config_to_mapping,
+    evaluate_checkpoint,
+    evaluation_columns,
+    evaluation_row,
+    load_state,
+    plot_training,
+    progress_bar,
+    restore_rng_states,
+    rng_states,
+    save_state,
+    seed_everything,
+)
+from foosball_sim.table import ROD_COUNT, Table, Team, load_table
+
+__all__ = [
+    'DQNConfig',
+    'Learner',
+    'Schedule',
+    'Tables',
+    'TargetEncoder',
+    'double_q_targets',
+    'q_targets',
+    'schedule',
+    'td_loss',
+    'train',
+]
+
+ALGORITHM = 'dqn'
+STATE_FORMAT = 'foosball-dqn-state/1'
+OPPONENT_MODES = ('self', 'sb', 'half')  # Table 4.2's Opponent Mode: Self, SB, Half
+LOSSES = ('mse', 'huber')
+EXPERT = 'sb'  # the agent bootstrapping and solo training take decisions from
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Every option of the thesis DQN. Defaults: Table 4.1's values and Table 4.2's
+    experiment defaults, except the network, which defaults to networks.NetworkConfig()
+    (Table 4.3 layout 4 and relative actions as in Table 4.2, but one frame and no
+    convolution, the cheap end of the frames experiment; config/train/thesis_dqn.yaml
+    sets Table 4.2's 120 frames with convolution). docs/learning.md describes each one.
+    """
+
+    # Table 4.1
+    learning_rate: float = 1e-4
+    epsilon_start: float = 0.9
+    epsilon_end: float = 0.1
+    gamma: float = 0.99
+    buffer_size: int = 1_000_000
+    total_steps: int = 2_000_000  # training-phase environment steps (module docstring)
+    batch_size: int = 512
+    target_update_interval: int = 512  # gradient steps between target network copies
+    episode_seconds: float = 30.0
+    train_steps_per_session: int = 256
+    games_per_session: int = 16
+    # Table 4.2 (the experiments) and Table 4.3 (network.layout)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    bootstrap: bool = False
+    opponent: str = 'self'
+    reward: str = 'distance'
+    solo: bool = False
+    # Algorithm 3's schedule
+    handicaps: tuple[int, ...] = (0, 3, 7, 36, 69)
+    decay_fraction: float = 0.1
+    learning_starts: int | None = None  # transitions before training; None: buffer_size
+    bootstrap_start: float = 1.0
+    solo_switch_steps: int = 250_000
+    # prioritized replay (eq. 4.4)
+    prioritized: bool = True
+    priority_alpha: float = 0.6
+    priority_beta_start: float = 0.4
+    priority_beta_end: float = 1.0
+    priority_epsilon: float = 1e-6
+    # the update
+    double_q: bool = True
+    loss: str = 'mse'
+    max_grad_norm: float | None = None
+    # running it
+    num_envs: int = 16
+    seed: int = 0
+    threads: int = 1
+    eval_interval: int = 200_000
+    eval_games: int = 8
+    eval_seconds: float = 60.0
+    eval_opponents: tuple[str, ...] = ('sb', 'ib')
+    eval_workers: int = 1
+    save_interval: int = 200_000
+
+    def __post_init__(self) -> None:
+        _check(self.opponent in OPPONENT_MODES,
+               f'opponent must be one of {OPPONENT_MODES}, not {self.opponent!r}')
+        _check(self.reward in REWARDS, f'reward must be one of {REWARDS}, not {self.reward!r}')
+        _check(self.loss in LOSSES, f'loss must be one of {LOSSES}, not {self.loss!r}')
+        _check(0.0 <= self.epsilon_end <= self.epsilon_start <= 1.0,
+               'need 0 <= epsilon_end <= epsilon_start <= 1')
+        _check(0.0 <= self.gamma <= 1.0, f'gamma must lie in [0, 1], not {self.gamma}')
+        _check(self.learning_rate > 0, 'learning_rate must be > 0')
+        for name in ('total_steps', 'buffer_size', 'target_update_interval', 'num_envs',
+                     'games_per_session', 'train_steps_per_session', 'solo_switch_steps',
+                     'threads'):
+            _check(getattr(self, name) >= 1, f'{name} must be >= 1')
+        _check(self.batch_size >= 2, 'batch_size must be >= 2 (batch norm needs two)')
+        _check(self.opponent != 'half' or self.num_envs >= 2,
+               "opponent 'half' needs num_envs >= 2")
+        _check(self.learning_starts is None or 1 <= self.learning_starts <= self.buffer_size,
+               'learning_starts must lie in [1, buffer_size] (or be null: buffer_size)')
+        _check(bool(self.handicaps) and min(self.handicaps) >= 0,
+               'handicaps must be frame counts >= 0')
+        _check(0.0 < self.decay_fraction <= 1.0, 'decay_fraction must lie in (0, 1]')
+        _check(0.0 <= self.bootstrap_start <= 1.0, 'bootstrap_start must lie in [0, 1]')
+        _check(self.priority_alpha >= 0, 'priority_alpha must be >= 0')
+        _check(0.0 <= self.priority_beta_start <= 1.0 and 0.0 <= self.priority_beta_end <= 1.0,
+               'priority betas must lie in [0, 1]')
+        _check(self.max_grad_norm is None or self.max_grad_norm > 0,
+               'max_grad_norm must be > 0 (or null: no clipping)')
+        for name in ('eval_interval', 'eval_games', 'save_interval'):
+            _check(getattr(self, name) >= 0, f'{name} must be >= 0')
+        _check(self.eval_seconds > 0 and self.episode_seconds > 0, 'seconds must be > 0')
+        unknown = sorted(set(self.eval_opponents) - set(AGENT_NAMES))
+        _check(not unknown, f'unknown eval_opponents {unknown}; agents: {", ".join(AGENT_NAMES)}')
+
+    @classmethod
+    def from_mapping(cls, mapping: dict[str, Any]) -> DQNConfig:
+        """From a YAML mapping (`algorithm: dqn` allowed); unknown keys are rejected."""
+        algorithm = mapping.get('algorithm', ALGORITHM)
+        _check(algorithm == ALGORITHM, f'algorithm must be {ALGORITHM!r}, not {algorithm!r}')
+        return config_from_mapping(cls, mapping, 'dqn config',
+                                   nested={'network': NetworkConfig.from_dict},
+                                   ignore=('algorithm',))
+
+    def to_mapping(self) -> dict[str, Any]:
+        """Every option as YAML values, `algorithm: dqn` first (run_dir/config.yaml)."""
+        return {'algorithm': ALGORITHM, **config_to_mapping(self)}
+
+    @property
+    def warmup_size(self) -> int:
+        return self.buffer_size if self.learning_starts is None else self.learning_starts
+
+
+def _check(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+# --- the maths ----------------------------------------------------------------------------
+
+
+def double_q_targets(rewards: torch.Tensor, terminated: torch.Tensor,
+                     next_q_online: torch.Tensor, next_q_target: torch.Tensor,
+                     gamma: float) -> torch.Tensor:
+    """Eq. 4.2: Y = R + gamma Q(S', argmax_a Q(S', a; theta); theta^-), no bootstrapping
+    after a goal. The online network picks the next action, the target network values it.
+    rewards, terminated (1.0 / 0.0): (B,); next Q-values: (B, actions)."""
+    best = next_q_online.argmax(dim=1, keepdim=True)
+    return rewards + gamma * (1.0 - terminated) * next_q_target.gather(1, best).squeeze(1)
+
+
+def q_targets(rewards: torch.Tensor, terminated: torch.Tensor, next_q_target: torch.Tensor,
+              gamma: float) -> torch.Tensor:
+    """The plain DQN target (double_q off): Y = R + gamma max_a Q(S', a; theta^-), the
+    target network [15] both picking and valuing the action."""
+    return rewards + gamma * (1.0 - terminated) * next_q_target.max(dim=1).values
+
+
+def td_loss(q: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor,
+            kind: str = 'mse') -> torch.Tensor:
+    """The importance-weighted TD loss: mean of w (Q - Y)^2 (the thesis' MSE) or of w times
+    the Huber loss."""
+    if kind == 'mse':
+        return (weights * (q - targets).square()).mean()
+    return (weights * functional.smooth_l1_loss(q, targets, reduction='none')).mean()
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """What Algorithm 3's decay sets for one session."""
+
+    decay: float  # 1 at the start, 0 after decay_fraction of training, then negative
+    epsilon: float  # probability of a random choice, per rod
+    handicap: int  # frames of delay of the SB opponent (thesis 4.1.12)
+    bootstrap: float  # probability that SB's decision replaces the greedy one
+    beta: float  # importance-sampling exponent, annealed over the whole run
+    learning_rod: int | None  # solo: the rod that learns (the others play SB); else None
+
+
+def schedule(config: DQNConfig, step: int) -> Schedule:
+    """Algorithm 3 lines 6-8 at training step `step` (module docstring), plus the IS beta
+    (linear from beta_start to beta_end over total_steps) and solo's rod turn (the rods
+    take turns of solo_switch_steps, goalkeeper first)."""
+    decay = 1.0 - step / (config.decay_fraction * config.total_steps)
+    handicaps = config.handicaps
+    progress = min(1.0, step / config.total_steps)
+    return Schedule(
+        decay=decay,
+        epsilon=min(config.epsilon_start, max(config.epsilon_end, decay)),
+        handicap=handicaps[max(0, int(decay * (len(handicaps) - 1)))],
+        bootstrap=config.bootstrap_start * min(1.0, max(0.0, decay)) if config.bootstrap
+        else 0.0,
+        beta=config.priority_beta_start
+        + (config.priority_beta_end - config.priority_beta_start) * progress,
+        learning_rod=(step // config.solo_switch_steps) % ROD_COUNT if config.solo else None)
+
+
+# --- SB's decisions as choices --------------------------------------------------------------
+
+
+class TargetEncoder:
+    """The discrete choice per rod nearest to given rod targets: how SB's decisions enter the
+    learner's action space (bootstrapping, solo). Relative mode: the slide step nearest to
+    (target clamped to the travel) - current target; absolute: the nearest 1 cm position;
+    the spin: the nearest preset (SB only commands presets)."""
+
+    def __init__(self, decoder: ActionDecoder) -> None:
+        self.decoder = decoder
+        self.relative = decoder.mode == 'relative'
+        spins = len(SPIN_CHOICES)
+        self._slides = [decoder.slide_values(rod)[::spins] for rod in range(ROD_COUNT)]
+        self._spins = decoder.table.spin_presets.as_array()
+
+    def encode(self, slide: np.ndarray, spin: np.ndarray, current_slide: np.ndarray
+               ) -> np.ndarray:
+        """(B, 4) int64 choices for (B, 4) slide and spin targets, given the current slide
+        targets (B, 4)."""
+        slide = np.clip(slide, -self.decoder.travel, self.decoder.travel)
+        wanted = slide - current_slide if self.relative else slide
+        spin_choice = np.abs(spin[..., None] - self._spins).argmin(axis=-1)
+        choices = np.empty(slide.shape, dtype=np.int64)
+        for rod, values in enumerate(self._slides):
+            move = np.abs(wanted[:, rod, None] - values).argmin(axis=-1)
+            choices[:, rod] = len(SPIN_CHOICES) * move + spin_choice[:, rod]
+        return choices
+
+
+# --- the tables the learner plays ------------------------------------------------------------
+
+
+@dataclass
+class StepResult:
+    """One vector step of every stream (a learner's side of one table)."""
+
+    observations: np.ndarray  # (S, F * 44): the next states (new episodes' first where ended)
+    next_frames: np.ndarray  # (S, 44): newest frame of each transition's next state
+    rewards: np.ndarray  # (S,)
+    terminated: np.ndarray  # (S,) bool: a goal ended the episode
+    truncated: np.ndarray  # (S,) bool: the time limit ended it
+    games_ended: int  # tables whose game ended in this step
+
+
+class Tables:
+    """The games of one run as S streams: opponent 'sb' plays num_envs tables against SB
+    (VectorFoosballEnv, the learner at home), 'self' num_envs self-play tables
+    (VectorSelfPlayEnv, two streams each), 'half' half of the tables of each kind."""
+
+    def __init__(self, config: DQNConfig, table: Table) -> None:
+        network = config.network
+        env_config = EnvConfig(team='home', opponent=EXPERT, action_mode=network.action_mode,
+                               reward=config.reward, frames=network.frames,
+                               episode_seconds=config.episode_seconds)
+        count = config.num_envs
+        sb_tables = {'sb': count, 'self': 0, 'half': (count + 1) // 2}[config.opponent]
+        self_tables = count - sb_tables
+        self.sb = VectorFoosballEnv(sb_tables, env_config, table) if sb_tables else None
+        self.self_play = (VectorSelfPlayEnv(self_tables, env_config, table) if self_tables
+                          else None)
+        self.table, self.config = table, env_config
+        self.decoder = ActionDecoder(table, network.action_mode)
+        self.nvec = self.decoder.nvec
+        # Per stream: (match, team), to ask SB for its decision (bootstrapping, solo).
+        self.sides = ([(match, Team.HOME) for match in self.sb.matches] if self.sb else [])
+        if self.self_play:
+            self.sides += [(match, team) for match in self.self_play.matches for team in Team]
+        self.streams = len(self.sides)
+        self.tables = count
+        self.encoder = TargetEncoder(self.decoder)
+        self.expert = make_agent(EXPERT, table)  # SB is stateless: one serves every stream
+
+    def set_handicap(self, frames: int) -> None:
+        """The SB opponents' handicap from their next game on."""
+        if self.sb is not None:
+            self.sb.set_handicap(frames)
+
+    def reset(self, seed: int) -> np.ndarray:
+        """Fresh games on every table (table i seeded with seed + i); the first states."""
+        parts = []
+        if self.sb is not None:
+            parts.append(self.sb.reset(seed=seed)[0])
+        if self.self_play is not None:
+            parts.append(self.self_play.reset(seed=seed + self.tables)[0])
+        return np.concatenate(parts)
+
+    def expert_choices(self, streams: np.ndarray) -> np.ndarray:
+        """(len(streams), 4) SB's decisions for the given streams, as choices."""
+        slides, spins, current = [], [], []
+        for stream in streams:
+            match, team = self.sides[stream]
+            targets = self.expert.act(match.game.observe(team))
+            slides.append(targets.slide)
+            spins.append(targets.spin)
+            current.append(match.game.targets[team].slide)
+        return self.encoder.encode(np.array(slides), np.array(spins), np.array(current))
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Step every table with (S, 4) choices; ended games restart at once (same-step
+        autoreset), their final observations giving the transitions' next frames."""
+        parts, games_ended = [], 0
+        split = len(self.sb.matches) if self.sb is not None else 0
+        for env, part in ((self.sb, actions[:split]), (self.self_play, actions[split:])):
+            if env is None:
+                continue
+            observations, rewards, terminated, truncated, infos = env.step(part)
+            next_frames = observations[:, -FRAME_SIZE:].copy()
+            ended = terminated | truncated
+            for stream in np.flatnonzero(ended):
+                next_frames[stream] = infos['final_obs'][stream][-FRAME_SIZE:]
+            games_ended += int(ended.sum()) // (2 if env is self.self_play else 1)
+            parts.append((observations, next_frames, rewards, terminated, truncated))
+        if len(parts) == 1:
+            return StepResult(*parts[0], games_ended=games_ended)
+        return StepResult(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)),
+                          games_ended=games_ended)
+
+
+# --- the learner ---------------------------------------------------------------------------
+
+
+class Learner:
+    """The moving parts of one run: the rod networks and their target copies, Adam, the
+    tables the learner plays, the replay buffer and the run's random generator."""
+
+    def __init__(self, config: DQNConfig, table: Table, rng: np.random.Generator) -> None:
+        self.config, self.table, self.rng = config, table, rng
+        self.networks = QNetworks.for_table(config.network, table)
+        self.target = copy.deepcopy(self.networks).eval()
+        self.optimizer = torch.optim.Adam(self.networks.parameters(), lr=config.learning_rate)
+        self.tables = Tables(config, table)
+        streams, frames = self.tables.streams, config.network.frames
+        if config.prioritized:
+            self.buffer: ReplayBuffer = PrioritizedReplayBuffer(
+                config.buffer_size, streams, frames, rng, config.priority_alpha,
+                config.priority_epsilon)
+        else:
+            self.buffer = ReplayBuffer(config.buffer_size, streams, frames, rng)
+        self.observations = np.zeros((streams, config.network.input_size), dtype=np.float32)
+        self.returns = np.zeros(streams)  # of the episodes in progress
+        self.lengths = np.zeros(streams, dtype=np.int64)
+
+    def start_games(self) -> None:
+        """Fresh games on every table, seeded from the run's generator."""
+        self.observations = self.tables.reset(
+            int(self.rng.integers(0, 2**31 - 1 - self.tables.tables)))
+        self.buffer.start_episodes()
+        self.returns[:], self.lengths[:] = 0.0, 0
+
+    def choose(self, plan: Schedule, policy: BatchedInference) -> np.ndarray:
+        """(S, 4) choices: greedy, with bootstrapping SB's instead at the schedule's
+        probability (per stream), then a random choice per rod with probability epsilon;
+        in solo training SB's on every rod but the learning one."""
+        tables, rng = self.tables, self.rng
+        streams = tables.streams
+        choices = policy.greedy(self.observations)
+        if plan.bootstrap > 0.0:
+            expert = np.flatnonzero(rng.random(streams) < plan.bootstrap)
+            if len(expert):
+                choices[expert] = tables.expert_choices(expert)
+        explore = rng.random((streams, ROD_COUNT)) < plan.epsilon
+        choices = np.where(explore, rng.integers(0, tables.nvec, (streams, ROD_COUNT)),
+                           choices)
+        if plan.learning_rod is not None:
+            others = np.arange(ROD_COUNT) != plan.learning_rod
+            choices[:, others] = tables.expert_choices(np.arange(streams))[:, others]
+        return choices
+
+    def play_step(self, plan: Schedule, policy: BatchedInference
+                  ) -> tuple[StepResult, list[tuple[float, int]]]:
+        """One step on every table, stored as transitions; returns the step and the (return,
+        steps) of the episodes it ended."""
+        choices = self.choose(plan, policy)
+        result = self.tables.step(choices)
+        self.buffer.add(self.observations[:, -FRAME_SIZE:], choices, result.rewards,
+                        result.next_frames, result.terminated, result.truncated)
+        self.returns += result.rewards
+        self.lengths += 1
+        ended = []
+        for stream in np.flatnonzero(result.terminated | result.truncated):
+            ended.append((float(self.returns[stream]), int(self.lengths[stream])))
+            self.returns[stream], self.lengths[stream] = 0.0, 0
+        self.observations = result.observations
+        return result, ended
+
+    def gradient_step(self, plan: Schedule) -> dict[int, tuple[float, float]]:
+        """One minibatch per learning rod from its own priorities, one update (eq. 4.2, the
+        weighted loss, Adam), the new priorities; per rod (loss, mean Q(s, a))."""
+        rods = range(ROD_COUNT) if plan.learning_rod is None else (plan.learning_rod,)
+        batches = {rod: self.buffer.sample(rod, self.config.batch_size, plan.beta)
+                   for rod in rods}
+        stats, errors = update(self.networks, self.target, self.optimizer, batches,
+                               self.config)
+        for rod, batch in batches.items():
+            self.buffer.update_priorities(rod, batch.indices, errors[rod])
+        return stats
+
+    def sync_target(self) -> None:
+        self.target.load_state_dict(self.networks.state_dict())
+
+    def state_dict(self) -> dict[str, Any]:
+        return {'networks': self.networks.state_dict(), 'target': self.target.state_dict(),
+                'optimizer': self.optimizer.state_dict(), 'rng': rng_states(self.rng),
+                'replay': self.buffer.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.networks.load_state_dict(state['networks'])
+        self.target.load_state_dict(state['target'])
+        self.optimizer.load_state_dict(state['optimizer'])
+        self.buffer.load_state_dict(state['replay'])
+        restore_rng_states(self.rng, state['rng'])
+
+
+def update(networks: QNetworks, target: QNetworks, optimizer: torch.optim.Optimizer,
+           batches: dict[int, ReplayBatch], config: DQNConfig
+           ) -> tuple[dict[int, tuple[float, float]], dict[int, np.ndarray]]:
+    """One gradient step of the rods that have a batch. Returns per rod (loss, mean Q(s, a))
+    and the TD errors for the new priorities. The online networks value the next states in
+    eval mode (batch norm's running statistics, as they act); the target network always."""
+    networks.train()
+    total = None
+    stats, errors = {}, {}
+    for rod, batch in batches.items():
+        online, frozen = networks.rods[rod], target.rods[rod]
+        states = torch.from_numpy(batch.states)
+        next_states = torch.from_numpy(batch.next_states)
+        rewards = torch.from_numpy(batch.rewards)
+        terminated = torch.from_numpy(batch.terminated)
+        with torch.no_grad():
+            next_q_target = frozen(next_states)
+            if config.double_q:
+                online.eval()
+                next_q_online = online(next_states)
+                online.train()
+                targets = double_q_targets(rewards, terminated, next_q_online, next_q_target,
+                                           config.gamma)
+            else:
+                targets = q_targets(rewards, terminated, next_q_target, config.gamma)
+        q = online(states).gather(1, torch.from_numpy(batch.actions)[:, None]).squeeze(1)
+        loss = td_loss(q, targets, torch.from_numpy(batch.weights), config.loss)
+        total = loss if total is None else total + loss
+        stats[rod] = (float(loss.detach()), float(q.detach().mean()))
+        errors[rod] = (q.detach() - targets).numpy()
+    optimizer.zero_grad()
+    total.backward()
+    if config.max_grad_norm is not None:
+        torch.nn.utils.clip_grad_norm_(networks.parameters(), config.max_grad_norm)
+    optimizer.step()
+    return stats, errors
+
+
+# --- the run ------------------------------------------------------------------------------
+
+
+@dataclass
+class Progress:
+    """Where a run stands; saved in state.pt, so a resume continues mid-session."""
+
+    step: int = 0  # Algorithm 3's cur: training-phase environment steps
+    warmup_steps: int = 0
+    gradient_steps: int = 0
+    sessions: int = 0  # completed sessions
+    wall_seconds: float = 0.0  # over every part of a resumed run
+    next_eval: int = 0
+    next_save: int = 0
+    # The session in progress: its schedule's step, its games, its gradient steps, sums.
+    session_step: int = 0
+    session_games: int = 0
+    session_updates: int = 0
+    session_loss: list[float] = field(default_factory=lambda: [0.0] * ROD_COUNT)
+    session_q: float = 0.0
+    session_returns: list[float] = field(default_factory=list)
+    session_lengths: list[int] = field(default_factory=list)
+
+    def start_session(self) -> None:
+        self.session_step = self.step
+        self.session_games = self.session_updates = 0
+        self.session_loss = [0.0] * ROD_COUNT
+        self.session_q = 0.0
+        self.session_returns, self.session_lengths = [], []
+
+
+def log_columns(config: DQNConfig, table: Table) -> list[str]:
+    rods = [f'loss_{rod.name}' for rod in table.rods]
+    return ['step', 'warmup_steps', 'gradient_steps', 'wall_seconds', 'loss', *rods, 'mean_q',
+            'episode_return', 'episode_seconds', 'epsilon', 'handicap', 'bootstrap', 'beta',
+            'learning_rod', *evaluation_columns(config.eval_opponents)]
+
+
+def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = False,
+          progress: bool = True) -> Path:
+    """Train the thesis DQN (Algorithm 3) as `config_mapping` says, into `run_dir`
+    (training.RunDirectory); returns the final checkpoint. resume continues the run
+    directory's state.pt. SIGINT or SIGTERM saves the state at the next step and raises
+    KeyboardInterrupt; a resume then continues from exactly there."""
+    config = DQNConfig.from_mapping(config_mapping)
+    run = RunDirectory(Path(run_dir))
+    run.prepare(config.to_mapping(), resume)
+    torch.set_num_threads(config.threads)
+    table = load_table()
+    learner = Learner(config, table, seed_everything(config.seed))
+    buffer = learner.buffer
+    warmup_size = min(config.warmup_size, buffer.capacity)
+    state = Progress(next_eval=config.eval_interval or config.total_steps,
+                     next_save=config.save_interval or config.total_steps)
+    logger = CSVLogger(run.log, log_columns(config, table))
+    if resume and run.state.is_file():
+        saved = load_state(run.state)
+        if saved.get('format') != STATE_FORMAT:
+            raise ConfigError(f'{run.state} is not a {STATE_FORMAT} file')
+        learner.load_state_dict(saved)
+        state = Progress(**saved['progress'])
+        logger.truncate_after(state.step)
+        print(f'resuming {run.path} at step {state.step:,} (warm-up {state.warmup_steps:,}, '
+              f'{state.gradient_steps:,} gradient steps)', file=sys.stderr)
+    if state.step >= config.total_steps:
+        print(f'{run.path} has finished ({state.step:,} steps)', file=sys.stderr)
+        return run.latest
+    # Fresh games on every table; a resume does not continue the games it interrupted (their
+    # transitions so far are in the buffer) but new ones, seeded from the restored RNG.
+    learner.start_games()
+    started = time.monotonic() - state.wall_seconds
+    streams = learner.tables.streams
+
+    def save_checkpoints() -> None:
+        """The networks as checkpoints/step_<step>.pt and latest.pt."""
+        metadata = {'algorithm': ALGORITHM, 'step': state.step,
+                    'gradient_steps': state.gradient_steps,
+                    'wall_seconds': time.monotonic() - started, 'config': config.to_mapping()}
+        save_checkpoint(run.checkpoint(state.step), learner.networks, metadata)
+        save_checkpoint(run.latest, learner.networks, metadata)
+
+    def save_resume_state() -> None:
+        """state.pt: networks, target, optimizer, RNG states, counters and the buffer."""
+        state.wall_seconds = time.monotonic() - started
+        save_state(run.state, {'format': STATE_FORMAT, 'config': config.to_mapping(),
+                               'progress': dataclasses.asdict(state), **learner.state_dict()})
+
+    def play_step(plan: Schedule, policy: BatchedInference) -> StepResult:
+        result, ended = learner.play_step(plan, policy)
+        for episode_return, length in ended:
+            state.session_returns.append(episode_return)
+            state.session_lengths.append(length)
+        return result
+
+    def finish_session(plan: Schedule) -> float:
+        """Log the session, evaluate and save when due; returns the session's loss."""
+        updates = max(1, state.session_updates)
+        learning = [rod for rod in range(ROD_COUNT)
+                    if plan.learning_rod is None or rod == plan.learning_rod]
+        rod_losses = [state.session_loss[rod] / updates if rod in learning else None
+                      for rod in range(ROD_COUNT)]
+        row = {
+            'step': state.step, 'warmup_steps': state.warmup_steps,
+            'gradient_steps': state.gradient_steps,
+            'wall_seconds': time.monotonic() - started,
+            'loss': float(np.mean([rod_losses[rod] for rod in learning])),
+            'mean_q': state.session_q / updates,
+            'episode_return': (float(np.mean(state.session_returns))
+                               if state.session_returns else None),
+            'episode_seconds': (float(np.mean(state.session_lengths)) * table.physics.dt
+                                if state.session_lengths else None),
+            'epsilon': plan.epsilon, 'handicap': plan.handicap, 'bootstrap': plan.bootstrap,
+            'beta': plan.beta, 'learning_rod': plan.learning_rod,
+        }
+        row.update({f'loss_{rod.name}': value
+                    for rod, value in zip(table.rods, rod_losses, strict=True)})
+        state.sessions += 1
+        finished = state.step >= config.total_steps
+        evaluate = config.eval_games > 0 and (finished or state.step >= state.next_eval)
+        due = evaluate or finished or state.step >= state.next_save
+        if due:
+            save_checkpoints()
+        if evaluate:
+            results = evaluate_checkpoint(run.checkpoint(state.step), config.eval_opponents,
+                                          config.eval_games, config.eval_seconds,
+                                          seed=config.seed, workers=config.eval_workers)
+            row.update(evaluation_row(results))
+            while state.next_eval <= state.step:
+                state.next_eval += config.eval_interval or config.total_steps
+        while state.next_save <= state.step:
+            state.next_save += config.save_interval or config.total_steps
+        logger.log({key: value for key, value in row.items() if value is not None})
+        state.start_session()
+        if due:
+            save_resume_state()  # after the log row: a resume continues after this session
+            plot_training(run.path)
+        return row['loss']
+
+    with StopSignals() as stop:
+        try:
+            # Warm-up (Algorithm 3 lines 11-14): fill the buffer at step 0's schedule.
+            if len(buffer) < warmup_size:
+                plan = schedule(config, 0)
+                learner.tables.set_handicap(plan.handicap)
+                policy = BatchedInference(learner.networks)
+                with progress_bar(warmup_size, len(buffer), progress, 'step',
+                                  'warm-up') as bar:
+                    while len(buffer) < warmup_size:
+                        play_step(plan, policy)
+                        state.warmup_steps += streams
+                        bar.update(streams)
+                        if stop.requested:
+                            raise _StopRequestedError
+                state.start_session()
+            # Sessions (lines 5-19): games_per_session games, then train_steps gradient steps.
+            with progress_bar(config.total_steps, state.step, progress, 'step',
+                              'training') as bar:
+                while state.step < config.total_steps:
+                    plan = schedule(config, state.session_step)
+                    learner.tables.set_handicap(plan.handicap)
+                    if state.session_updates == 0:
+                        policy = BatchedInference(learner.networks)
+                        while state.session_games < config.games_per_session:
+                            result = play_step(plan, policy)
+                            state.session_games += result.games_ended
+                            state.step += streams
+                            bar.update(streams)
+                            if stop.requested:
+                                raise _StopRequestedError
+                    while state.session_updates < config.train_steps_per_session:
+                        stats = learner.gradient_step(plan)
+                        for rod, (loss, _) in stats.items():
+                            state.session_loss[rod] += loss
+                        state.session_q += float(np.mean([q for _, q in stats.values()]))
+                        state.session_updates += 1
+                        state.gradient_steps += 1
+                        if state.gradient_steps % config.target_update_interval == 0:
+                            learner.sync_target()
+                        if stop.requested:
+                            raise _StopRequestedError
+                    loss = finish_session(plan)
+                    bar.set_postfix(loss=f'{loss:.3g}', eps=f'{plan.epsilon:.2f}')
+        except _StopRequestedError:
+            # Checked between steps, where the state is whole (a second Ctrl-C interrupts at
+            # once and saves nothing: the last saved state stays).
+            save_resume_state()
+            print(f'\nstopped at step {state.step:,}: state saved to {run.state}; '
+                  'continue with --resume', file=sys.stderr)
+            raise KeyboardInterrupt from None
+    return run.latest
+
+
+class _StopRequestedError(Exception):
+    """SIGINT or SIGTERM arrived (training.StopSignals): save the state and stop."""

@@ -1,0 +1,72 @@
+"""Train a learning agent from a YAML config (docs/learning.md); the YAML's `algorithm` picks
+the trainer: 'dqn' (the thesis' DQN, foosball_agents.dqn) or 'dagger' (imitation,
+foosball_agents.imitation).
+
+examples:
+  foosball train config/train/thesis_dqn.yaml                   the thesis' 2M-step run
+  foosball train config/train/thesis_dqn.yaml --run-dir runs/train/goals --set reward=goals
+  foosball train config/train/thesis_dqn.yaml --resume          continue after an interruption
+
+The run directory (default runs/train/<config name>) gets config.yaml, log.csv,
+checkpoints/ (step_<N>.pt, latest.pt: load one with `agent: dqn`, `checkpoint: PATH`),
+state.pt for --resume, and plots/. Ctrl-C saves the state and stops; --resume continues.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+
+# algorithm -> the module whose train(config_mapping, run_dir, resume=, progress=) runs it.
+TRAINERS = {
+    'dqn': 'foosball_agents.dqn',
+    'dagger': 'foosball_agents.imitation',
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('config', help='training YAML (config/train/*.yaml)')
+    parser.add_argument('--run-dir', default=None,
+                        help='where the run goes (default: runs/train/<config name>)')
+    parser.add_argument('--resume', action='store_true',
+                        help="continue the run directory's saved state")
+    parser.add_argument('--set', dest='overrides', action='extend', nargs='+', default=[],
+                        metavar='KEY=VALUE',
+                        help='override options, e.g. --set reward=goals network.frames=4 '
+                             '(values are YAML; dotted keys for network options)')
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+
+def run(args: argparse.Namespace) -> int:
+    from foosball_agents.training import ConfigError, load_config
+
+    try:
+        config = load_config(args.config, args.overrides)
+    except (ConfigError, OSError) as error:
+        raise SystemExit(f'foosball train: {error}') from error
+    run_dir = Path(args.run_dir) if args.run_dir else Path('runs/train') / Path(args.config).stem
+    checkpoint = train(config, run_dir, resume=args.resume, progress=not args.no_progress)
+    print(f'run directory {run_dir}: final checkpoint {checkpoint}')
+    return 0
+
+
+def train(config: dict, run_dir: Path, resume: bool = False, progress: bool = True) -> Path:
+    """Dispatch a config mapping to its algorithm's trainer (imported only when used)."""
+    algorithm = config.get('algorithm')
+    if algorithm not in TRAINERS:
+        raise SystemExit(f'foosball train: the config needs `algorithm:` one of '
+                         f'{", ".join(TRAINERS)}, not {algorithm!r}')
+    try:
+        module = importlib.import_module(TRAINERS[algorithm])
+    except ImportError as error:
+        raise SystemExit(f'foosball train: algorithm {algorithm!r} is not available '
+                         f'({error})') from error
+    if not hasattr(module, 'train'):
+        raise SystemExit(f'foosball train: {TRAINERS[algorithm]} has no train() yet')
+    from foosball_agents.training import ConfigError
+
+    try:
+        return module.train(config, run_dir, resume=resume, progress=progress)
+    except (ConfigError, FileExistsError) as error:
+        raise SystemExit(f'foosball train: {error}') from error

@@ -1,0 +1,93 @@
+"""agent_node with `agent: dqn` and a networks checkpoint plays a lockstep game against sim_node
+over ROS exactly as the in-process runner plays it (the pattern of
+tests/agents/test_agent_node.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from conftest import package_executable, spin_until
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+
+from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
+from foosball_agents.reference import SimpleBlock
+from foosball_agents.registry import make_agent
+from foosball_interfaces.msg import BallState, GameState
+from foosball_sim.match import run_match
+from foosball_sim.table import load_table
+
+pytestmark = pytest.mark.ros
+
+ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture
+def agent_node(node_process):
+    """Start the installed agent_node under its own node name with parameters."""
+
+    def start(name: str, **parameters):
+        args = [package_executable('foosball_agents', 'agent_node'), '--ros-args',
+                '-r', f'__node:={name}']
+        for key, value in parameters.items():
+            value = str(value).lower() if isinstance(value, bool) else value
+            args += ['-p', f'{key}:={value}']
+        return node_process(args)
+
+    return start
+
+
+@pytest.fixture
+def checkpoint(tmp_path):
+    """Untrained two-frame networks with non-trivial batch norm statistics, so that their
+    choices vary with the state (and the frame stack matters)."""
+    torch.manual_seed(3)
+    table = load_table()
+    networks = QNetworks.for_table(NetworkConfig(layers=(48, 32), frames=2), table)
+    networks.train()
+    with torch.no_grad():
+        networks(torch.randn(64, networks.config.input_size) * 0.5)
+    path = save_checkpoint(tmp_path / 'dqn.pt', networks, {'algorithm': 'dqn', 'step': 0})
+    config = tmp_path / 'dqn.yaml'
+    config.write_text(f'agent: dqn\nparams: {{checkpoint: {path}}}\n')
+    return path, config
+
+
+def test_dqn_agent_node_plays_the_in_process_game(test_node, ros_node, agent_node, checkpoint):
+    path, agent_config = checkpoint
+    seed, time_limit = 5, 3.0
+    balls: dict[int, tuple[float, float]] = {}
+    games: list[GameState] = []
+    test_node.create_subscription(
+        BallState, '/ball',
+        lambda m: balls.__setitem__(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+                                          * 120), (m.x, m.y)), ALL)
+    test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
+    sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
+                   mode='lockstep')
+    # The agents start once this test receives step 0 (republished while sim_node waits), so
+    # no later step is published before our subscriptions are matched.
+    spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
+    home = agent_node('home_agent', agent='dqn', team='home', agent_config=str(agent_config))
+    away = agent_node('away_agent', agent='sb', team='away', seed=seed)
+    spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
+               timeout=120, processes=(sim, home, away))
+    spin_until(test_node, lambda: len(balls) >= round(time_limit * 120), timeout=10)
+
+    table = load_table()
+    record = run_match(make_agent('dqn', table, {'checkpoint': str(path)}), SimpleBlock(table),
+                       seed, table=table, time_limit=time_limit)
+    final = games[-1]
+    assert final.step == round(time_limit * 120) == record.steps
+    assert (final.home_score, final.away_score) == record.score
+    over_ros = np.array([balls[step] for step in range(1, record.steps + 1)], dtype=np.float32)
+    assert np.array_equal(over_ros, record.ball_trace)
+    outputs = {}
+    for team, process in (('home', home), ('away', away)):
+        process.terminate()
+        outputs[team] = process.communicate(timeout=10)[0]
+        assert 'Traceback' not in outputs[team], outputs[team]
+    assert "agent 'dqn' playing home" in outputs['home']
+    assert str(path) in outputs['home']  # the checkpoint it was configured with
