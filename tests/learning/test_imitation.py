@@ -52,7 +52,7 @@ def test_choice_encoder_rounds_a_target_to_the_nearest_centimetre(table):
 
 
 def test_config_refuses_unknown_options_and_agents():
-    with pytest.raises(ValueError, match='unknown dagger options'):
+    with pytest.raises(ValueError, match='unknown options'):
         DAggerConfig.from_dict({'algorithm': 'dagger', 'itrations': 3})
     with pytest.raises(ValueError, match='unknown agent'):
         DAggerConfig.from_dict({'expert': 'alphafoos'})
@@ -112,21 +112,26 @@ def test_a_short_run_trains_resumes_and_leaves_a_playable_checkpoint(tmp_path, t
     options = {
         'algorithm': 'dagger', 'seed': 1, 'expert': 'sb', 'opponents': ['sb'],
         'network': {'layers': [16], 'action_mode': 'absolute'},
-        'iterations': 1, 'games_per_iteration': 2, 'game_seconds': 1.0,
+        'iterations': 2, 'games_per_iteration': 2, 'game_seconds': 1.0,
         'expert_share': [1.0, 0.0], 'epochs': 2, 'batch_size': 64,
         'eval_games': 1, 'eval_seconds': 1.0, 'workers': 1, 'torch_threads': 1,
     }
     run_dir = tmp_path / 'run'
-    latest = train(options, run_dir, progress=False)
-    with pytest.raises(FileExistsError, match='--resume'):
+    train(options, run_dir, progress=False)
+    with pytest.raises(FileExistsError, match='resume'):
         train(options, run_dir, progress=False)
-    latest = train({**options, 'iterations': 2}, run_dir, resume=True, progress=False)
+    # An interruption before the second iteration's data was saved: resume redoes only it.
+    first = (run_dir / 'data' / 'iteration_000.npz').read_bytes()
+    (run_dir / 'data' / 'iteration_001.npz').unlink()
+    latest = train(options, run_dir, resume=True, progress=False)
+    assert (run_dir / 'data' / 'iteration_000.npz').read_bytes() == first
     with open(run_dir / 'log.csv') as stream:
         rows = list(csv.DictReader(stream))
     assert [row['iteration'] for row in rows] == ['0', '1']
     steps = 2 * round(1.0 * table.physics.rate)
-    assert [int(row['samples']) for row in rows] == [steps, 2 * steps]
-    assert rows[1]['expert_share'] == '0.0' and rows[0]['sb_win_rate'] != ''
+    assert [int(row['step']) for row in rows] == [steps, 2 * steps]
+    assert float(rows[1]['expert_share']) == 0.0 and rows[0]['sb_win_rate'] != ''
+    assert (run_dir / 'plots' / 'loss.png').is_file()
     assert sorted(path.name for path in (run_dir / 'data').iterdir()) == [
         'iteration_000.npz', 'iteration_001.npz']
     _, metadata = load_checkpoint(latest)

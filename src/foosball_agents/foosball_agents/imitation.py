@@ -19,8 +19,6 @@ iteration (data/iteration_<i>.npz), so an interrupted run resumes at the next it
 
 from __future__ import annotations
 
-import csv
-import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -41,7 +39,6 @@ from foosball_agents.envs import (
     ObservationEncoder,
 )
 from foosball_agents.learned import InterceptInputs
-from foosball_agents.metrics import team_metrics
 from foosball_agents.networks import (
     InferencePolicy,
     NetworkConfig,
@@ -50,14 +47,27 @@ from foosball_agents.networks import (
     save_checkpoint,
 )
 from foosball_agents.registry import AGENT_NAMES, make_agent
+from foosball_agents.training import (
+    CSVLogger,
+    RunDirectory,
+    config_from_mapping,
+    config_to_mapping,
+    evaluate_checkpoint,
+    evaluation_columns,
+    evaluation_row,
+    plot_training,
+    read_log,
+    seed_everything,
+)
 from foosball_sim.game import Game
-from foosball_sim.match import run_match
 from foosball_sim.table import ROD_COUNT, Table, Team, load_table
 from foosball_sim.types import RodTargets
 
 __all__ = ['DAggerConfig', 'expert_choices', 'train']
 
 _SEED_LIMIT = 2**31 - 1
+EVALUATION_OPPONENTS = ('sb', 'ib')
+EVALUATION_SEED = 10_000  # evaluation games' seeds: apart from the collection games'
 
 
 @dataclass(frozen=True)
@@ -117,25 +127,13 @@ class DAggerConfig:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> DAggerConfig:
-        """From the YAML mapping (without its `algorithm` key); unknown keys are errors."""
-        values = dict(values)
-        values.pop('algorithm', None)
-        known = {item.name for item in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f'unknown dagger options {unknown}; valid: {", ".join(known)}')
-        if 'network' in values:
-            values['network'] = NetworkConfig.from_dict(values['network'] or {})
-        for key in ('opponents', 'expert_share'):
-            if key in values:
-                values[key] = tuple(values[key])
-        return cls(**values)
+        """From the YAML mapping (its `algorithm` key ignored); bad options: ConfigError."""
+        return config_from_mapping(cls, values, 'dagger config', ignore=('algorithm',),
+                                   nested={'network': NetworkConfig.from_dict,
+                                           'expert_params': dict})
 
     def to_dict(self) -> dict[str, Any]:
-        values = dataclasses.asdict(self)
-        values['network'] = self.network.to_dict()
-        values['expert_params'] = dict(self.expert_params)
-        return {'algorithm': 'dagger', **values}
+        return {'algorithm': 'dagger', **config_to_mapping(self)}
 
     def share(self, iteration: int) -> float:
         return self.expert_share[min(iteration, len(self.expert_share) - 1)]
@@ -253,55 +251,6 @@ def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, A
     return data, summary
 
 
-# --- evaluation ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class EvaluationJob:
-    checkpoint: str
-    opponent: str
-    seed: int
-    learner: int
-    game_seconds: float
-
-
-def evaluate_game(job: EvaluationJob) -> dict[str, Any]:
-    """One 120 s (by default) game of the checkpoint against an opponent: its metrics."""
-    torch.set_num_threads(1)
-    table = load_table()
-    learned = make_agent('dqn', table, {'checkpoint': job.checkpoint}, seed=job.seed)
-    opponent = make_agent(job.opponent, table, None, seed=job.seed + 1)
-    learner = Team(job.learner)
-    home, away = (learned, opponent) if learner == Team.HOME else (opponent, learned)
-    record = run_match(home, away, job.seed, table, time_limit=job.game_seconds)
-    metrics = team_metrics(record, learner, table.field.length)
-    return {'opponent': job.opponent, 'seed': job.seed, **metrics.as_dict()}
-
-
-def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, float]:
-    """Win/draw/loss shares, mean AGS and dominance of evaluation rows (one opponent)."""
-    count = max(1, len(rows))
-    return {
-        'games': len(rows),
-        'win_rate': sum(row['result'] == 'win' for row in rows) / count,
-        'loss_rate': sum(row['result'] == 'loss' for row in rows) / count,
-        'goals_for': float(np.mean([row['goals_for'] for row in rows])) if rows else 0.0,
-        'goals_against': float(np.mean([row['goals_against'] for row in rows])) if rows else 0.0,
-        'ags': float(np.mean([row['average_goal_speed'] for row in rows])) if rows else 0.0,
-        'dominance': float(np.mean([row['dominance'] for row in rows])) if rows else 0.0,
-    }
-
-
-def evaluate(pool: ProcessPoolExecutor, checkpoint: Path, opponents: Sequence[str],
-             games: int, game_seconds: float, seed: int) -> dict[str, dict[str, float]]:
-    """Games per opponent, sides alternating, seeds derived from `seed`: per-opponent summary."""
-    jobs = [EvaluationJob(str(checkpoint), opponent, seed + game, game % 2, game_seconds)
-            for opponent in opponents for game in range(games)]
-    rows = list(pool.map(evaluate_game, jobs))
-    return {opponent: summarise([row for row in rows if row['opponent'] == opponent])
-            for opponent in opponents}
-
-
 # --- training -----------------------------------------------------------------------------
 
 
@@ -385,24 +334,9 @@ def fit(networks: QNetworks, optimizer: torch.optim.Optimizer, data: dict[str, n
     return {key: value / max(1, batches) for key, value in totals.items()}
 
 
-class RunLog:
-    """log.csv of a run: one row per iteration, header once, flushed per row."""
-
-    COLUMNS = ('iteration', 'wall_seconds', 'samples', 'expert_share', 'loss', 'accuracy',
-               'slide_error',
-               'collect_goals_for', 'collect_goals_against',
-               'sb_win_rate', 'sb_loss_rate', 'sb_ags', 'sb_dominance',
-               'ib_win_rate', 'ib_loss_rate', 'ib_ags', 'ib_dominance')
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        if not path.exists():
-            with open(path, 'w', newline='') as stream:
-                csv.writer(stream).writerow(self.COLUMNS)
-
-    def append(self, row: dict[str, Any]) -> None:
-        with open(self.path, 'a', newline='') as stream:
-            csv.writer(stream).writerow([row.get(column, '') for column in self.COLUMNS])
+LOG_COLUMNS = ('iteration', 'step', 'wall_seconds', 'expert_share', 'loss', 'accuracy',
+               'slide_error', 'collect_goals_for', 'collect_goals_against',
+               *evaluation_columns(EVALUATION_OPPONENTS))
 
 
 def _iteration_files(run_dir: Path) -> list[Path]:
@@ -411,87 +345,91 @@ def _iteration_files(run_dir: Path) -> list[Path]:
 
 def train(config: DAggerConfig | Mapping[str, Any], run_dir: str | Path, *,
           resume: bool = False, progress: bool = True) -> Path:
-    """Run DAgger into `run_dir`; returns the final checkpoint (run_dir/checkpoints/latest.pt).
+    """Run DAgger into `run_dir` (layout: foosball_agents.training, plus data/); returns the
+    final checkpoint, checkpoints/latest.pt.
 
     With `resume`, the data of finished iterations is reloaded and the run continues with
-    the next iteration (the networks are retrained on everything, as every iteration does).
+    the next iteration (the networks are retrained on everything, as every iteration is).
     """
     if not isinstance(config, DAggerConfig):
         config = DAggerConfig.from_dict(config)
-    run_dir = Path(run_dir)
-    done = _iteration_files(run_dir) if resume else []
-    if not resume and (run_dir / 'log.csv').exists():
-        raise FileExistsError(f'{run_dir} holds a run already: pass --resume or another '
-                              f'--run-dir')
-    (run_dir / 'data').mkdir(parents=True, exist_ok=True)
-    (run_dir / 'checkpoints').mkdir(exist_ok=True)
-    torch.manual_seed(config.seed)
+    run = RunDirectory(Path(run_dir))
+    run.prepare(config.to_dict(), resume)
+    done = sorted((run.path / 'data').glob('iteration_*.npz')) if resume else []
+    (run.path / 'data').mkdir(exist_ok=True)
+    run.checkpoints.mkdir(exist_ok=True)
+    rng = seed_everything(config.seed)
     torch.set_num_threads(config.torch_threads)
-    rng = np.random.default_rng(config.seed)
-    table = load_table()
-    networks = QNetworks.for_table(config.network, table)
+    networks = QNetworks.for_table(config.network, load_table())
     optimizer = torch.optim.Adam(networks.parameters(), lr=config.learning_rate,
                                  weight_decay=config.weight_decay)
-    log = RunLog(run_dir / 'log.csv')
     data: dict[str, list[np.ndarray]] = {key: [] for key in LABELS}
     for path in done:
         with np.load(path) as saved:
             for key in LABELS:
                 data[key].append(saved[key])
-    latest = run_dir / 'checkpoints' / 'latest.pt'
+    log = CSVLogger(run.log, LOG_COLUMNS)
+    log.truncate_after(sum(len(part) for part in data['states']))  # rows without data
+    rows = read_log(run.log)
+    wall_offset = float(rows[-1]['wall_seconds']) if rows else 0.0
     started = time.perf_counter()
-    context = get_context('spawn')  # torch and fork do not mix
-    with ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+    with ProcessPoolExecutor(config.workers, mp_context=get_context('spawn')) as pool:
         for iteration in range(len(done), config.iterations):
-            share = config.share(iteration) if latest.exists() else 1.0
-            jobs = [CollectionJob(
-                seed=int(np.random.SeedSequence((config.seed, iteration, game))
-                         .generate_state(1)[0] % _SEED_LIMIT),
-                learner=game % 2, opponent=config.opponents[game % len(config.opponents)],
-                expert=config.expert, expert_params=dict(config.expert_params),
-                expert_share=share, game_seconds=config.game_seconds,
-                checkpoint=str(latest) if latest.exists() else None, network=config.network)
-                for game in range(config.games_per_iteration)]
-            results = list(pool.map(collect_game, jobs))
+            share = config.share(iteration) if run.latest.exists() else 1.0
+            results = list(pool.map(collect_game, _collection_jobs(config, iteration, share,
+                                                                   run.latest)))
             collected = {key: np.concatenate([game[key] for game, _ in results])
                          for key in LABELS}
-            np.savez(run_dir / 'data' / f'iteration_{iteration:03d}.npz', **collected)
             for key in LABELS:
                 data[key].append(collected[key])
             fitted = fit(networks, optimizer,
                          {key: np.concatenate(parts) for key, parts in data.items()},
                          config, rng)
-            metadata = {'algorithm': 'dagger', 'iteration': iteration,
-                        'samples': int(sum(len(part) for part in data['states'])),
+            samples = int(sum(len(part) for part in data['states']))
+            metadata = {'algorithm': 'dagger', 'iteration': iteration, 'samples': samples,
                         'config': config.to_dict()}
-            checkpoint = save_checkpoint(
-                run_dir / 'checkpoints' / f'iteration_{iteration:03d}.pt', networks, metadata)
-            save_checkpoint(latest, networks, metadata)
-            row = {'iteration': iteration, 'samples': metadata['samples'],
-                   'expert_share': share, **fitted,
+            checkpoint = save_checkpoint(run.checkpoint(samples), networks, metadata)
+            save_checkpoint(run.latest, networks, metadata)
+            # The data last: a resume starts after the newest iteration whose data is saved.
+            np.savez(run.path / 'data' / f'iteration_{iteration:03d}.npz', **collected)
+            row = {'iteration': iteration, 'step': samples, 'expert_share': share, **fitted,
                    'collect_goals_for': sum(summary['goals_for'] for _, summary in results),
                    'collect_goals_against': sum(summary['goals_against']
                                                 for _, summary in results)}
+            evaluations = {}
             if config.eval_games:
-                results_by_opponent = evaluate(pool, checkpoint, ('sb', 'ib'),
-                                               config.eval_games, config.eval_seconds,
-                                               seed=10_000 + 100 * iteration)
-                for opponent, summary in results_by_opponent.items():
-                    for key in ('win_rate', 'loss_rate', 'ags', 'dominance'):
-                        row[f'{opponent}_{key}'] = round(summary[key], 4)
-            row['wall_seconds'] = round(time.perf_counter() - started, 1)
-            log.append(row)
+                evaluations = evaluate_checkpoint(
+                    checkpoint, EVALUATION_OPPONENTS, config.eval_games, config.eval_seconds,
+                    seed=EVALUATION_SEED + 1000 * iteration, workers=config.workers)
+                row.update(evaluation_row(evaluations))
+            row['wall_seconds'] = round(wall_offset + time.perf_counter() - started, 1)
+            log.log(row)
             if progress:
-                print(_progress_line(row, config.iterations), flush=True)
-    return latest
+                print(_progress_line(row, evaluations, config.iterations), flush=True)
+    plot_training(run.path)
+    return run.latest
 
 
-def _progress_line(row: dict[str, Any], iterations: int) -> str:
-    line = (f'iteration {row["iteration"] + 1}/{iterations}: {row["samples"]} samples, '
+def _collection_jobs(config: DAggerConfig, iteration: int, share: float,
+                     latest: Path) -> list[CollectionJob]:
+    """The games of one iteration: sides and opponents alternate, seeds derive from the
+    run's seed, the iteration and the game."""
+    return [CollectionJob(
+        seed=int(np.random.SeedSequence((config.seed, iteration, game)).generate_state(1)[0]
+                 % _SEED_LIMIT),
+        learner=game % 2, opponent=config.opponents[game % len(config.opponents)],
+        expert=config.expert, expert_params=dict(config.expert_params), expert_share=share,
+        game_seconds=config.game_seconds,
+        checkpoint=str(latest) if latest.exists() else None, network=config.network)
+        for game in range(config.games_per_iteration)]
+
+
+def _progress_line(row: dict[str, Any], evaluations: Mapping[str, Any],
+                   iterations: int) -> str:
+    line = (f'iteration {row["iteration"] + 1}/{iterations}: {row["step"]} samples, '
             f'expert share {row["expert_share"]:.2f}, loss {row["loss"]:.3f}, '
             f'accuracy {row["accuracy"]:.3f}, slide error {row["slide_error"]:.3f} travel')
-    if 'sb_win_rate' in row:
-        line += (f'; vs SB win {row["sb_win_rate"]:.0%} loss {row["sb_loss_rate"]:.0%}, '
-                 f'vs IB win {row["ib_win_rate"]:.0%} loss {row["ib_loss_rate"]:.0%}')
+    for opponent, result in evaluations.items():
+        line += (f'; vs {opponent.upper()} {result.win_rate:.0%} won, '
+                 f'{result.loss_rate:.0%} lost')
     return line + f' ({row["wall_seconds"]:.0f} s)'
-
