@@ -77,6 +77,21 @@ def package_executable(package: str, executable: str) -> str:
 
 
 @pytest.fixture
+def agent_node(node_process):
+    """Start the installed agent_node under its own node name with parameters."""
+
+    def start(name: str, **parameters):
+        args = [package_executable('foosball_agents', 'agent_node'), '--ros-args',
+                '-r', f'__node:={name}']
+        for key, value in parameters.items():
+            value = str(value).lower() if isinstance(value, bool) else value
+            args += ['-p', f'{key}:={value}']
+        return node_process(args)
+
+    return start
+
+
+@pytest.fixture
 def ros_node(node_process):
     """Start an installed node executable with --ros-args parameters, in the test's domain."""
 

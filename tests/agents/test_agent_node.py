@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import package_executable, spin_until
+from conftest import spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -35,21 +35,6 @@ LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
-
-
-@pytest.fixture
-def agent_node(node_process):
-    """Start the installed agent_node under its own node name with parameters."""
-
-    def start(name: str, **parameters):
-        args = [package_executable('foosball_agents', 'agent_node'), '--ros-args',
-                '-r', f'__node:={name}']
-        for key, value in parameters.items():
-            value = str(value).lower() if isinstance(value, bool) else value
-            args += ['-p', f'{key}:={value}']
-        return node_process(args)
-
-    return start
 
 
 

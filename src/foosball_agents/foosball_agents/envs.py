@@ -519,6 +519,18 @@ def _check_options(options: dict | None) -> int | None:
     return frames
 
 
+def _table_seeds(seed: int | Sequence[int] | None, count: int) -> list[int | None]:
+    """Per-table reset seeds of a vector env: none, seed + i for one int, or one each."""
+    if seed is None:
+        return [None] * count
+    if isinstance(seed, (int, np.integer)):
+        return [int(seed) + i for i in range(count)]
+    seeds = list(seed)
+    if len(seeds) != count:
+        raise ValueError(f'{len(seeds)} seeds for {count} tables')
+    return seeds
+
+
 def _next_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, _SEED_LIMIT))
 
@@ -733,14 +745,7 @@ class VectorFoosballEnv(gymnasium.vector.VectorEnv):
 
     def reset(self, *, seed: int | Sequence[int] | None = None,
               options: dict | None = None):
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f'{len(seeds)} seeds for {self.num_envs} tables')
+        seeds = _table_seeds(seed, self.num_envs)
         handicap = _check_options(options)
         if handicap is not None:
             self.set_handicap(handicap)
@@ -844,14 +849,7 @@ class VectorSelfPlayEnv:
             observations[2 * index + team] = match.stacks[team].vector
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f'{len(seeds)} seeds for {self.num_envs} tables')
+        seeds = _table_seeds(seed, self.num_envs)
         observations = np.empty((self.num_streams, self._size), dtype=np.float32)
         for index, table_seed in enumerate(seeds):
             self._reset_one(index, table_seed, observations)

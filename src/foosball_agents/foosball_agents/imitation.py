@@ -267,7 +267,9 @@ class Mirror:
     def __init__(self, config: NetworkConfig, action_counts: Sequence[int]) -> None:
         signs = np.ones((config.frames, FRAME_SIZE), dtype=np.float32)
         signs[:, _MIRRORED_FRAME_INPUTS] = -1.0
-        extra = -np.ones(config.input_size - signs.size, dtype=np.float32)  # intercepts
+        # Intercept inputs (NetworkConfig.intercepts): slides change sign, spins do not.
+        extra = np.ones(config.input_size - signs.size, dtype=np.float32)
+        extra[:len(extra) // 2] = -1.0
         self.signs = torch.from_numpy(np.concatenate([signs.ravel(), extra]))
         spins = len(SPIN_CHOICES)
         # Choice 3 * k + spin -> 3 * (K - 1 - k) + spin: positions and moves reverse.

@@ -24,18 +24,26 @@ INTERCEPT_BOUND = 1.5  # |intercept input| clip, in travels (IB may ask beyond t
 
 
 class InterceptInputs:
-    """NetworkConfig.intercepts' extra inputs: Interpolated Block's slide target of each
-    rod (thesis Algorithm 2) divided by the rod's travel, clipped to +-INTERCEPT_BOUND."""
+    """NetworkConfig.intercepts' extra inputs: Interpolated Block's targets (thesis
+    Algorithm 2), per rod its slide target over the rod's travel (clipped to
+    +-INTERCEPT_BOUND), then per rod its spin target over pi / 2 (as the frame's spins)."""
 
     def __init__(self, table: Table) -> None:
+        from foosball_agents.envs import SPIN_SCALE
         from foosball_agents.reference import InterpolatedBlock
 
         self.blocker = InterpolatedBlock(table)
-        self.travel = table.slide_travel.astype(np.float32)
+        self.scale = np.concatenate([1.0 / table.slide_travel,
+                                     np.full(len(table.slide_travel), 1.0 / SPIN_SCALE)])
+        self._targets = np.empty(len(self.scale))
 
     def __call__(self, observation: Observation) -> np.ndarray:
-        slide = self.blocker.act(observation).slide.astype(np.float32) / self.travel
-        return np.clip(slide, -INTERCEPT_BOUND, INTERCEPT_BOUND)
+        targets = self.blocker.act(observation)
+        rods = len(targets.slide)
+        self._targets[:rods], self._targets[rods:] = targets.slide, targets.spin
+        inputs = (self._targets * self.scale).astype(np.float32)
+        np.clip(inputs[:rods], -INTERCEPT_BOUND, INTERCEPT_BOUND, out=inputs[:rods])
+        return inputs
 
 
 @dataclass(frozen=True)

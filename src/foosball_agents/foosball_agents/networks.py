@@ -52,7 +52,7 @@ __all__ = [
 CHECKPOINT_FORMAT = 'foosball-qnetworks/1'
 OUTPUTS = ('q', 'regression')
 SPIN_COUNT = 3  # AVOID, BLOCK, SHOOT: absolute choice = SPIN_COUNT * position + spin
-INTERCEPT_INPUTS = ROD_COUNT  # NetworkConfig.intercepts: one value per own rod
+INTERCEPT_INPUTS = 2 * ROD_COUNT  # NetworkConfig.intercepts: IB's slide and spin per rod
 # The own rods' translation and rotation targets in a frame (envs module docstring).
 OWN_TARGET_INPUTS = [4 + 5 * rod + part for rod in range(ROD_COUNT) for part in (0, 1)]
 
@@ -86,9 +86,10 @@ class NetworkConfig:
     own_targets: feed the team's current rod targets (4.1.3 added them for the DQN); False
         zeroes those 8 inputs of every frame, so an imitating network cannot just repeat
         its previous command (the "copycat" failure of behaviour cloning).
-    intercepts: append INTERCEPT_INPUTS values to the state: Interpolated Block's slide
-        target per rod in units of its travel (foosball_agents.learned.intercept_inputs),
-        the straight-line, wall-reflected interception that a small network learns poorly.
+    intercepts: append INTERCEPT_INPUTS values to the state: Interpolated Block's slide and
+        spin targets per rod (foosball_agents.learned.InterceptInputs): the straight-line,
+        wall-reflected interception and the spin zones, which a small network learns
+        poorly, so that it learns where to depart from them.
     """
 
     layers: tuple[int, ...] = LAYOUTS[4]
