@@ -134,3 +134,13 @@ def test_masked_own_targets_do_not_change_the_choice(table):
     changed[0] += 0.7  # the ball's x is seen
     assert any(not np.allclose(a, b) for a, b in zip(policy.q_values(changed),
                                                      policy.q_values(state), strict=True))
+
+
+def test_the_committed_learned_agent_loads_and_plays(table):
+    """models/learned.pt, the `dqn` agent's default, is a loadable checkpoint of the learned
+    agent's architecture that plays legal targets."""
+    agent = make_agent('dqn', table)
+    assert agent.metadata['algorithm'] == 'dagger'
+    assert agent.network_config.intercepts and not agent.network_config.own_targets
+    record = run_match(agent, make_agent('sb', table), seed=1, table=table, time_limit=2.0)
+    assert record.steps == round(2.0 * table.physics.rate)
