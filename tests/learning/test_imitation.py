@@ -56,6 +56,8 @@ def test_config_refuses_unknown_options_and_agents():
         DAggerConfig.from_dict({'algorithm': 'dagger', 'itrations': 3})
     with pytest.raises(ValueError, match='unknown agent'):
         DAggerConfig.from_dict({'expert': 'alphafoos'})
+    with pytest.raises(ValueError, match='min_gain'):  # refused before any game is played
+        DAggerConfig.from_dict({'expert': 'sb', 'expert_params': {'min_gain': 0.1}})
 
 
 def test_fit_learns_choices_that_follow_the_state(table):
@@ -180,3 +182,20 @@ def test_mirror_matches_the_inputs_of_the_mirrored_situation(table):
                                    flipped_targets.slide / table.slide_travel, atol=1e-9)
         assert both['choices'][1].tolist() == labels.encode(flipped_targets,
                                                            flipped.own.slide).tolist()
+
+
+def test_the_learned_agent_config_trains_through_foosball_train(tmp_path):
+    """config/train/learned.yaml is valid, and `foosball train` dispatches it to DAgger
+    (shrunk with --set to one short iteration, SB as the teacher)."""
+    from foosball_bringup.cli import main
+    from foosball_sim.table import config_dir
+
+    run_dir = tmp_path / 'learned'
+    assert main(['train', str(config_dir() / 'train' / 'learned.yaml'), '--run-dir',
+                 str(run_dir), '--no-progress', '--set', 'iterations=1', 'expert=sb',
+                 'expert_params={}',
+                 'games_per_iteration=1', 'game_seconds=0.5', 'eval_games=0', 'workers=1',
+                 'epochs=1']) == 0
+    _, metadata = load_checkpoint(run_dir / 'checkpoints' / 'latest.pt')
+    assert metadata['algorithm'] == 'dagger'
+    assert metadata['config']['network']['intercepts'] is True

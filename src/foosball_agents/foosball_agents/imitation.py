@@ -46,7 +46,7 @@ from foosball_agents.networks import (
     load_checkpoint,
     save_checkpoint,
 )
-from foosball_agents.registry import AGENT_NAMES, make_agent
+from foosball_agents.registry import AGENT_NAMES, check_agent_params, make_agent
 from foosball_agents.training import (
     CSVLogger,
     RunDirectory,
@@ -118,6 +118,7 @@ class DAggerConfig:
                                  f'{", ".join(AGENT_NAMES)}')
         if not self.opponents:
             raise ValueError('opponents must name at least one agent')
+        check_agent_params(self.expert, dict(self.expert_params))
         if not self.expert_share or not all(0.0 <= p <= 1.0 for p in self.expert_share):
             raise ValueError(f'expert_share must be probabilities, not {self.expert_share!r}')
         for name in ('iterations', 'games_per_iteration', 'epochs', 'batch_size', 'workers',

@@ -93,6 +93,12 @@ def _checked_params(name: str, params: dict | None, source: str = '') -> dict:
     return checked
 
 
+def check_agent_params(name: str, params: dict | None) -> dict:
+    """The params of a named agent, checked as make_agent checks them (ValueError naming
+    the unknown or ill-typed ones), so a config can be refused before anything runs."""
+    return _checked_params(name, params)
+
+
 def load_agent_params(name: str, path: str | Path | None = None) -> dict:
     """An agent's parameters from its YAML file (default config/agents/<name>.yaml).
 
