@@ -6,6 +6,6 @@ agent: cs
 params:
   look_ahead: 0.25  # s simulated per candidate, as Random Search (thesis Table 3.2)
   resolution: 0.02  # m between slide candidates: 34 + 22 + 10 + 14 positions x 3 spins
-  min_gain: 0.03  # eq. 3.1 fitness (m^2) a change must gain over IB's targets: smaller gains
+  min_gain: 0.1  # eq. 3.1 fitness (m^2) a change must gain over IB's targets: smaller gains
   # are mostly look-ahead noise, and labels that follow them are hard to imitate
   goal_weight: 5.0  # eq. 3.1

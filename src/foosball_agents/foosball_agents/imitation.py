@@ -60,10 +60,10 @@ from foosball_agents.training import (
     seed_everything,
 )
 from foosball_sim.game import Game
-from foosball_sim.table import ROD_COUNT, Table, Team, load_table
+from foosball_sim.table import ROD_COUNT, Team, load_table
 from foosball_sim.types import RodTargets
 
-__all__ = ['DAggerConfig', 'expert_choices', 'train']
+__all__ = ['ChoiceEncoder', 'DAggerConfig', 'Mirror', 'collect_game', 'fit', 'train']
 
 _SEED_LIMIT = 2**31 - 1
 EVALUATION_OPPONENTS = ('sb', 'ib')
@@ -72,7 +72,8 @@ EVALUATION_SEED = 10_000  # evaluation games' seeds: apart from the collection g
 
 @dataclass(frozen=True)
 class DAggerConfig:
-    """Options of a DAgger run (YAML: `algorithm: dagger` plus these keys).
+    """Options of a DAgger run (YAML: `algorithm: dagger` plus these keys); the defaults
+    are config/train/learned.yaml's, the run that made models/learned.pt.
 
     network: NetworkConfig options (layers, dueling, batch_norm, frames, action_mode...).
     expert, expert_params: the labelling planner (a registry agent) and its parameters.
@@ -91,17 +92,18 @@ class DAggerConfig:
 
     seed: int = 0
     network: NetworkConfig = field(
-        default_factory=lambda: NetworkConfig(layers=(256, 256), action_mode='absolute',
-                                              output='regression'))
+        default_factory=lambda: NetworkConfig(layers=(512, 256), action_mode='absolute',
+                                              output='regression', own_targets=False,
+                                              intercepts=True))
     expert: str = 'cs'
     expert_params: Mapping[str, Any] = field(default_factory=dict)
     opponents: tuple[str, ...] = ('sb', 'ib')
     iterations: int = 8
-    games_per_iteration: int = 8
+    games_per_iteration: int = 12
     game_seconds: float = 30.0
     expert_share: tuple[float, ...] = (1.0, 0.5, 0.3, 0.2, 0.1, 0.0)
-    epochs: int = 4
-    batch_size: int = 1024
+    epochs: int = 8
+    batch_size: int = 512
     learning_rate: float = 1e-3
     weight_decay: float = 0.0
     slide_loss_weight: float = 20.0  # squared slide error (travel units) vs spin entropy
@@ -169,12 +171,6 @@ class ChoiceEncoder:
             position = int(np.abs(self._slides[rod] - wanted[rod]).argmin())
             choices[rod] = self._spins * position + spin[rod]
         return choices
-
-
-def expert_choices(table: Table, targets: RodTargets, current_slide: np.ndarray,
-                   mode: str = 'absolute') -> np.ndarray:
-    """(4,) choices of `mode` nearest to `targets` (a convenience for one-off use)."""
-    return ChoiceEncoder(ActionDecoder(table, mode)).encode(targets, current_slide)
 
 
 # --- collection ---------------------------------------------------------------------------

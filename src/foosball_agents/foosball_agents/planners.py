@@ -320,7 +320,7 @@ class CoordinateSearchConfig:
 
     look_ahead: float = 0.25  # seconds simulated per candidate, as Random Search
     resolution: float = 0.02  # m between a rod's slide candidates
-    min_gain: float = 0.03  # eq. 3.1 fitness a change must gain over IB's targets to be taken
+    min_gain: float = 0.1  # eq. 3.1 fitness (m^2) a change must gain over IB's targets
     goal_weight: float = 5.0  # eq. 3.1
 
 
