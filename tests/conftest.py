@@ -132,3 +132,39 @@ def spin_until(node, condition, timeout: float, processes=()) -> None:
             assert process.poll() is None, process.stdout.read()
         assert time.monotonic() < deadline, 'timed out'
         rclpy.spin_once(node, timeout_sec=0.05)
+
+
+@pytest.fixture
+def lockstep_game(test_node, ros_node):
+    """Start a lockstep sim_node and watch it from the test node: returns (sim process,
+    {step: ball (x, y)}, [GameState]) once the test has received step 0, so agents started
+    afterwards cannot make sim_node publish a step before our subscriptions are matched."""
+    from rclpy.qos import (
+        QoSDurabilityPolicy,
+        QoSHistoryPolicy,
+        QoSProfile,
+        QoSReliabilityPolicy,
+    )
+
+    from foosball_interfaces.msg import BallState, GameState
+
+    every = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL,
+                       reliability=QoSReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+    def start(seed: int, time_limit: float):
+        balls: dict[int, tuple[float, float]] = {}
+        games: list = []
+        test_node.create_subscription(
+            BallState, '/ball',
+            lambda m: balls.__setitem__(
+                round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * 120),
+                (m.x, m.y)), every)
+        test_node.create_subscription(GameState, '/game/state', games.append, latched)
+        sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
+                       mode='lockstep')
+        spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
+        return sim, balls, games
+
+    return start

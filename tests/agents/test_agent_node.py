@@ -39,20 +39,9 @@ LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
 
 
 
-def test_two_agent_nodes_play_the_in_process_game(test_node, ros_node, agent_node):
+def test_two_agent_nodes_play_the_in_process_game(test_node, lockstep_game, agent_node):
     seed, time_limit = 3, 5.0
-    balls: dict[int, tuple[float, float]] = {}
-    games: list[GameState] = []
-    test_node.create_subscription(
-        BallState, '/ball',
-        lambda m: balls.__setitem__(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
-                                          * 120), (m.x, m.y)), ALL)
-    test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
-    sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
-                   mode='lockstep')
-    # The agents start once this test receives step 0 (republished while sim_node waits), so
-    # no later step is published before our subscriptions are matched.
-    spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
+    sim, balls, games = lockstep_game(seed, time_limit)
     home = agent_node('home_agent', agent='ib', team='home')
     away = agent_node('away_agent', agent='sb', team='away', seed=seed)
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,

@@ -8,20 +8,16 @@ import numpy as np
 import pytest
 import torch
 from conftest import spin_until
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
 from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
 from foosball_agents.reference import SimpleBlock
 from foosball_agents.registry import make_agent
-from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import GameState
 from foosball_sim.match import run_match
 from foosball_sim.table import load_table
 
 pytestmark = pytest.mark.ros
 
-ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
-                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @pytest.fixture
@@ -40,21 +36,11 @@ def checkpoint(tmp_path):
     return path, config
 
 
-def test_dqn_agent_node_plays_the_in_process_game(test_node, ros_node, agent_node, checkpoint):
+def test_dqn_agent_node_plays_the_in_process_game(test_node, lockstep_game, agent_node,
+                                                  checkpoint):
     path, agent_config = checkpoint
     seed, time_limit = 5, 3.0
-    balls: dict[int, tuple[float, float]] = {}
-    games: list[GameState] = []
-    test_node.create_subscription(
-        BallState, '/ball',
-        lambda m: balls.__setitem__(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
-                                          * 120), (m.x, m.y)), ALL)
-    test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
-    sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
-                   mode='lockstep')
-    # The agents start once this test receives step 0 (republished while sim_node waits), so
-    # no later step is published before our subscriptions are matched.
-    spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
+    sim, balls, games = lockstep_game(seed, time_limit)
     home = agent_node('home_agent', agent='dqn', team='home', agent_config=str(agent_config))
     away = agent_node('away_agent', agent='sb', team='away', seed=seed)
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,

@@ -10,7 +10,7 @@ from conftest import spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_sim.match import run_match
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
@@ -27,20 +27,10 @@ LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
 
 
 
-def test_lockstep_game_over_ros_matches_the_in_process_runner(test_node, ros_node, python_node):
+def test_lockstep_game_over_ros_matches_the_in_process_runner(test_node, lockstep_game,
+                                                              python_node):
     seed, time_limit = 7, 6.0
-    balls: dict[int, tuple[float, float]] = {}
-    games: list[GameState] = []
-    test_node.create_subscription(
-        BallState, '/ball',
-        lambda m: balls.__setitem__(round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
-                                          * 120), (m.x, m.y)), ALL)
-    test_node.create_subscription(GameState, '/game/state', games.append, LATCHED)
-    sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
-                   mode='lockstep')
-    # Agents start once this test receives the state of step 0 (sim_node republishes it while
-    # it waits), so that no later step is published before our subscriptions are matched.
-    spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
+    sim, balls, games = lockstep_game(seed, time_limit)
     home = python_node('scripted_agent.py', 'home', 'scripted')
     away = python_node('scripted_agent.py', 'away', 'blocker')
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
