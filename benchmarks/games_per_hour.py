@@ -10,8 +10,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from foosball_agents.execution import ResultStore, run_games
-from foosball_agents.tournament import Entrant, GameSpec, derive_seed
+from foosball_evaluation.execution import ResultStore, run_games
+from foosball_evaluation.tournament import Entrant, GameSpec, derive_seed
 
 
 def main() -> int:

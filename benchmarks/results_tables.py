@@ -5,7 +5,7 @@ usage: python benchmarks/results_tables.py RUN_DIR
 
 import sys
 
-from foosball_agents.analysis import TOURNAMENT_METRICS, load_rows, tournament_matrices
+from foosball_evaluation.analysis import TOURNAMENT_METRICS, load_rows, tournament_matrices
 
 FORMATS = {'win_rate': '{:.0%}', 'draw_rate': '{:.0%}', 'dominance': '{:.2f}',
            'average_goal_speed': '{:.0f}'}

@@ -1,6 +1,6 @@
 # The foosball table: geometry, rods, limits, physics and game rules.
 # SI units (metres, seconds, radians, kilograms). Frame `table`: origin at the home goal-end
-# corner, x towards the away goal, y across. Loaded by foosball_sim.table.load_table(); every
+# corner, x towards the away goal, y across. Loaded by foosball_core.table.load_table(); every
 # other module takes its numbers from there.
 #
 # Sources: the thesis (section 2.2.2, Figure 2.2, eq. 3.2) and ../shared/design.md for the

@@ -3,10 +3,11 @@
 <package format="3">
   <name>foosball_agents</name>
   <version>0.1.0</version>
-  <description>Game-AI agents (SB, IB, RS, EA, RHEA, DQN), their forward model, training, evaluation and agent_node.</description>
+  <description>Game-AI agents (SB, IB, RS, EA, RHEA, the learned agent), their forward model, handicap, registry and agent_node.</description>
   <maintainer email="maintainers@foosball.invalid">Foosball maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>foosball_core</exec_depend>
   <exec_depend>foosball_interfaces</exec_depend>
   <exec_depend>foosball_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='Foosball maintainers',
     maintainer_email='maintainers@foosball.invalid',
-    description='Game-AI agents SB, IB, RS, EA, RHEA and DQN, training, evaluation, agent_node.',
+    description='Game-AI agents SB, IB, RS, EA, RHEA, DQN; forward model, registry, agent_node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

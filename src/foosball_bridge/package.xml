@@ -8,8 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>foosball_core</exec_depend>
   <exec_depend>foosball_interfaces</exec_depend>
-  <exec_depend>foosball_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

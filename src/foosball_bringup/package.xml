@@ -9,6 +9,7 @@
 
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>foosball_agents</exec_depend>
+  <exec_depend>foosball_core</exec_depend>
   <exec_depend>foosball_interfaces</exec_depend>
   <exec_depend>foosball_sim</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

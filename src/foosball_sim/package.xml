@@ -7,6 +7,7 @@
   <maintainer email="maintainers@foosball.invalid">Foosball maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>foosball_core</exec_depend>
   <exec_depend>foosball_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

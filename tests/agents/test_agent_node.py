@@ -14,18 +14,18 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from sensor_msgs.msg import JointState
 
 from foosball_agents.reference import InterpolatedBlock, SimpleBlock
-from foosball_interfaces.msg import BallState, GameState
-from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_sim.match import run_match
-from foosball_sim.messages import (
+from foosball_core.messages import (
     ball_state_msg,
     game_state_msg,
     joint_names,
     joint_state_msg,
     stamp_from_seconds,
 )
-from foosball_sim.table import ROD_COUNT, Team, load_table
-from foosball_sim.types import Phase, RodTargets
+from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.types import Phase, RodTargets
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
+from foosball_sim.match import run_match
 
 pytestmark = pytest.mark.ros
 

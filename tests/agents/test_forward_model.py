@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foosball_agents.fidelity import position_errors, sample_states
 from foosball_agents.forward_model import ForwardModel
-from foosball_sim.table import Team, load_table
+from foosball_core.table import Team, load_table
+from foosball_evaluation.fidelity import position_errors, sample_states
 
 
 @pytest.fixture(scope='module')

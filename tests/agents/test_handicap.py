@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from foosball_agents.handicap import Handicap
+from foosball_core.table import Team, load_table
 from foosball_sim.game import Game
 from foosball_sim.policies import HoldPolicy
-from foosball_sim.table import Team, load_table
 
 
 class Recorder:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foosball_agents.fidelity import sample_states
 from foosball_agents.planners import (
     CoordinateSearchAgent,
     CoordinateSearchConfig,
@@ -20,7 +19,8 @@ from foosball_agents.planners import (
     tournament,
 )
 from foosball_agents.reference import InterpolatedBlock
-from foosball_sim.table import ROD_COUNT, load_table
+from foosball_core.table import ROD_COUNT, load_table
+from foosball_evaluation.fidelity import sample_states
 
 
 @pytest.fixture(scope='module')

@@ -19,9 +19,9 @@ from foosball_agents.registry import (
     load_agent_params,
     make_agent,
 )
+from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.types import JointState, Observation, RodTargets
 from foosball_sim.game import Game
-from foosball_sim.table import ROD_COUNT, Team, load_table
-from foosball_sim.types import JointState, Observation, RodTargets
 
 GOALKEEPER, DEFENSE, MIDFIELD, ATTACK = range(ROD_COUNT)
 

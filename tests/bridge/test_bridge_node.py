@@ -23,9 +23,9 @@ from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from foosball_bridge.calibration import load_hardware
+from foosball_core.table import ROD_COUNT, Team, config_dir
+from foosball_core.types import RodTargets
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_sim.table import ROD_COUNT, Team, config_dir
-from foosball_sim.types import RodTargets
 
 pytestmark = pytest.mark.ros
 

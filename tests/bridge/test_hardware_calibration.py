@@ -16,8 +16,8 @@ from foosball_bridge.calibration import (
     load_hardware,
     parse_driven,
 )
-from foosball_sim.table import ROD_COUNT, Team, config_dir, load_table
-from foosball_sim.types import RodTargets
+from foosball_core.table import ROD_COUNT, Team, config_dir, load_table
+from foosball_core.types import RodTargets
 
 TABLE = load_table()
 RAW = yaml.safe_load((config_dir() / 'hardware.yaml').read_text())

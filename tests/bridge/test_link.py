@@ -18,8 +18,8 @@ from foosball_bridge.calibration import load_hardware
 from foosball_bridge.emulator import EmulatorServer, Firmware
 from foosball_bridge.link import LinkEvent, LinkState, Reply, SerialLink
 from foosball_bridge.protocol import Heartbeat, Hello, Status
-from foosball_sim.table import Team
-from foosball_sim.types import RodTargets
+from foosball_core.table import Team
+from foosball_core.types import RodTargets
 
 
 class EmulatorThread:

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from bringup_support import match_messages, run_foosball, write_bag
 
-from foosball_agents.metrics import team_metrics
 from foosball_bringup.bag import BagError, local_typestore
 from foosball_bringup.bag_metrics import game_metrics, recorded_games
+from foosball_core.table import Team, load_table
+from foosball_evaluation.metrics import team_metrics
 from foosball_sim.match import run_match
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
-from foosball_sim.table import Team, load_table
 
 DECISION_FIELDS = ('decision_p50_ms', 'decision_p99_ms', 'decision_max_ms')
 

@@ -16,13 +16,13 @@ import rclpy
 from bringup_support import LAUNCH_DIR, foosball_command, run_foosball
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
-from foosball_agents.metrics import team_metrics
 from foosball_agents.registry import load_agent_params, make_agent
 from foosball_bringup.bag import Bag
 from foosball_bringup.bag_metrics import recorded_games
+from foosball_core.table import Team, load_table
+from foosball_evaluation.metrics import team_metrics
 from foosball_interfaces.msg import GameState
 from foosball_sim.match import run_match
-from foosball_sim.table import Team, load_table
 
 pytestmark = pytest.mark.ros
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foosball_agents.metrics import average_goal_speed, team_metrics
+from foosball_core.table import Team
+from foosball_evaluation.metrics import average_goal_speed, team_metrics
 from foosball_sim.match import MatchRecord
-from foosball_sim.table import Team
 
 
 def record(goals_home, goals_away, trace_x, time_limit=120.0) -> MatchRecord:

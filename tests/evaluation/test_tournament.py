@@ -10,9 +10,9 @@ import time
 
 import pytest
 
-from foosball_agents.analysis import experiment_groups, experiment_table, tournament_matrices
-from foosball_agents.execution import ResultStore, run_games
-from foosball_agents.tournament import Entrant, derive_seed, parameter_sweep, round_robin
+from foosball_evaluation.analysis import experiment_groups, experiment_table, tournament_matrices
+from foosball_evaluation.execution import ResultStore, run_games
+from foosball_evaluation.tournament import Entrant, derive_seed, parameter_sweep, round_robin
 
 CHEAP = [Entrant('sb'), Entrant('ib')]
 

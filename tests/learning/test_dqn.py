@@ -1,4 +1,4 @@
-"""The thesis DQN (foosball_agents.dqn) and `foosball train`: the dueling combination (eq. 4.3)
+"""The thesis DQN (foosball_learning.dqn) and `foosball train`: the dueling combination (eq. 4.3)
 and double-Q target (eq. 4.2) on hand-made tensors, the loss, Algorithm 3's schedule, SB's
 decisions as choices, the batched self-play tables, the config, and training end to end
 through the CLI: checkpoints that the 'dqn' agent plays, logs, plots, and resume."""
@@ -15,7 +15,13 @@ import torch
 import yaml
 from conftest import REPO_ROOT
 
-from foosball_agents.dqn import (
+from foosball_agents.encoding import ActionDecoder
+from foosball_agents.networks import LAYOUTS, dueling_combine, load_checkpoint
+from foosball_agents.registry import make_agent
+from foosball_bringup.cli import main
+from foosball_core.config import ConfigError, apply_overrides, load_config
+from foosball_core.table import load_table
+from foosball_learning.dqn import (
     DQNConfig,
     Learner,
     TargetEncoder,
@@ -24,13 +30,8 @@ from foosball_agents.dqn import (
     schedule,
     td_loss,
 )
-from foosball_agents.envs import ActionDecoder, EnvConfig, FoosballParallelEnv, VectorSelfPlayEnv
-from foosball_agents.networks import LAYOUTS, dueling_combine, load_checkpoint
-from foosball_agents.registry import make_agent
-from foosball_agents.training import ConfigError, apply_overrides, load_config
-from foosball_bringup.cli import main
+from foosball_learning.envs import EnvConfig, FoosballParallelEnv, VectorSelfPlayEnv
 from foosball_sim.match import run_match
-from foosball_sim.table import load_table
 
 TABLE = load_table()
 SMOKE = REPO_ROOT / 'config' / 'train' / 'smoke.yaml'

@@ -12,9 +12,9 @@ from conftest import spin_until
 from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
 from foosball_agents.reference import SimpleBlock
 from foosball_agents.registry import make_agent
+from foosball_core.table import load_table
 from foosball_interfaces.msg import GameState
 from foosball_sim.match import run_match
-from foosball_sim.table import load_table
 
 pytestmark = pytest.mark.ros
 

@@ -1,4 +1,4 @@
-"""The learning environments (foosball_agents.envs): API conformance, seeding, rewards, the
+"""The learning environments (foosball_learning.envs): API conformance, seeding, rewards, the
 observation frame and its mirror symmetry, action decoding, frame stacking, and the vector
 env's equality with single environments."""
 
@@ -12,26 +12,28 @@ import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
 from pettingzoo.test import parallel_api_test
 
-from foosball_agents.envs import (
+from foosball_agents.encoding import (
     FRAME_SIZE,
     VELOCITY_SCALE,
     ActionDecoder,
+    decode_action,
+    observation_vector,
+)
+from foosball_agents.handicap import Handicap
+from foosball_agents.registry import make_agent
+from foosball_core.table import Team, load_table
+from foosball_core.types import Phase, RodTargets
+from foosball_learning.envs import (
     EnvConfig,
     FoosballEnv,
     FoosballParallelEnv,
     VectorFoosballEnv,
-    decode_action,
     make_async_vector_env,
     make_sync_vector_env,
-    observation_vector,
     opponent_seed,
 )
-from foosball_agents.handicap import Handicap
-from foosball_agents.registry import make_agent
 from foosball_sim.game import Game
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import Team, load_table
-from foosball_sim.types import Phase, RodTargets
 
 TABLE = load_table()
 LENGTH, WIDTH = TABLE.field.length, TABLE.field.width

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 import torch
 
-from foosball_agents.envs import ActionDecoder, ObservationEncoder
-from foosball_agents.fidelity import sample_states
-from foosball_agents.imitation import ChoiceEncoder, DAggerConfig, Mirror, fit, train
+from foosball_agents.encoding import ActionDecoder, ObservationEncoder
 from foosball_agents.learned import InterceptInputs
 from foosball_agents.networks import NetworkConfig, QNetworks, load_checkpoint
 from foosball_agents.registry import make_agent
+from foosball_core.table import ROD_COUNT, load_table
+from foosball_core.types import RodTargets
+from foosball_evaluation.fidelity import sample_states
+from foosball_learning.imitation import ChoiceEncoder, DAggerConfig, Mirror, fit, train
 from foosball_sim.match import run_match
-from foosball_sim.table import ROD_COUNT, load_table
-from foosball_sim.types import RodTargets
 
 
 @pytest.fixture(scope='module')
@@ -188,7 +188,7 @@ def test_the_learned_agent_config_trains_through_foosball_train(tmp_path):
     """config/train/learned.yaml is valid, and `foosball train` dispatches it to DAgger
     (shrunk with --set to one short iteration, SB as the teacher)."""
     from foosball_bringup.cli import main
-    from foosball_sim.table import config_dir
+    from foosball_core.table import config_dir
 
     run_dir = tmp_path / 'learned'
     assert main(['train', str(config_dir() / 'train' / 'learned.yaml'), '--run-dir',

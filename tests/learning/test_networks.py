@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from foosball_agents.envs import FRAME_SIZE, ActionDecoder
-from foosball_agents.fidelity import sample_states
+from foosball_agents.encoding import FRAME_SIZE, ActionDecoder
 from foosball_agents.networks import (
     LAYOUTS,
     InferencePolicy,
@@ -17,8 +16,9 @@ from foosball_agents.networks import (
     save_checkpoint,
 )
 from foosball_agents.registry import make_agent
+from foosball_core.table import ROD_COUNT, load_table
+from foosball_evaluation.fidelity import sample_states
 from foosball_sim.match import run_match
-from foosball_sim.table import ROD_COUNT, load_table
 
 
 @pytest.fixture(scope='module')

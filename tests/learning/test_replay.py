@@ -1,4 +1,4 @@
-"""Experience replay (foosball_agents.replay): the sum tree, prioritized sampling in
+"""Experience replay (foosball_learning.replay): the sum tree, prioritized sampling in
 proportion to priority (eq. 4.4), priority updates, importance-sampling weights, per-rod
 priorities, and frame stacks assembled by index across episode boundaries."""
 
@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foosball_agents.envs import EnvConfig, VectorFoosballEnv
-from foosball_agents.replay import PrioritizedReplayBuffer, ReplayBuffer, SumTree
+from foosball_learning.envs import EnvConfig, VectorFoosballEnv
+from foosball_learning.replay import PrioritizedReplayBuffer, ReplayBuffer, SumTree
 
 FRAME = 44
 

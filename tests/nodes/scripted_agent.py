@@ -12,12 +12,12 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from foosball_core.messages import ObservationBuilder, rod_targets_msg
+from foosball_core.table import Team, load_table
+from foosball_core.types import RodTargets
 from foosball_interfaces.msg import BallState, GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_sim.messages import ObservationBuilder, rod_targets_msg
 from foosball_sim.policies import HoldPolicy, ScriptedPolicy, TrackingBlocker
-from foosball_sim.table import Team, load_table
-from foosball_sim.types import RodTargets
 
 RELIABLE = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,

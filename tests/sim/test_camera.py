@@ -9,20 +9,18 @@ import numpy as np
 import pytest
 import yaml
 
+from foosball_core.calibration import CALIBRATION_FILE, Calibration, field_corners
+from foosball_core.table import ROD_COUNT, Table, Team, config_dir, load_table
 from foosball_sim.camera import (
-    CALIBRATION_FILE,
     FIELD_BGR,
     TEAM_BGR,
-    Calibration,
     CameraConfig,
     SyntheticCamera,
-    field_corners,
     load_camera_config,
     orthographic_calibration,
     write_calibration,
 )
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import ROD_COUNT, Table, Team, config_dir, load_table
 
 # HSV band of the orange ball (OpenCV hue 0-180); the feet, field and lines fall outside it.
 BALL_HSV_LOW = (8, 150, 150)

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from foosball_core.table import ROD_COUNT, Team, ball_to_team_frame, load_table
+from foosball_core.types import Observation, Phase, RodTargets
 from foosball_sim.game import Game
 from foosball_sim.match import run_match
 from foosball_sim.policies import HoldPolicy, ScriptedPolicy, TrackingBlocker
-from foosball_sim.table import ROD_COUNT, Team, ball_to_team_frame, load_table
-from foosball_sim.types import Observation, Phase, RodTargets
 
 
 @pytest.fixture(scope='module')

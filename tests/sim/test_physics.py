@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from foosball_core.joints import JointController
+from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.types import RodTargets
 from foosball_sim.game import Game
-from foosball_sim.physics import JointController, TablePhysics
-from foosball_sim.table import ROD_COUNT, Team, load_table
-from foosball_sim.types import RodTargets
+from foosball_sim.physics import TablePhysics
 
 
 @pytest.fixture(scope='module')

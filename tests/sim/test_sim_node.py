@@ -10,11 +10,11 @@ from conftest import spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from foosball_core.table import ROD_COUNT, Team, load_table
 from foosball_interfaces.msg import GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_sim.match import run_match
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
-from foosball_sim.table import ROD_COUNT, Team, load_table
 
 pytestmark = pytest.mark.ros
 

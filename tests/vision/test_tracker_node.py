@@ -11,9 +11,9 @@ from conftest import spin_until
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from vision_support import camera, lift_all_rods
 
+from foosball_core.table import load_table
 from foosball_interfaces.msg import BallState
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import load_table
 
 pytestmark = pytest.mark.ros
 
@@ -125,7 +125,7 @@ def test_a_burst_of_images_leaves_no_lag(test_node, ros_node):
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
-    from foosball_sim.messages import stamp_from_seconds
+    from foosball_core.messages import stamp_from_seconds
 
     table = load_table()
     cam = camera(table, noise=2.0)

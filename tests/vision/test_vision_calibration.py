@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from vision_support import camera, field_grid, lift_all_rods
 
-from foosball_sim.camera import Calibration, field_corners, orthographic_calibration
+from foosball_core.calibration import Calibration, field_corners
+from foosball_core.table import Table, load_table
+from foosball_sim.camera import orthographic_calibration
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import Table, load_table
 from foosball_vision import calibrate
 from foosball_vision.detector import (
     SYNTHETIC_EDGE_OFFSET_PX,
@@ -168,7 +169,7 @@ def test_calibrate_and_bench_tracker_are_foosball_commands():
     from foosball_bringup import bench
     from foosball_bringup.cli import COMMANDS
 
-    assert COMMANDS['calibrate'][0] == 'foosball_vision.calibrate'
+    assert COMMANDS['calibrate'][0] == 'foosball_bringup.calibrate'
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
     args = parser.parse_args(['tracker', '--seconds', '2'])

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from vision_support import camera, field_grid, lift_all_rods
 
+from foosball_core.table import Table, Team, load_table
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import Table, Team, load_table
 from foosball_vision.detector import BallDetector, DetectorConfig
 from foosball_vision.tracking import pixels_per_metre
 

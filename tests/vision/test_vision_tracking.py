@@ -10,9 +10,9 @@ import pytest
 import yaml
 from vision_support import camera, lift_all_rods
 
+from foosball_core.table import Table, config_dir, load_table
+from foosball_evaluation.tracker_benchmark import benchmark_tracker
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import Table, config_dir, load_table
-from foosball_vision.benchmark import benchmark_tracker
 from foosball_vision.tracking import (
     BallTracker,
     VisionConfig,

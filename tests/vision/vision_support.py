@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
+from foosball_core.table import ROD_COUNT, Table, Team
 from foosball_sim.camera import CameraConfig, SyntheticCamera
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import ROD_COUNT, Table, Team
 
 
 def camera(table: Table, width: int = 640, height: int = 360, noise: float = 0.0,

@@ -1,1 +1,1 @@
-"""Game-AI agents: SB, IB, RS, EA, RHEA, DQN, their forward model, training and agent_node."""
+"""Game-AI agents: SB, IB, RS, EA, RHEA, the learned agent, their forward model and agent_node."""

@@ -43,13 +43,13 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from sensor_msgs.msg import JointState
 
 from foosball_agents.registry import agent_config_path, load_agent_params, make_agent
+from foosball_core.messages import ObservationBuilder, rod_targets_msg
+from foosball_core.shutdown import ShutdownSignals
+from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.throttle import WarningThrottle
+from foosball_core.types import Observation, RodTargets
 from foosball_interfaces.msg import BallState, GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_sim.messages import ObservationBuilder, rod_targets_msg
-from foosball_sim.shutdown import ShutdownSignals
-from foosball_sim.table import ROD_COUNT, Team, load_table
-from foosball_sim.throttle import WarningThrottle
-from foosball_sim.types import Observation, RodTargets
 
 # As sim_node publishes them: ball and rods reliable with a queue for every lockstep state,
 # the game state reliable and latched.

@@ -19,14 +19,17 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from foosball_sim.physics import control_joints, wall_segments
-from foosball_sim.table import ROD_COUNT, Table
-from foosball_sim.types import Observation
+from foosball_core.joints import joint_step
+from foosball_core.table import ROD_COUNT, Table
+from foosball_core.types import Observation
+from foosball_core.walls import wall_segments
 
 # Indices into the packed scalar parameter vector handed to the kernel.
 (P_DT, P_RATE, P_DEPTH, P_CONTACT, P_HX, P_HY, P_RADIUS, P_FOOT_E, P_DAMPING, P_ROLLING,
  P_EDGE_W, P_EDGE_A, P_CORNER, P_CORNER_A, P_LENGTH, P_WIDTH, P_GOAL0, P_GOAL1, P_WALL_R,
  P_MAX_TRAVEL, P_MAX_SUBSTEPS, P_WALL_E, P_COUNT) = range(23)
+
+_joint_step = numba.njit(cache=True)(joint_step)
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,9 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 r = player_rod[p]
                 own_x[p] = rod_x_own[r] + offset[r]
                 own_y[p] = width / 2 + joints[r] + player_offset[p]
-            control_joints(joints, joint_velocity, target, max_speed, max_accel, dt, rate)
+            for j in range(joint_count):  # the simulator's joint law
+                joints[j], joint_velocity[j] = _joint_step(
+                    joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
             rod_speed = 0.0
             for r in range(rods):
                 new_offset[r] = depth * math.tan(min(max(joints[rods + r], -contact),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import replace
 
-from foosball_sim.types import Observation, Policy, RodTargets
+from foosball_core.types import Observation, Policy, RodTargets
 
 
 class Handicap:

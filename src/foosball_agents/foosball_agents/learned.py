@@ -1,9 +1,9 @@
 """The agent of a trained checkpoint (registry name 'dqn'): four rod networks choose greedily.
 
-It builds the thesis' input (4.1.3, foosball_agents.envs.ObservationEncoder) from each
+It builds the thesis' input (4.1.3, foosball_agents.encoding.ObservationEncoder) from each
 Observation, stacks frames as the training environment did, and turns the four choices into
 rod targets with the checkpoint's action mode. Any checkpoint of networks.save_checkpoint
-plays: the thesis DQN (foosball_agents.dqn) and the project's learned agent alike.
+plays: the thesis DQN (foosball_learning.dqn) and the project's learned agent alike.
 
     agent: dqn
     params: {checkpoint: models/learned.pt}
@@ -16,8 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from foosball_sim.table import Table, config_dir
-from foosball_sim.types import Observation, RodTargets
+from foosball_agents.encoding import SPIN_SCALE, ActionDecoder, FrameStack, ObservationEncoder
+from foosball_agents.reference import InterpolatedBlock
+from foosball_core.table import Table, config_dir
+from foosball_core.types import Observation, RodTargets
 
 DEFAULT_CHECKPOINT = 'models/learned.pt'
 INTERCEPT_BOUND = 1.5  # |intercept input| clip, in travels (IB may ask beyond the travel)
@@ -29,8 +31,6 @@ class InterceptInputs:
     +-INTERCEPT_BOUND), then per rod its spin target over pi / 2 (as the frame's spins)."""
 
     def __init__(self, table: Table) -> None:
-        from foosball_agents.envs import SPIN_SCALE
-        from foosball_agents.reference import InterpolatedBlock
 
         self.blocker = InterpolatedBlock(table)
         self.scale = np.concatenate([1.0 / table.slide_travel,
@@ -74,7 +74,6 @@ class DQNAgent:
     def __init__(self, table: Table, config: DQNAgentConfig | None = None,
                  seed: int = 0) -> None:
         # Imported here: torch is heavy, and envs imports the registry that imports us.
-        from foosball_agents.envs import ActionDecoder, FrameStack, ObservationEncoder
         from foosball_agents.networks import InferencePolicy, load_checkpoint
 
         self.config = config or DQNAgentConfig()

@@ -18,8 +18,8 @@ import numpy as np
 
 from foosball_agents.forward_model import ForwardModel
 from foosball_agents.reference import InterpolatedBlock
-from foosball_sim.table import ROD_COUNT, Table
-from foosball_sim.types import Observation, RodTargets
+from foosball_core.table import ROD_COUNT, Table
+from foosball_core.types import Observation, RodTargets
 
 # --- fitness ------------------------------------------------------------------------------
 
@@ -331,7 +331,7 @@ class CoordinateSearchAgent:
     out every slide on a `resolution` grid with each of the three spin presets while the
     other rods keep IB's targets. A rod takes its best candidate when that beats IB's targets
     by `min_gain` (eq. 3.1 fitness), else IB's. Deterministic, so its choices are clean
-    labels for imitation (foosball_agents.imitation), unlike Random Search's random draws.
+    labels for imitation (foosball_learning.imitation), unlike Random Search's random draws.
     """
 
     def __init__(self, table: Table, config: CoordinateSearchConfig | None = None,

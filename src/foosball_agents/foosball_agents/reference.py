@@ -2,7 +2,7 @@
 Block (Algorithm 2).
 
 Both work entirely in the team frame the observation gives (the team defends x = 0 and
-attacks towards +x, see foosball_sim.table.ball_to_team_frame), so one instance plays either
+attacks towards +x, see foosball_core.table.ball_to_team_frame), so one instance plays either
 side. Per rod they pick the player nearest to a y (SB: the ball's y; IB: where the ball will
 cross the rod's x) among ALL the rod's players and ask the rod to put that player there; the
 spin follows the ball's x relative to the rod:
@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from foosball_sim.table import ROD_COUNT, Table
-from foosball_sim.types import Observation, RodTargets
+from foosball_core.table import ROD_COUNT, Table
+from foosball_core.types import Observation, RodTargets
 
 # |vx| below this (m/s) counts as not moving along the table: IB then uses the ball's y.
 MIN_APPROACH_SPEED = 1e-3

@@ -34,8 +34,8 @@ from foosball_agents.reference import (
     SimpleBlock,
     SimpleBlockConfig,
 )
-from foosball_sim.table import Table, config_dir
-from foosball_sim.types import Policy
+from foosball_core.table import Table, config_dir
+from foosball_core.types import Policy
 
 _AGENTS: dict[str, tuple[type, type]] = {
     'sb': (SimpleBlock, SimpleBlockConfig),  # thesis 2.2.3, Algorithm 1

@@ -56,19 +56,19 @@ from foosball_bridge.protocol import (
     StatusFlags,
     channels_of,
 )
-from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_sim.messages import (
+from foosball_core.joints import JointController
+from foosball_core.messages import (
     InvalidTargetsError,
     joint_names,
     joint_state_msg,
     out_of_range,
     rod_targets_from_msg,
 )
-from foosball_sim.physics import JointController
-from foosball_sim.shutdown import ShutdownSignals
-from foosball_sim.table import ROD_COUNT, Team, load_table
-from foosball_sim.throttle import WarningThrottle
-from foosball_sim.types import RodTargets
+from foosball_core.shutdown import ShutdownSignals
+from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.throttle import WarningThrottle
+from foosball_core.types import RodTargets
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 OK, WARN, ERROR = 0, 1, 2
 

@@ -16,8 +16,8 @@ import numpy as np
 import yaml
 
 from foosball_bridge.protocol import CHANNELS, INT32_MAX, INT32_MIN, AxisLimits, mask_of
-from foosball_sim.table import ROD_COUNT, Table, Team, config_dir, load_table
-from foosball_sim.types import RodTargets
+from foosball_core.table import ROD_COUNT, Table, Team, config_dir, load_table
+from foosball_core.types import RodTargets
 
 AXES = ('slide', 'spin')
 UNIT_KEYS = {'slide': 'steps_per_metre', 'spin': 'steps_per_radian'}

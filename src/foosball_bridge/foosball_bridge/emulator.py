@@ -56,6 +56,7 @@ from foosball_bridge.protocol import (
 )
 from foosball_bridge.protocol import Ack as AckMsg
 from foosball_bridge.protocol import Nack as NackMsg
+from foosball_core.joints import JointController
 
 FIRMWARE = (1, 0, 0)
 MODEL_DT = 0.001  # s, motor model substep
@@ -64,7 +65,7 @@ DEFAULT_LIMITS = AxisLimits(-(2**31), 2**31 - 1, 50_000, 1_000_000)
 
 class MotorModel:
     """Eight channels of two axes (slide, spin) in steps, each driven time-optimally to its
-    target under its speed and acceleration limits (foosball_sim.physics.JointController)."""
+    target under its speed and acceleration limits (foosball_core.joints.JointController)."""
 
     def __init__(self) -> None:
         self.position = np.zeros(2 * CHANNELS)  # [slide 0..7, spin 0..7]
@@ -79,8 +80,6 @@ class MotorModel:
         self._rebuild()
 
     def _rebuild(self) -> None:
-        from foosball_sim.physics import JointController
-
         self._controller = JointController(
             np.array([limit.max_speed for limit in self.limits], dtype=float),
             np.array([limit.max_acceleration for limit in self.limits], dtype=float), MODEL_DT)

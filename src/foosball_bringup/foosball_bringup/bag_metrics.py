@@ -7,7 +7,7 @@ Each game is rebuilt as a foosball_sim.match.MatchRecord: score, time and goal l
 duration from /game/state, goal times from its score increments, the ball trace (position
 after each step) from /ball/truth when it was recorded (the camera pipeline's truth), else
 /ball, matched to the game states by stamp. A game reset (/game/reset) starts a new game.
-Then foosball_agents.metrics.team_metrics gives each team's view.
+Then foosball_evaluation.metrics.team_metrics gives each team's view.
 
 Decision times are not in the bag: what is measured instead is each team's response time,
 from the recording of the state of step k to the recording of that team's RodTargets for
@@ -168,8 +168,8 @@ def _rebuild(game: _Game, balls: dict, custom: dict, ball_topic: str) -> Recorde
 
 def game_metrics(game: RecordedGame, field_length: float) -> dict:
     """Both teams' metrics of a recorded game, as JSON-ready data."""
-    from foosball_agents.metrics import team_metrics
-    from foosball_sim.table import Team
+    from foosball_core.table import Team
+    from foosball_evaluation.metrics import team_metrics
 
     record = game.record
     teams = {}
@@ -247,7 +247,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from foosball_bringup.bag import BagError
-    from foosball_sim.table import load_table
+    from foosball_core.table import load_table
 
     try:
         games = recorded_games(args.bag)

@@ -82,8 +82,8 @@ def pin_to_one_core() -> None:
 
 
 def bench_sim(args: argparse.Namespace) -> int:
+    from foosball_core.table import load_table
     from foosball_sim.benchmark import benchmark_sim
-    from foosball_sim.table import load_table
 
     table = load_table(args.table)
     print(f'simulator: {args.games} games x {args.seconds:g} s per scenario, one core, '
@@ -96,8 +96,8 @@ def bench_sim(args: argparse.Namespace) -> int:
 
 
 def bench_agents(args: argparse.Namespace) -> int:
-    from foosball_agents.benchmark import FRAME_BUDGET_MS, benchmark_agent
-    from foosball_sim.table import load_table
+    from foosball_core.table import load_table
+    from foosball_evaluation.agent_benchmark import FRAME_BUDGET_MS, benchmark_agent
 
     table = load_table(args.table)
     print(f'decision time per agent at default hyperparameters, vs IB, {args.games} x '
@@ -114,10 +114,10 @@ def bench_agents(args: argparse.Namespace) -> int:
 def bench_forward_model(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from foosball_agents.benchmark import time_call
-    from foosball_agents.fidelity import position_errors, random_targets, sample_states
     from foosball_agents.forward_model import ForwardModel
-    from foosball_sim.table import load_table
+    from foosball_core.table import load_table
+    from foosball_evaluation.agent_benchmark import time_call
+    from foosball_evaluation.fidelity import position_errors, random_targets, sample_states
 
     table = load_table(args.table)
     errors_mm = position_errors(table, args.states, args.horizon) * 1000.0
@@ -139,17 +139,17 @@ def bench_forward_model(args: argparse.Namespace) -> int:
 
 
 def bench_tracker(args: argparse.Namespace) -> int:
-    from foosball_sim.table import load_table
-    from foosball_vision.benchmark import print_report
+    from foosball_core.table import load_table
+    from foosball_evaluation.tracker_benchmark import print_report
 
     print_report(load_table(args.table), args.seconds, args.seed, args.noise, args.occlusions)
     return 0
 
 
 def bench_train(args: argparse.Namespace) -> int:
-    from foosball_agents.dqn import DQNConfig
-    from foosball_agents.dqn_benchmark import measure, report, variants
-    from foosball_agents.training import apply_overrides, load_config
+    from foosball_core.config import apply_overrides, load_config
+    from foosball_learning.dqn import DQNConfig
+    from foosball_learning.dqn_benchmark import measure, report, variants
 
     mapping = (load_config(args.config, args.overrides) if args.config
                else apply_overrides({}, args.overrides))

@@ -16,7 +16,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     'demo': ('foosball_bringup.demo', 'the main job: a recorded, filmed match over ROS 2'),
     'video': ('foosball_bringup.video', 'MP4 of a recorded match from the synthetic camera'),
     'bench': ('foosball_bringup.bench', 'benchmarks: simulator, agents, tracker'),
-    'calibrate': ('foosball_vision.calibrate', 'camera-to-table calibration (field corners)'),
+    'calibrate': ('foosball_bringup.calibrate', 'camera-to-table calibration (field corners)'),
     'match': ('foosball_bringup.match', 'play seeded games in-process and print the metrics'),
     'tournament': ('foosball_bringup.evaluate', 'round-robin tournament of agents (Fig. 5.1)'),
     'experiment': ('foosball_bringup.evaluate', 'one-hyperparameter experiment (thesis 3.2)',

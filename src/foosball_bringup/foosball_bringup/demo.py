@@ -91,11 +91,11 @@ def _show_score_until_exit(launch: subprocess.Popen, home: str, away: str) -> in
 def _report(bag: Path, output: Path, args: argparse.Namespace) -> int:
     import numpy as np
 
-    from foosball_agents.plots import plot_ball_heatmap
-    from foosball_agents.tournament import HEATMAP_BINS
     from foosball_bringup.bag_metrics import format_game, game_metrics, recorded_games
     from foosball_bringup.video import render_bag_video
-    from foosball_sim.table import load_table
+    from foosball_core.table import load_table
+    from foosball_evaluation.plots import plot_ball_heatmap
+    from foosball_evaluation.tournament import HEATMAP_BINS
 
     table = load_table()
     games = recorded_games(bag)

@@ -152,9 +152,9 @@ def run_directory(args: argparse.Namespace, config: dict, kind: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """`foosball tournament`."""
-    from foosball_agents.analysis import tournament_matrices
-    from foosball_agents.execution import ResultStore, run_games
-    from foosball_agents.tournament import Entrant, round_robin
+    from foosball_evaluation.analysis import tournament_matrices
+    from foosball_evaluation.execution import ResultStore, run_games
+    from foosball_evaluation.tournament import Entrant, round_robin
 
     config = load_run_config(args, 'tournament')
     entrants = [Entrant.from_dict(raw) for raw in config['entrants']]
@@ -174,8 +174,8 @@ def run(args: argparse.Namespace) -> int:
 
 def run_experiment(args: argparse.Namespace) -> int:
     """`foosball experiment`."""
-    from foosball_agents.execution import ResultStore, run_games
-    from foosball_agents.tournament import Entrant, parameter_sweep
+    from foosball_evaluation.execution import ResultStore, run_games
+    from foosball_evaluation.tournament import Entrant, parameter_sweep
 
     config = load_run_config(args, 'experiment')
     opponent = Entrant.from_dict(config['opponent'])
@@ -201,9 +201,9 @@ def run_heatmap(args: argparse.Namespace) -> int:
     """`foosball heatmap`."""
     import numpy as np
 
-    from foosball_agents.analysis import load_rows
-    from foosball_agents.plots import plot_ball_heatmap
-    from foosball_sim.table import load_table
+    from foosball_core.table import load_table
+    from foosball_evaluation.analysis import load_rows
+    from foosball_evaluation.plots import plot_ball_heatmap
 
     rows = [row for row in load_rows(args.run_dir)
             if (args.home is None or row['home']['label'] == args.home)
@@ -221,7 +221,7 @@ def run_heatmap(args: argparse.Namespace) -> int:
 
 def run_plot(args: argparse.Namespace) -> int:
     """`foosball plot`: every figure of a run, from games.jsonl alone."""
-    from foosball_agents.analysis import load_rows
+    from foosball_evaluation.analysis import load_rows
 
     directory = Path(args.run_dir)
     rows = load_rows(directory)
@@ -244,7 +244,7 @@ def _check_agents(entrants) -> None:
 
 
 def print_tournament(result) -> None:
-    from foosball_agents.analysis import TOURNAMENT_METRICS
+    from foosball_evaluation.analysis import TOURNAMENT_METRICS
 
     width = max(len(label) for label in result.labels) + 2
     for key, title in TOURNAMENT_METRICS:
@@ -257,7 +257,7 @@ def print_tournament(result) -> None:
 
 
 def write_experiment_tables(directory: Path, rows: list[dict]) -> list[Path]:
-    from foosball_agents.analysis import experiment_groups, experiment_table
+    from foosball_evaluation.analysis import experiment_groups, experiment_table
 
     paths = []
     for parameter, groups in experiment_groups(rows).items():
@@ -283,9 +283,9 @@ def plot_run(directory: Path, rows: list[dict], table_path: str | None) -> list[
     ball-position heatmaps per pairing."""
     import numpy as np
 
-    from foosball_agents.analysis import experiment_groups, tournament_matrices
-    from foosball_agents.plots import plot_ball_heatmap, plot_experiment, plot_tournament
-    from foosball_sim.table import load_table
+    from foosball_core.table import load_table
+    from foosball_evaluation.analysis import experiment_groups, tournament_matrices
+    from foosball_evaluation.plots import plot_ball_heatmap, plot_experiment, plot_tournament
 
     table = load_table(table_path)
     paths = []

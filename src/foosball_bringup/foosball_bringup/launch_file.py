@@ -188,7 +188,7 @@ class _Context:
 
 
 def launch_dir() -> Path:
-    from foosball_sim.table import config_dir
+    from foosball_core.table import config_dir
 
     return config_dir() / 'launch'
 

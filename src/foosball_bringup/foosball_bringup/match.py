@@ -26,11 +26,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from foosball_agents.metrics import team_metrics
     from foosball_agents.registry import make_agent
-    from foosball_agents.tournament import Entrant
+    from foosball_core.table import Team, load_table
+    from foosball_evaluation.metrics import team_metrics
+    from foosball_evaluation.tournament import Entrant
     from foosball_sim.match import run_match
-    from foosball_sim.table import Team, load_table
 
     table = load_table(args.table)
     first, second = Entrant.parse(args.home), Entrant.parse(args.away)

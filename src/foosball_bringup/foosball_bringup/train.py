@@ -1,6 +1,6 @@
 """Train a learning agent from a YAML config (docs/learning.md); the YAML's `algorithm` picks
-the trainer: 'dqn' (the thesis' DQN, foosball_agents.dqn) or 'dagger' (imitation,
-foosball_agents.imitation).
+the trainer: 'dqn' (the thesis' DQN, foosball_learning.dqn) or 'dagger' (imitation,
+foosball_learning.imitation).
 
 examples:
   foosball train config/train/thesis_dqn.yaml                   the thesis' 2M-step run
@@ -20,8 +20,8 @@ from pathlib import Path
 
 # algorithm -> the module whose train(config_mapping, run_dir, resume=, progress=) runs it.
 TRAINERS = {
-    'dqn': 'foosball_agents.dqn',
-    'dagger': 'foosball_agents.imitation',
+    'dqn': 'foosball_learning.dqn',
+    'dagger': 'foosball_learning.imitation',
 }
 
 
@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from foosball_agents.training import ConfigError, load_config
+    from foosball_core.config import ConfigError, load_config
 
     try:
         config = load_config(args.config, args.overrides)
@@ -64,7 +64,7 @@ def train(config: dict, run_dir: Path, resume: bool = False, progress: bool = Tr
                          f'({error})') from error
     if not hasattr(module, 'train'):
         raise SystemExit(f'foosball train: {TRAINERS[algorithm]} has no train() yet')
-    from foosball_agents.training import ConfigError
+    from foosball_core.config import ConfigError
 
     try:
         return module.train(config, run_dir, resume=resume, progress=progress)

@@ -74,9 +74,9 @@ def render_bag_video(path, output: Path, fps: int = 60, width: int = 960,
     import cv2
 
     from foosball_bringup.bag import Bag
+    from foosball_core.table import ROD_COUNT, Team, load_table
     from foosball_sim.camera import CameraConfig, SyntheticCamera
     from foosball_sim.physics import TablePhysics
-    from foosball_sim.table import ROD_COUNT, Team, load_table
 
     table = load_table(table_path)
     with Bag(path) as bag:

@@ -8,9 +8,9 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from foosball_core.table import Table
 from foosball_sim.match import run_match
 from foosball_sim.policies import HoldPolicy, TrackingBlocker
-from foosball_sim.table import Table
 
 
 @dataclass(frozen=True)

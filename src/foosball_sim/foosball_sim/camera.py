@@ -20,7 +20,6 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +27,9 @@ import cv2
 import numpy as np
 import yaml
 
+from foosball_core.calibration import CALIBRATION_FILE, Calibration
+from foosball_core.table import ROD_COUNT, Table, Team, config_dir, load_table
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import ROD_COUNT, Table, Team, config_dir, load_table
 
 # --- palette (BGR) --------------------------------------------------------------------------
 # Chosen so that an HSV threshold separates them: the orange ball (hue ~16 on OpenCV's 0-180
@@ -43,8 +43,6 @@ POCKET_BGR = (15, 15, 15)
 TEAM_BGR = ((90, 30, 200), (200, 90, 30))  # indexed by Team: home crimson, away blue
 
 CAMERA_CONFIG_FILE = 'camera.yaml'
-CALIBRATION_FILE = 'camera_calibration.yaml'
-TABLE_FRAME = 'table'
 
 _SHIFT = 8  # fractional bits of the sub-pixel coordinates given to OpenCV's drawing calls
 _ONE = 1 << _SHIFT
@@ -52,7 +50,6 @@ _NOISE_BANK_FRAMES = 4  # pre-generated noise fields ...
 _NOISE_PAD = 32  # ... each this many pixels larger than the image, cut at a random offset
 _BLUR_SAMPLE_SPACING_PX = 1.0  # ball copies along a smear are at most this far apart
 _MAX_BLUR_SAMPLES = 32
-_CORNER_TOLERANCE_PX = 0.5  # homography and listed field corners must agree this well
 
 
 # --- configuration --------------------------------------------------------------------------
@@ -138,187 +135,6 @@ def load_camera_config(path: str | Path | None = None) -> CameraConfig:
 
 
 # --- calibration ----------------------------------------------------------------------------
-
-
-def field_corners(table: Table) -> np.ndarray:
-    """(4, 2) table-frame field corners in calibration order: (0,0), (L,0), (L,W), (0,W)."""
-    return _corners(table.field.length, table.field.width)
-
-
-def _corners(length: float, width: float) -> np.ndarray:
-    return np.array([(0.0, 0.0), (length, 0.0), (length, width), (0.0, width)])
-
-
-def _apply_homography(matrix: np.ndarray, points: Any) -> np.ndarray:
-    """Map (..., 2) points through a 3x3 homography; the result has the input's shape."""
-    array = np.asarray(points, dtype=float)
-    if array.ndim == 0 or array.shape[-1] != 2:
-        raise ValueError(f'expected points of shape (2,) or (N, 2), got {array.shape}')
-    flat = array.reshape(-1, 2)
-    mapped = flat @ matrix[:2, :2].T + matrix[:2, 2]
-    mapped /= (flat @ matrix[2, :2] + matrix[2, 2])[:, None]
-    return mapped.reshape(array.shape)
-
-
-@dataclass(frozen=True, eq=False)
-class Calibration:
-    """A camera's table-to-image mapping: a homography from table metres to pixels.
-
-    homography @ (x, y, 1) = w * (u, v, 1), normalised so that homography[2, 2] == 1. Pixel
-    coordinates follow OpenCV (u right, v down, integers at pixel centres). field_size
-    (length, width in metres) is known when the calibration describes the whole field; it
-    gives the field corners' pixels that the YAML file lists for people and tools.
-    """
-
-    homography: np.ndarray
-    width: int
-    height: int
-    field_size: tuple[float, float] | None = None
-
-    def __post_init__(self) -> None:
-        matrix = np.array(self.homography, dtype=float)
-        if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
-            raise ValueError(f'homography must be a finite 3x3 matrix, got shape {matrix.shape}')
-        if abs(matrix[2, 2]) < 1e-12 or abs(np.linalg.det(matrix / matrix[2, 2])) < 1e-12:
-            raise ValueError(
-                'homography is degenerate (not invertible or maps the table origin to infinity)'
-            )
-        matrix /= matrix[2, 2]
-        matrix.setflags(write=False)
-        object.__setattr__(self, 'homography', matrix)
-        if (
-            int(self.width) != self.width
-            or int(self.height) != self.height
-            or self.width <= 0
-            or self.height <= 0
-        ):
-            raise ValueError(
-                f'image size must be positive integers, got {self.width} x {self.height}'
-            )
-        object.__setattr__(self, 'width', int(self.width))
-        object.__setattr__(self, 'height', int(self.height))
-        if self.field_size is not None:
-            length, width = (float(v) for v in self.field_size)
-            if not (length > 0 and width > 0):
-                raise ValueError(f'field_size must be positive, got {self.field_size!r}')
-            object.__setattr__(self, 'field_size', (length, width))
-
-    @cached_property
-    def _inverse(self) -> np.ndarray:
-        inverse = np.linalg.inv(self.homography)
-        inverse /= inverse[2, 2]
-        inverse.setflags(write=False)
-        return inverse
-
-    def table_to_pixel(self, points: Any) -> np.ndarray:
-        """Pixels (u, v) of table-frame points (x, y) in metres; (2,) or (N, 2), same shape."""
-        return _apply_homography(self.homography, points)
-
-    def pixel_to_table(self, pixels: Any) -> np.ndarray:
-        """Table-frame points (x, y) in metres of pixels (u, v); (2,) or (N, 2), same shape."""
-        return _apply_homography(self._inverse, pixels)
-
-    @property
-    def field_corners_px(self) -> np.ndarray:
-        """(4, 2) pixels of the field corners (0,0), (L,0), (L,W), (0,W)."""
-        if self.field_size is None:
-            raise ValueError('calibration has no field_size, so no field corners')
-        return self.table_to_pixel(_corners(*self.field_size))
-
-    # --- construction and files -----------------------------------------------------------
-
-    @classmethod
-    def from_correspondences(
-        cls,
-        table_points: Any,
-        pixel_points: Any,
-        width: int,
-        height: int,
-        field_size: tuple[float, float] | None = None,
-    ) -> Calibration:
-        """The homography through four (or, least squares, more) table/pixel point pairs,
-        e.g. the field corners picked in an image."""
-        src = np.asarray(table_points, dtype=np.float64).reshape(-1, 2)
-        dst = np.asarray(pixel_points, dtype=np.float64).reshape(-1, 2)
-        if len(src) < 4 or src.shape != dst.shape:
-            raise ValueError(
-                f'need at least four matching point pairs, got {len(src)} table '
-                f'and {len(dst)} pixel points'
-            )
-        matrix, _ = cv2.findHomography(src, dst, 0)
-        if matrix is None:
-            raise ValueError('no homography through these points (are three collinear?)')
-        return cls(matrix, width, height, field_size)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The YAML layout: frame, image size, homography and (with field_size) field corners."""
-        data: dict[str, Any] = {
-            'frame': TABLE_FRAME,
-            'image_width': self.width,
-            'image_height': self.height,
-            'homography': self.homography.tolist(),
-        }
-        if self.field_size is not None:
-            data['field_size'] = list(self.field_size)
-            data['field_corners_px'] = self.field_corners_px.tolist()
-        return data
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> Calibration:
-        """Inverse of to_dict. The homography may be left out when field_size and
-        field_corners_px are given; when both are there they must agree."""
-        frame = data.get('frame', TABLE_FRAME)
-        if frame != TABLE_FRAME:
-            raise ValueError(f'calibration frame must be {TABLE_FRAME!r}, got {frame!r}')
-        width, height = data['image_width'], data['image_height']
-        field_size = data.get('field_size')
-        corners = data.get('field_corners_px')
-        if field_size is not None:
-            field_size = tuple(float(v) for v in field_size)
-            if len(field_size) != 2:
-                raise ValueError(f'field_size must be [length, width], got {field_size!r}')
-        if corners is not None:
-            corners = np.asarray(corners, dtype=float)
-            if corners.shape != (4, 2):
-                raise ValueError(f'field_corners_px must be 4 x 2, got {corners.shape}')
-        if 'homography' in data:
-            calibration = cls(
-                np.asarray(data['homography'], dtype=float), width, height, field_size
-            )
-        elif corners is not None and field_size is not None:
-            return cls.from_correspondences(
-                _corners(*field_size), corners, width, height, field_size
-            )
-        else:
-            raise ValueError('calibration needs a homography, or field_size and field_corners_px')
-        if corners is not None and field_size is not None:
-            error = np.abs(calibration.field_corners_px - corners).max()
-            if error > _CORNER_TOLERANCE_PX:
-                raise ValueError(
-                    f'field_corners_px disagree with the homography by {error:.2f} px'
-                )
-        return calibration
-
-    def save_yaml(self, path: str | Path, header: str | None = None) -> Path:
-        """Write the calibration as YAML (see docs/camera.md), optionally under a comment."""
-        path = Path(path)
-        text = yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
-        if header:
-            text = ''.join(f'# {line}'.rstrip() + '\n' for line in header.splitlines()) + text
-        path.write_text(text)
-        return path
-
-    @classmethod
-    def load_yaml(cls, path: str | Path) -> Calibration:
-        path = Path(path)
-        with open(path) as stream:
-            data = yaml.safe_load(stream)
-        try:
-            if not isinstance(data, Mapping):
-                raise ValueError('expected a mapping')
-            return cls.from_dict(data)
-        except (KeyError, TypeError, ValueError) as error:
-            raise ValueError(f'{path}: malformed camera calibration: {error!r}') from error
 
 
 def orthographic_calibration(table: Table, width: int, height: int, margin_px: int) -> Calibration:

@@ -10,9 +10,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from foosball_core.table import ROD_COUNT, RuleSpec, Table, Team, ball_to_team_frame
+from foosball_core.types import JointState, Observation, Phase, RodTargets
 from foosball_sim.physics import TablePhysics
-from foosball_sim.table import ROD_COUNT, RuleSpec, Table, Team, ball_to_team_frame
-from foosball_sim.types import JointState, Observation, Phase, RodTargets
 
 
 @dataclass(frozen=True)

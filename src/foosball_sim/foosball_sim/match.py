@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from foosball_core.table import Table, Team, load_table
+from foosball_core.types import Phase, Policy
 from foosball_sim.game import Game
-from foosball_sim.table import Table, Team, load_table
-from foosball_sim.types import Phase, Policy
 
 _TEAMS = tuple(Team)  # iterating the enum itself costs more per step
 

@@ -14,13 +14,14 @@ The scene, top-down at ball-centre height (docs/physics.md explains the model):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numba
 import numpy as np
 import pymunk
 
-from foosball_sim.table import ROD_COUNT, Table, Team, forward_sign_x, slide_sign_y
+from foosball_core.joints import JointController, joint_step
+from foosball_core.table import ROD_COUNT, Table, Team, forward_sign_x, slide_sign_y
+from foosball_core.walls import wall_segments
 
 _BALL = 0b01
 _PLAYER = 0b10
@@ -32,96 +33,16 @@ _SET_BITS = tuple(tuple(bit for bit in range(2 * ROD_COUNT) if mask >> bit & 1)
 # pymunk.Body's velocity setter, for the per-step writes: `body.velocity = v` first passes
 # through the __setattr__ of pymunk's typing mixin, which doubles the cost of the write.
 _set_velocity = pymunk.Body.velocity.fset
-WALL_RADIUS = 0.03  # thickness of the wall capsules (only their surface matters)
-NET_RESTITUTION = 0.1  # the goal net swallows the ball
-
-
-@dataclass(frozen=True)
-class WallSegment:
-    """A static capsule: the segment from start to end, thickened by radius."""
-
-    start: tuple[float, float]
-    end: tuple[float, float]
-    radius: float
-    restitution: float
-
-
-def wall_segments(table: Table) -> list[WallSegment]:
-    """The table's walls as capsules running along the outside of the field, so that their
-    surface is the field edge: side walls, end walls broken by the goal mouths, and a pocket
-    behind each mouth whose net swallows the ball. Shared by the simulator and the agents'
-    forward model."""
-    field = table.field
-    length, width, depth = field.length, field.width, field.goal_depth
-    y0, y1 = field.goal_y_range
-    r = WALL_RADIUS
-    walls = [
-        ((-depth - r, -r), (length + depth + r, -r)),  # side wall along y = 0
-        ((-depth - r, width + r), (length + depth + r, width + r)),  # along y = width
-        ((-r, -r), (-r, y0 - r)),  # home end wall, either side of the mouth
-        ((-r, y1 + r), (-r, width + r)),
-        ((length + r, -r), (length + r, y0 - r)),  # away end wall
-        ((length + r, y1 + r), (length + r, width + r)),
-    ]
-    nets = [
-        ((-depth - r, y0 - r), (-r, y0 - r)),  # home pocket: sides and back
-        ((-depth - r, y1 + r), (-r, y1 + r)),
-        ((-depth - r, y0 - r), (-depth - r, y1 + r)),
-        ((length + r, y0 - r), (length + depth + r, y0 - r)),  # away pocket
-        ((length + r, y1 + r), (length + depth + r, y1 + r)),
-        ((length + depth + r, y0 - r), (length + depth + r, y1 + r)),
-    ]
-    return ([WallSegment(a, b, r, field.wall_restitution) for a, b in walls]
-            + [WallSegment(a, b, r, NET_RESTITUTION) for a, b in nets])
-
-
-class JointController:
-    """Drives joints to targets time-optimally under speed and acceleration limits.
-
-    Vectorised over any number of joints (the simulator: 2 teams x (4 slide + 4 spin)). Each
-    step the commanded speed is the fastest from which the joint can still stop at its target,
-    capped by the speed limit and by reaching the target within this step; the change of
-    speed is capped by the acceleration limit.
-    """
-
-    def __init__(self, max_speed: np.ndarray, max_acceleration: np.ndarray, dt: float) -> None:
-        self.max_speed = np.asarray(max_speed, dtype=float)
-        self.max_acceleration = np.asarray(max_acceleration, dtype=float)
-        self.dt = dt
-        self.rate = 1.0 / dt  # steps per second, as control_joints takes it
-        self._flat_limits: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-
-    def step(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> None:
-        """Advance position and velocity (in place) by one step towards target; the limits
-        broadcast against the joints' shape (e.g. per-rod limits for (teams, rods))."""
-        limits = self._flat_limits.get(position.shape)
-        if limits is None:
-            limits = tuple(np.ascontiguousarray(np.broadcast_to(limit, position.shape)).ravel()
-                           for limit in (self.max_speed, self.max_acceleration))
-            self._flat_limits[position.shape] = limits
-        flat_position, flat_velocity = position.reshape(-1), velocity.reshape(-1)
-        control_joints(flat_position, flat_velocity,
-                       np.ascontiguousarray(target, dtype=float).reshape(-1), *limits,
-                       self.dt, self.rate)
-        if not np.shares_memory(flat_position, position):  # not contiguous: write back
-            position[...] = flat_position.reshape(position.shape)
-        if not np.shares_memory(flat_velocity, velocity):
-            velocity[...] = flat_velocity.reshape(velocity.shape)
+# The joint law (foosball_core.joints), compiled for the rod step.
+_joint_step = numba.njit(cache=True)(joint_step)
 
 
 @numba.njit(cache=True)
 def control_joints(position, velocity, target, max_speed, max_accel, dt, rate):
-    """JointController's law, joint by joint, compiled: shared by the simulator and the
-    agents' forward model (foosball_agents.forward_model), so both move rods identically."""
+    """joint_step over every joint of the arrays, in place."""
     for j in range(position.shape[0]):
-        error = target[j] - position[j]
-        distance = abs(error)
-        wanted = min(math.sqrt(2.0 * max_accel[j] * distance), max_speed[j])
-        wanted = min(wanted, distance * rate)
-        wanted = math.copysign(wanted, error) - velocity[j]
-        max_dv = max_accel[j] * dt
-        velocity[j] += max(min(wanted, max_dv), -max_dv)
-        position[j] += velocity[j] * dt
+        position[j], velocity[j] = _joint_step(position[j], velocity[j], target[j],
+                                               max_speed[j], max_accel[j], dt, rate)
 
 
 @numba.njit(cache=True)

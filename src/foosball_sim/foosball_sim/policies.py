@@ -6,8 +6,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from foosball_sim.table import ROD_COUNT, Table
-from foosball_sim.types import Observation, RodTargets
+from foosball_core.table import ROD_COUNT, Table
+from foosball_core.types import Observation, RodTargets
 
 
 class HoldPolicy:

@@ -28,11 +28,7 @@ from rclpy.qos import (
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
-from foosball_interfaces.msg import BallState, GameState
-from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_interfaces.srv import ResetGame
-from foosball_sim.game import Game
-from foosball_sim.messages import (
+from foosball_core.messages import (
     InvalidTargetsError,
     ball_state_msg,
     game_state_msg,
@@ -42,10 +38,14 @@ from foosball_sim.messages import (
     rod_targets_from_msg,
     stamp_from_seconds,
 )
-from foosball_sim.shutdown import ShutdownSignals
-from foosball_sim.table import Team, load_table
-from foosball_sim.throttle import WarningThrottle
-from foosball_sim.types import Phase
+from foosball_core.shutdown import ShutdownSignals
+from foosball_core.table import Team, load_table
+from foosball_core.throttle import WarningThrottle
+from foosball_core.types import Phase
+from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import RodTargets as RodTargetsMsg
+from foosball_interfaces.srv import ResetGame
+from foosball_sim.game import Game
 
 # Game state, ball and rods: every step matters in lockstep, so reliable with a short queue.
 STATE_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,

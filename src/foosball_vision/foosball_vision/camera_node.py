@@ -24,9 +24,9 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
-from foosball_sim.messages import stamp_from_seconds
-from foosball_sim.shutdown import ShutdownSignals
-from foosball_sim.throttle import WarningThrottle
+from foosball_core.messages import stamp_from_seconds
+from foosball_core.shutdown import ShutdownSignals
+from foosball_core.throttle import WarningThrottle
 
 WARN_PERIOD = 10.0  # seconds between repeats of the same warning
 

@@ -23,11 +23,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import Image
 
+from foosball_core.messages import ball_state_msg
+from foosball_core.shutdown import ShutdownSignals
+from foosball_core.table import load_table
+from foosball_core.throttle import WarningThrottle
 from foosball_interfaces.msg import BallState
-from foosball_sim.messages import ball_state_msg
-from foosball_sim.shutdown import ShutdownSignals
-from foosball_sim.table import load_table
-from foosball_sim.throttle import WarningThrottle
 from foosball_vision.tracking import (
     BallTracker,
     load_calibration,

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from foosball_sim.camera import CALIBRATION_FILE, Calibration
-from foosball_sim.table import Table, config_dir, load_table
+from foosball_core.calibration import CALIBRATION_FILE, Calibration
+from foosball_core.table import Table, config_dir, load_table
 from foosball_vision.detector import BallDetector, Detection, DetectorConfig
 from foosball_vision.kalman import BallFilter, FilterConfig
 

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from foosball_sim.table import ROD_COUNT
+from foosball_core.table import ROD_COUNT
 
 __all__ = ['PrioritizedReplayBuffer', 'ReplayBatch', 'ReplayBuffer', 'SumTree']
 

@@ -33,6 +33,7 @@ class Team(IntEnum):
 
 
 ROD_COUNT = 4
+TABLE_FRAME = 'table'  # the frame_id of every table-frame message and of the calibration
 
 
 @dataclass(frozen=True)

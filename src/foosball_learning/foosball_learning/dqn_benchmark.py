@@ -26,10 +26,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from foosball_agents.dqn import DQNConfig, Learner, schedule
-from foosball_agents.envs import EnvConfig, FoosballEnv
-from foosball_agents.networks import BatchedInference, InferencePolicy, save_checkpoint
-from foosball_sim.table import Table, load_table
+from foosball_agents.networks import InferencePolicy, save_checkpoint
+from foosball_core.table import Table, load_table
+from foosball_learning.batched_inference import BatchedInference
+from foosball_learning.dqn import DQNConfig, Learner, schedule
+from foosball_learning.envs import EnvConfig, FoosballEnv
 
 
 @dataclass(frozen=True)
@@ -117,7 +118,7 @@ def measure(config: DQNConfig, label: str, collect_steps: int = 8000, gradient_s
     gradient = gradient_steps / (time.perf_counter() - started)
 
     # One evaluation game of eval_seconds against SB, scaled to a periodic evaluation.
-    from foosball_agents.training import evaluate_checkpoint
+    from foosball_learning.training import evaluate_checkpoint
 
     with tempfile.TemporaryDirectory() as scratch:
         path = save_checkpoint(Path(scratch) / 'bench.pt', learner.networks)

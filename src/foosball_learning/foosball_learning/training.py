@@ -18,16 +18,13 @@ opponent `<name>_win_rate`, `<name>_ags` (Average Goal Speed, eq. 2.2) and
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import multiprocessing
 import os
 import signal
 import tempfile
 import threading
-import types
-import typing
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +32,14 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from foosball_core.config import (
+    ConfigError,
+    apply_overrides,
+    config_from_mapping,
+    deep_copy,
+    load_config,
+)
 
 __all__ = [
     'CSVLogger',
@@ -61,132 +66,6 @@ EVALUATION_METRICS = ('win_rate', 'ags', 'dominance')  # log columns per opponen
 
 
 # --- configuration -------------------------------------------------------------------------
-
-
-class ConfigError(ValueError):
-    """A training configuration that cannot be used; `foosball train` prints its message."""
-
-
-def load_config(path: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
-    """A training configuration: the YAML mapping at `path` with `key=value` overrides."""
-    path = Path(path)
-    with open(path) as stream:
-        raw = yaml.safe_load(stream)
-    if not isinstance(raw, dict):
-        raise ConfigError(f'{path}: expected a mapping of options, not {type(raw).__name__}')
-    return apply_overrides(raw, overrides)
-
-
-def apply_overrides(mapping: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
-    """A copy of `mapping` with `--set` overrides applied: `key=value`, a dotted key for a
-    nested option (`network.frames=4`), the value read as YAML (`true`, `0.5`, `[1, 2]`)."""
-    result = _deep_copy(mapping)
-    for override in overrides:
-        key, sep, text = override.partition('=')
-        if not sep or not key.strip():
-            raise ConfigError(f'override {override!r} is not key=value')
-        value = yaml.safe_load(text) if text.strip() else None
-        *parents, leaf = key.strip().split('.')
-        node = result
-        for parent in parents:
-            child = node.setdefault(parent, {})
-            if not isinstance(child, dict):
-                raise ConfigError(f'override {override!r}: {parent!r} is not a mapping')
-            node = child
-        node[leaf] = value
-    return result
-
-
-def _deep_copy(mapping: Mapping[str, Any]) -> dict[str, Any]:
-    return {key: _deep_copy(value) if isinstance(value, Mapping) else value
-            for key, value in mapping.items()}
-
-
-def config_from_mapping(cls: type, mapping: Mapping[str, Any], where: str = 'config',
-                        nested: Mapping[str, Callable[[Any], Any]] | None = None,
-                        ignore: Iterable[str] = ()):
-    """A frozen config dataclass from a YAML mapping, strictly: unknown keys are rejected
-    with the valid ones named, values must fit the field types (an int is accepted for a
-    float, a list for a tuple), and `nested` fields are built by their own function from
-    their sub-mapping. Keys in `ignore` are skipped (e.g. `algorithm`)."""
-    if not isinstance(mapping, Mapping):
-        raise ConfigError(f'{where}: expected a mapping, not {mapping!r}')
-    nested = dict(nested or {})
-    fields = {field.name: field for field in dataclasses.fields(cls)}
-    ignored = set(ignore)
-    unknown = sorted(set(mapping) - set(fields) - ignored)
-    if unknown:
-        raise ConfigError(f'{where}: unknown options {unknown}; valid options: '
-                         f'{", ".join(sorted(fields))}')
-    hints = typing.get_type_hints(cls)
-    values = {}
-    for key, value in mapping.items():
-        if key in ignored:
-            continue
-        if key in nested:
-            try:
-                values[key] = nested[key](value if value is not None else {})
-            except (TypeError, ValueError) as error:
-                raise ConfigError(f'{where}: {key}: {error}') from error
-        else:
-            values[key] = _coerce(value, hints[key], f'{where}: {key}')
-    try:
-        return cls(**values)
-    except (TypeError, ValueError) as error:
-        raise ConfigError(f'{where}: {error}') from error
-
-
-def _coerce(value: Any, hint: Any, where: str) -> Any:
-    """`value` checked against a field type (int, float, bool, str, X | None, tuple[X, ...])."""
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        options = typing.get_args(hint)
-        if value is None and type(None) in options:
-            return None
-        errors = []
-        for option in options:
-            if option is type(None):
-                continue
-            try:
-                return _coerce(value, option, where)
-            except ValueError as error:
-                errors.append(str(error))
-        raise ConfigError(errors[0] if errors else f'{where}: unexpected {value!r}')
-    if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise ConfigError(f'{where} must be a list, not {value!r}')
-        (item, *_rest) = typing.get_args(hint)
-        return tuple(_coerce(element, item, where) for element in value)
-    if hint is float:
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            return float(value)
-        raise ConfigError(f'{where} must be a number, not {value!r}')
-    if hint is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if isinstance(value, float) and value.is_integer():  # 2e6 in YAML is a float
-            return int(value)
-        raise ConfigError(f'{where} must be an integer, not {value!r}')
-    if hint in (bool, str):
-        if isinstance(value, hint):
-            return value
-        raise ConfigError(f'{where} must be {hint.__name__}, not {value!r}')
-    return value
-
-
-def config_to_mapping(config: Any) -> dict[str, Any]:
-    """A config dataclass as plain YAML values (tuples as lists, nested configs as dicts)."""
-    result = {}
-    for field in dataclasses.fields(config):
-        value = getattr(config, field.name)
-        if hasattr(value, 'to_dict'):
-            value = value.to_dict()
-        elif dataclasses.is_dataclass(value):
-            value = config_to_mapping(value)
-        elif isinstance(value, tuple):
-            value = list(value)
-        result[field.name] = value
-    return result
 
 
 # --- run directory, log, state --------------------------------------------------------------
@@ -233,7 +112,7 @@ class RunDirectory:
         already holds one; a resume refuses a configuration that differs from the stored
         one (naming the options that differ)."""
         self.path.mkdir(parents=True, exist_ok=True)
-        config = _deep_copy(config)
+        config = deep_copy(config)
         if resume and self.config.is_file():
             with open(self.config) as stream:
                 stored = yaml.safe_load(stream) or {}
@@ -474,10 +353,10 @@ def _single_threaded() -> None:
 
 
 def _evaluation_game(job: tuple) -> dict[str, Any]:
-    from foosball_agents.metrics import team_metrics
     from foosball_agents.registry import make_agent
+    from foosball_core.table import Team, load_table
+    from foosball_evaluation.metrics import team_metrics
     from foosball_sim.match import run_match
-    from foosball_sim.table import Team, load_table
 
     checkpoint, opponent, game, game_seconds, seed, table_path = job
     table = load_table(table_path)

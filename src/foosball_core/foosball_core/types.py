@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from foosball_sim.table import ROD_COUNT, Team
+from foosball_core.table import ROD_COUNT, Team
 
 
 class Phase(IntEnum):

@@ -43,25 +43,18 @@ import numpy as np
 import torch
 from torch.nn import functional
 
-from foosball_agents.envs import (
-    FRAME_SIZE,
-    REWARDS,
-    SPIN_CHOICES,
-    ActionDecoder,
-    EnvConfig,
-    VectorFoosballEnv,
-    VectorSelfPlayEnv,
-)
-from foosball_agents.networks import BatchedInference, NetworkConfig, QNetworks, save_checkpoint
+from foosball_agents.encoding import FRAME_SIZE, SPIN_CHOICES, ActionDecoder
+from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
 from foosball_agents.registry import AGENT_NAMES, make_agent
-from foosball_agents.replay import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer
-from foosball_agents.training import (
-    ConfigError,
+from foosball_core.config import ConfigError, config_from_mapping, config_to_mapping
+from foosball_core.table import ROD_COUNT, Table, Team, load_table
+from foosball_learning.batched_inference import BatchedInference
+from foosball_learning.envs import REWARDS, EnvConfig, VectorFoosballEnv, VectorSelfPlayEnv
+from foosball_learning.replay import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer
+from foosball_learning.training import (
     CSVLogger,
     RunDirectory,
     StopSignals,
-    config_from_mapping,
-    config_to_mapping,
     evaluate_checkpoint,
     evaluation_columns,
     evaluation_row,
@@ -73,7 +66,6 @@ from foosball_agents.training import (
     save_state,
     seed_everything,
 )
-from foosball_sim.table import ROD_COUNT, Table, Team, load_table
 
 __all__ = [
     'DQNConfig',

@@ -13,12 +13,10 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState as JointStateMsg
 
+from foosball_core.table import ROD_COUNT, TABLE_FRAME, Table, Team, ball_to_team_frame
+from foosball_core.types import JointState, Observation, Phase, RodTargets
 from foosball_interfaces.msg import BallState, GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
-from foosball_sim.table import ROD_COUNT, Table, Team, ball_to_team_frame
-from foosball_sim.types import JointState, Observation, Phase, RodTargets
-
-TABLE_FRAME = 'table'
 
 
 def joint_names(table: Table) -> list[str]:

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from foosball_agents.forward_model import ForwardModel
+from foosball_core.table import ROD_COUNT, Table, Team
+from foosball_core.types import Observation
 from foosball_sim.game import Game
 from foosball_sim.physics import TablePhysics
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
-from foosball_sim.table import ROD_COUNT, Table, Team
-from foosball_sim.types import Observation
 
 
 def sample_states(table: Table, count: int, seed: int = 0) -> list[Observation]:

@@ -12,13 +12,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from foosball_agents.analysis import (
+from foosball_core.table import Table
+from foosball_evaluation.analysis import (
     EXPERIMENT_METRICS,
     TOURNAMENT_METRICS,
     ExperimentGroup,
     TournamentMatrices,
 )
-from foosball_sim.table import Table
 
 
 def plot_tournament(result: TournamentMatrices, out_dir: str | Path) -> list[Path]:

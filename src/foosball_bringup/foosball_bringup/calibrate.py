@@ -1,6 +1,6 @@
 """Calibrate the camera to the table: the homography from table metres to image pixels,
 through the four corners of the field, written as YAML (the format of
-foosball_sim.camera.Calibration, docs/camera.md).
+foosball_core.calibration.Calibration, docs/camera.md).
 
 The corners are found automatically (the green field's quadrilateral, each edge refined to a
 fraction of a pixel), or given on the command line in calibration order: the field corners
@@ -74,8 +74,8 @@ def run(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
 
-    from foosball_sim.camera import Calibration, field_corners
-    from foosball_sim.table import config_dir, load_table
+    from foosball_core.calibration import Calibration, field_corners
+    from foosball_core.table import config_dir, load_table
     from foosball_vision.detector import (
         SYNTHETIC_EDGE_OFFSET_PX,
         FieldNotFoundError,

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from foosball_core.table import Table, Team
 from foosball_sim.camera import TEAM_BGR, CameraConfig, SyntheticCamera
 from foosball_sim.game import Game
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
-from foosball_sim.table import Table, Team
 from foosball_vision.tracking import BallTracker, VisionConfig
 
 FRAME_BUDGET_MS = 3.0  # target p99 per frame at 640 x 360

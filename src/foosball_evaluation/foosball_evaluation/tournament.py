@@ -15,9 +15,9 @@ from functools import cache
 
 import numpy as np
 
-from foosball_agents.metrics import team_metrics
+from foosball_core.table import Table, Team, load_table
+from foosball_evaluation.metrics import team_metrics
 from foosball_sim.match import run_match
-from foosball_sim.table import Table, Team, load_table
 
 HEATMAP_BINS = (24, 14)  # ball-position histogram per game: 5 cm cells over 1.2 x 0.68 m
 

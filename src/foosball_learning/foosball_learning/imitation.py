@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from torch.nn import functional
 
-from foosball_agents.envs import (
+from foosball_agents.encoding import (
     FRAME_SIZE,
     SPIN_CHOICES,
     ActionDecoder,
@@ -47,11 +47,12 @@ from foosball_agents.networks import (
     save_checkpoint,
 )
 from foosball_agents.registry import AGENT_NAMES, check_agent_params, make_agent
-from foosball_agents.training import (
+from foosball_core.config import config_from_mapping, config_to_mapping
+from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.types import RodTargets
+from foosball_learning.training import (
     CSVLogger,
     RunDirectory,
-    config_from_mapping,
-    config_to_mapping,
     evaluate_checkpoint,
     evaluation_columns,
     evaluation_row,
@@ -60,8 +61,6 @@ from foosball_agents.training import (
     seed_everything,
 )
 from foosball_sim.game import Game
-from foosball_sim.table import ROD_COUNT, Team, load_table
-from foosball_sim.types import RodTargets
 
 __all__ = ['ChoiceEncoder', 'DAggerConfig', 'Mirror', 'collect_game', 'fit', 'train']
 
@@ -344,7 +343,7 @@ def _iteration_files(run_dir: Path) -> list[Path]:
 
 def train(config: DAggerConfig | Mapping[str, Any], run_dir: str | Path, *,
           resume: bool = False, progress: bool = True) -> Path:
-    """Run DAgger into `run_dir` (layout: foosball_agents.training, plus data/); returns the
+    """Run DAgger into `run_dir` (layout: foosball_learning.training, plus data/); returns the
     final checkpoint, checkpoints/latest.pt.
 
     With `resume`, the data of finished iterations is reloaded and the run continues with

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from foosball_core.table import Table, Team
 from foosball_sim.game import Game
 from foosball_sim.match import run_match
-from foosball_sim.table import Table, Team
 
 FRAME_BUDGET_MS = 1000.0 / 120  # one camera frame at 120 fps
 

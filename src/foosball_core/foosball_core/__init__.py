@@ -1,0 +1,1 @@
+"""The leaf package of the workspace: what every other foosball package shares."""

@@ -1,0 +1,1 @@
+"""Evaluation: the thesis metrics, the seeded game runner, tournaments, experiments, plots."""

@@ -1,0 +1,1 @@
+"""Learning: Gymnasium, PettingZoo and vector environments, the thesis DQN, imitation, training."""

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>foosball_learning</name>
+  <version>0.1.0</version>
+  <description>Learning environments (Gymnasium, PettingZoo, vector), the thesis DQN with prioritized replay, imitation (DAgger) and training runs.</description>
+  <maintainer email="maintainers@foosball.invalid">Foosball maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>foosball_agents</exec_depend>
+  <exec_depend>foosball_core</exec_depend>
+  <exec_depend>foosball_sim</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
