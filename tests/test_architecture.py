@@ -1,13 +1,122 @@
-"""Core logic never imports rclpy: only *_node modules (and ROS tools in bringup) may."""
+"""The package architecture, checked from the source (docs/architecture.md):
+
+- core logic never imports rclpy (only *_node modules and the few ROS tools do);
+- packages import each other one way only: core <- sim, agents, vision, bridge <- evaluation
+  <- learning <- bringup (no import of a sibling or of a higher layer);
+- no import cycle between modules, counting imports inside functions too, so a function-local
+  import cannot hide one;
+- foosball_core imports none of pymunk, numba, torch or OpenCV, and the real-table packages
+  (vision, bridge) load with pymunk unimportable;
+- every package.xml lists, as exec_depend, what its code imports (and no foosball package
+  that it does not import).
+"""
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
+import xml.etree.ElementTree as ElementTree
+from collections.abc import Iterator
+from functools import cache
+from pathlib import Path
 
+import pytest
 from conftest import REPO_ROOT
 
-# Modules that are ROS processes by nature, besides the *_node modules.
-ROS_TOOL_MODULES = {'demo.py', 'launcher.py', 'recorder.py', 'replay.py'}
+SRC = REPO_ROOT / 'src'
+
+# Modules that are ROS processes or ROS plumbing by nature, besides the *_node modules.
+ROS_TOOL_MODULES = {
+    ('foosball_bringup', 'demo.py'),
+    ('foosball_bringup', 'launcher.py'),
+    ('foosball_bringup', 'recorder.py'),
+    ('foosball_bringup', 'replay.py'),
+    ('foosball_core', 'node_runner.py'),
+}
+
+# The foosball packages each package may import (foosball_interfaces, messages only, is open
+# to all of them).
+ALLOWED_IMPORTS: dict[str, set[str]] = {
+    'foosball_core': set(),
+    'foosball_sim': {'foosball_core'},
+    'foosball_agents': {'foosball_core'},
+    'foosball_vision': {'foosball_core'},
+    'foosball_bridge': {'foosball_core'},
+    'foosball_evaluation': {'foosball_core', 'foosball_sim', 'foosball_agents',
+                            'foosball_vision'},
+    'foosball_learning': {'foosball_core', 'foosball_sim', 'foosball_agents',
+                          'foosball_evaluation'},
+    'foosball_bringup': {'foosball_core', 'foosball_sim', 'foosball_agents', 'foosball_vision',
+                         'foosball_bridge', 'foosball_evaluation', 'foosball_learning'},
+}
+FORBIDDEN_IN_CORE = {'pymunk', 'numba', 'torch', 'cv2'}
+
+# rosdep keys of the Python modules the code imports (what package.xml must name).
+ROSDEP_KEYS = {
+    'cv2': 'python3-opencv',
+    'gymnasium': 'python3-gymnasium',
+    'matplotlib': 'python3-matplotlib',
+    'numba': 'python3-numba',
+    'numpy': 'python3-numpy',
+    'pettingzoo': 'python3-pettingzoo',
+    'pymunk': 'python3-pymunk',
+    'ray': 'python3-ray',
+    'rosbags': 'python3-rosbags',
+    'scipy': 'python3-scipy',
+    'serial': 'python3-serial',
+    'torch': 'python3-torch',
+    'tqdm': 'python3-tqdm',
+    'yaml': 'python3-yaml',
+}
+ROS_PACKAGES = {
+    'ament_index_python', 'builtin_interfaces', 'diagnostic_msgs', 'foosball_interfaces',
+    'rcl_interfaces', 'rclpy', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'std_srvs',
+    'visualization_msgs',
+}
+
+
+def python_packages() -> list[str]:
+    return sorted(path.parent.name for path in SRC.glob('foosball_*/setup.py'))
+
+
+def module_files(package: str) -> list[Path]:
+    return sorted((SRC / package / package).rglob('*.py'))
+
+
+def module_name(path: Path) -> str:
+    """src/foosball_x/foosball_x/a/b.py -> foosball_x.a.b (a package's __init__: its name)."""
+    names = list(path.relative_to(SRC).with_suffix('').parts[1:])
+    if names[-1] == '__init__':
+        names.pop()
+    return '.'.join(names)
+
+
+def imported_modules(path: Path) -> Iterator[str]:
+    """Every module an import statement anywhere in the file names (functions included);
+    `from a import b` yields a.b as well as a, so that a submodule counts. (The project uses
+    no relative imports; a relative one fails this test suite loudly.)"""
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                raise AssertionError(f'{path}: relative import of {node.module!r}')
+            yield node.module
+            yield from (f'{node.module}.{alias.name}' for alias in node.names)
+
+
+@cache
+def all_modules() -> dict[str, Path]:
+    return {module_name(path): path for package in python_packages()
+            for path in module_files(package)}
+
+
+def top_level_imports(package: str) -> set[str]:
+    tops = set()
+    for path in module_files(package):
+        tops |= {name.split('.')[0] for name in imported_modules(path)}
+    return {top for top in tops if top and top not in sys.stdlib_module_names} - {package}
 
 
 def imports_rclpy(source: str) -> bool:
@@ -20,11 +129,50 @@ def imports_rclpy(source: str) -> bool:
     return False
 
 
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the directed graph as a list of nodes (first repeated last), or None."""
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                return [*path[path.index(target):], target]
+            if target not in state and (found := visit(target)):
+                return found
+        path.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def module_graph() -> dict[str, set[str]]:
+    """module -> the project modules it imports (a package's __init__ only where it is the
+    module named, not for every submodule import)."""
+    modules = all_modules()
+    graph = {}
+    for name, path in modules.items():
+        targets = {target for target in imported_modules(path) if target in modules}
+        # `from pkg.mod import X` also yields pkg.mod.X; keep only real modules, and drop the
+        # parent package when a submodule of it was named.
+        graph[name] = {t for t in targets if t != name and not any(
+            other.startswith(t + '.') for other in targets)}
+    return graph
+
+
+# --- the tests ------------------------------------------------------------------------------
+
+
 def test_only_node_modules_import_rclpy():
     offenders = []
-    for path in sorted((REPO_ROOT / 'src').glob('foosball_*/foosball_*/**/*.py')):
-        allowed = path.stem.endswith('_node') or (
-            path.parent.name == 'foosball_bringup' and path.name in ROS_TOOL_MODULES)
+    for path in sorted(SRC.glob('foosball_*/foosball_*/**/*.py')):
+        allowed = path.stem.endswith('_node') or (path.parent.name, path.name) in ROS_TOOL_MODULES
         if not allowed and imports_rclpy(path.read_text()):
             offenders.append(str(path.relative_to(REPO_ROOT)))
     assert not offenders, f'core modules importing rclpy: {offenders}'
@@ -34,3 +182,83 @@ def test_checker_detects_both_import_forms():
     assert imports_rclpy('import rclpy')
     assert imports_rclpy('from rclpy.node import Node')
     assert not imports_rclpy('import rclpyx\nfrom numpy import rclpy')
+
+
+def test_every_python_package_has_a_layer():
+    assert set(python_packages()) == set(ALLOWED_IMPORTS)
+
+
+@pytest.mark.parametrize('package', sorted(ALLOWED_IMPORTS))
+def test_packages_import_only_the_layers_below(package):
+    imported = {top for top in top_level_imports(package) if top.startswith('foosball_')}
+    forbidden = imported - ALLOWED_IMPORTS[package] - {'foosball_interfaces'}
+    assert not forbidden, f'{package} imports {sorted(forbidden)} (docs/architecture.md)'
+
+
+def test_no_import_cycle_between_modules_even_inside_functions():
+    cycle = find_cycle(module_graph())
+    assert cycle is None, 'import cycle: ' + ' -> '.join(cycle)
+
+
+def test_cycle_finder_finds_a_cycle_and_passes_a_tree():
+    assert find_cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']
+    assert find_cycle({'a': {'b', 'c'}, 'b': {'c'}, 'c': set()}) is None
+
+
+def test_function_local_imports_count(tmp_path):
+    module = tmp_path / 'foosball_x' / 'foosball_x' / 'm.py'
+    module.parent.mkdir(parents=True)
+    module.write_text('def f():\n    from foosball_y.n import g\n    return g\n')
+    assert 'foosball_y.n' in set(imported_modules(module))
+
+
+def test_core_imports_no_heavy_library():
+    heavy = top_level_imports('foosball_core') & FORBIDDEN_IN_CORE
+    assert not heavy, f'foosball_core imports {sorted(heavy)}'
+
+
+def test_vision_and_bridge_load_without_pymunk():
+    """Every module of the real-table packages imports with pymunk unimportable, and none of
+    them loads the simulator."""
+    modules = [name for name in all_modules()
+               if name.split('.')[0] in ('foosball_vision', 'foosball_bridge')]
+    script = (
+        'import importlib, sys\n'
+        'sys.modules["pymunk"] = None  # import pymunk now raises ImportError\n'
+        f'for name in {modules!r}:\n'
+        '    importlib.import_module(name)\n'
+        'loaded = sorted(m for m in sys.modules if m.split(".")[0] == "foosball_sim")\n'
+        'assert not loaded, loaded\n'
+        'print("ok", len(' f'{modules!r}' '))\n'
+    )
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('ok')
+
+
+def test_the_pymunk_block_itself_works():
+    result = subprocess.run(
+        [sys.executable, '-c',
+         'import sys; sys.modules["pymunk"] = None; import foosball_sim.physics'],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0 and 'pymunk' in result.stderr
+
+
+def exec_depends(package: str) -> set[str]:
+    root = ElementTree.parse(SRC / package / 'package.xml').getroot()
+    return {element.text.strip() for element in root.iter('exec_depend')}
+
+
+@pytest.mark.parametrize('package', sorted(ALLOWED_IMPORTS))
+def test_package_xml_lists_what_the_code_imports(package):
+    imported = top_level_imports(package)
+    unknown = sorted(imported - set(ROSDEP_KEYS) - ROS_PACKAGES
+                     - {p for p in imported if p.startswith('foosball_')})
+    assert not unknown, f'{package} imports {unknown}: add their rosdep keys to this test'
+    needed = {ROSDEP_KEYS.get(top, top) for top in imported}
+    declared = exec_depends(package)
+    missing = sorted(needed - declared)
+    assert not missing, f'{package}/package.xml lacks exec_depend {missing}'
+    stale = sorted(d for d in declared - needed if d.startswith('foosball_'))
+    assert not stale, f'{package}/package.xml depends on {stale}, which its code never imports'

@@ -8,14 +8,21 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>foosball_agents</exec_depend>
   <exec_depend>foosball_core</exec_depend>
+  <exec_depend>foosball_evaluation</exec_depend>
   <exec_depend>foosball_interfaces</exec_depend>
+  <exec_depend>foosball_learning</exec_depend>
   <exec_depend>foosball_sim</exec_depend>
+  <exec_depend>foosball_vision</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- rosbag2 bags (MCAP) are written and read with rosbags (requirements.lock). -->
   <exec_depend>python3-yaml</exec_depend>
 

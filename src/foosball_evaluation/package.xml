@@ -10,6 +10,14 @@
   <exec_depend>foosball_agents</exec_depend>
   <exec_depend>foosball_core</exec_depend>
   <exec_depend>foosball_sim</exec_depend>
+  <exec_depend>foosball_vision</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-ray</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -9,7 +9,15 @@
 
   <exec_depend>foosball_agents</exec_depend>
   <exec_depend>foosball_core</exec_depend>
+  <exec_depend>foosball_evaluation</exec_depend>
   <exec_depend>foosball_sim</exec_depend>
+  <exec_depend>python3-gymnasium</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-pettingzoo</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

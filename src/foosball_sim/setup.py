@@ -1,24 +1,5 @@
-from setuptools import find_packages, setup
+"""Package metadata, entry points and data files: setup.cfg."""
 
-package_name = 'foosball_sim'
+from setuptools import setup
 
-setup(
-    name=package_name,
-    version='0.1.0',
-    packages=find_packages(exclude=['test']),
-    data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
-    ],
-    install_requires=['setuptools'],
-    zip_safe=True,
-    maintainer='Foosball maintainers',
-    maintainer_email='maintainers@foosball.invalid',
-    description='Table model, pymunk physics, rules, match runner, synthetic camera, sim_node.',
-    license='Apache-2.0',
-    entry_points={
-        'console_scripts': [
-            'sim_node = foosball_sim.sim_node:main',
-        ],
-    },
-)
+setup()
