@@ -215,9 +215,10 @@ def test_registry_rejects_unknown_names_and_parameters(table):
         make_agent('xyz', table)
     with pytest.raises(ValueError, match='unknown agent'):
         agent_config_path('xyz')
-    with pytest.raises(ValueError, match=r"unknown parameters \['speed'\].*rottmin, rottmax"):
+    with pytest.raises(ValueError,
+                       match=r"agent 'sb': unknown options \['speed'\]; valid options: rottmax"):
         make_agent('sb', table, {'speed': 1.0})
-    with pytest.raises(ValueError, match='must be float'):
+    with pytest.raises(ValueError, match="agent 'sb': rottmin must be a number, not 'far'"):
         make_agent('sb', table, {'rottmin': 'far'})
 
 
@@ -239,7 +240,7 @@ def test_load_agent_params_checks_the_file(tmp_path):
         load_agent_params('ib', other)
     bad = tmp_path / 'bad.yaml'
     bad.write_text('agent: ib\nparams: {rottmid: 0.02}\n')
-    with pytest.raises(ValueError, match='unknown parameters'):
+    with pytest.raises(ValueError, match=r"bad\.yaml: params: unknown options \['rottmid'\]"):
         load_agent_params('ib', bad)
     with pytest.raises(FileNotFoundError):
         load_agent_params('ib', tmp_path / 'missing.yaml')

@@ -12,7 +12,8 @@ import pytest
 
 from foosball_evaluation.analysis import experiment_groups, experiment_table, tournament_matrices
 from foosball_evaluation.execution import ResultStore, run_games
-from foosball_evaluation.tournament import Entrant, derive_seed, parameter_sweep, round_robin
+from foosball_evaluation.game import Entrant, derive_seed
+from foosball_evaluation.tournament import parameter_sweep, round_robin
 
 CHEAP = [Entrant('sb'), Entrant('ib')]
 

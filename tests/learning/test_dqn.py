@@ -15,7 +15,7 @@ import torch
 import yaml
 from conftest import REPO_ROOT
 
-from foosball_agents.encoding import ActionDecoder
+from foosball_agents.encoding import ActionCodec
 from foosball_agents.networks import LAYOUTS, dueling_combine, load_checkpoint
 from foosball_agents.registry import make_agent
 from foosball_bringup.cli import main
@@ -24,7 +24,6 @@ from foosball_core.table import load_table
 from foosball_learning.dqn import (
     DQNConfig,
     Learner,
-    TargetEncoder,
     double_q_targets,
     q_targets,
     schedule,
@@ -100,19 +99,17 @@ def test_algorithm_3_schedule():
 
 
 @pytest.mark.parametrize('mode', ['relative', 'absolute'])
-def test_target_encoder_inverts_the_action_decoder(mode):
-    decoder = ActionDecoder(TABLE, mode)
-    encoder = TargetEncoder(decoder)
+def test_action_codec_encode_inverts_decode(mode):
+    codec = ActionCodec(TABLE, mode)
     rng = np.random.default_rng(0)
-    choices = rng.integers(0, decoder.nvec, (200, 4))
-    current = rng.uniform(-0.5, 0.5, (200, 4)) * decoder.travel  # away from the clamps
-    slide, spin = decoder.decode(choices, current)
-    np.testing.assert_array_equal(encoder.encode(slide, spin, current), choices)
+    choices = rng.integers(0, codec.nvec, (200, 4))
+    current = rng.uniform(-0.5, 0.5, (200, 4)) * codec.travel  # away from the clamps
+    slide, spin = codec.decode(choices, current)
+    np.testing.assert_array_equal(codec.encode(slide, spin, current), choices)
 
 
-def test_target_encoder_takes_sbs_targets_to_the_nearest_choice():
-    encoder = TargetEncoder(ActionDecoder(TABLE, 'relative'))
-    decoder = encoder.decoder
+def test_action_codec_takes_sbs_targets_to_the_nearest_choice():
+    encoder = decoder = ActionCodec(TABLE, 'relative')
     presets = TABLE.spin_presets
     current = np.zeros((3, 4))
     far = np.full((3, 4), 0.05)  # further than a fast step: fast up, whatever the distance
@@ -303,7 +300,7 @@ def test_solo_absolute_goals_against_sb_with_uniform_replay(tmp_path):
         assert all(row[f'loss_{name}'] == '' for index, name in enumerate(names) if index != rod)
         assert float(row['loss']) == pytest.approx(float(row[f'loss_{names[rod]}']), rel=1e-4)
     networks, _ = load_checkpoint(run_dir / 'checkpoints' / 'latest.pt')
-    assert networks.action_counts == tuple(ActionDecoder(TABLE, 'absolute').nvec.tolist())
+    assert networks.action_counts == tuple(ActionCodec(TABLE, 'absolute').nvec.tolist())
     agent = make_agent('dqn', TABLE, {'checkpoint': str(run_dir / 'checkpoints' / 'latest.pt')})
     assert run_match(make_agent('ib', TABLE), agent, seed=2, table=TABLE,
                      time_limit=1.0).steps == 120

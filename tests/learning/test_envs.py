@@ -4,6 +4,7 @@ env's equality with single environments."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -15,7 +16,9 @@ from pettingzoo.test import parallel_api_test
 from foosball_agents.encoding import (
     FRAME_SIZE,
     VELOCITY_SCALE,
-    ActionDecoder,
+    ActionCodec,
+    NetworkInput,
+    ObservationEncoder,
     decode_action,
     observation_vector,
 )
@@ -400,6 +403,24 @@ def test_multi_frame_stacking():
     assert not np.array_equal(frames[-1], frames[-2])
 
 
+def test_network_input_restarts_at_a_new_game_and_after_a_goal():
+    """The learned agent's and DAgger's input of live observations is the env's observation,
+    across a reset too (the step goes back: a new game); a changed score restarts it."""
+    env = FoosballEnv(EnvConfig(frames=3))
+    encoder = ObservationEncoder(TABLE)
+    inputs = NetworkInput(encoder, 3)
+    for seed in (0, 1):
+        observation, _ = env.reset(seed=seed)
+        np.testing.assert_array_equal(inputs(env.game.observe(Team.HOME)), observation)
+        for action in random_actions(env.action_space, 4):
+            observation, *_ = env.step(action)
+            np.testing.assert_array_equal(inputs(env.game.observe(Team.HOME)), observation)
+    live = env.game.observe(Team.HOME)
+    scored = dataclasses.replace(live, step=live.step + 1, own_score=live.own_score + 1)
+    np.testing.assert_array_equal(inputs(scored).reshape(3, FRAME_SIZE),
+                                  np.tile(encoder.from_observation(scored), (3, 1)))
+
+
 # --- actions ------------------------------------------------------------------------------
 
 
@@ -427,7 +448,7 @@ def test_relative_actions_step_stay_and_clamp():
 
 
 def test_absolute_actions_cover_the_travel_at_one_centimetre():
-    decoder = ActionDecoder(TABLE, 'absolute')
+    decoder = ActionCodec(TABLE, 'absolute')
     anything = RodTargets(np.full(4, 0.1), np.zeros(4))
     for rod in range(4):
         positions = decoder.slide_values(rod)[::3]

@@ -9,14 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from foosball_agents.encoding import ActionDecoder, ObservationEncoder
+from foosball_agents.encoding import ActionCodec, ObservationEncoder
 from foosball_agents.learned import InterceptInputs
 from foosball_agents.networks import NetworkConfig, QNetworks, load_checkpoint
 from foosball_agents.registry import make_agent
 from foosball_core.table import ROD_COUNT, load_table
-from foosball_core.types import RodTargets
 from foosball_evaluation.fidelity import sample_states
-from foosball_learning.imitation import ChoiceEncoder, DAggerConfig, Mirror, fit, train
+from foosball_learning.imitation import DAggerConfig, Mirror, fit, train
 from foosball_sim.match import run_match
 
 
@@ -26,27 +25,26 @@ def table():
 
 
 @pytest.mark.parametrize('mode', ['absolute', 'relative'])
-def test_choice_encoder_inverts_the_action_decoder(table, mode):
-    decoder = ActionDecoder(table, mode)
-    encoder = ChoiceEncoder(decoder)
+def test_action_codec_labels_decode_to_the_same_targets(table, mode):
+    codec = ActionCodec(table, mode)
     rng = np.random.default_rng(0)
     for _ in range(50):
         current = rng.uniform(-0.5, 0.5, ROD_COUNT) * table.slide_travel
-        choices = np.array([rng.integers(count) for count in decoder.nvec])
-        slide, spin = decoder.decode(choices, current)
-        again = encoder.encode(RodTargets(slide, spin), current)
+        choices = np.array([rng.integers(count) for count in codec.nvec])
+        slide, spin = codec.decode(choices, current)
+        again = codec.encode(slide, spin, current)
         # The same targets again (a clamped relative move may equal another choice's).
-        assert np.allclose(decoder.decode(again, current)[0], slide)
-        assert np.array_equal(decoder.decode(again, current)[1], spin)
+        assert np.allclose(codec.decode(again, current)[0], slide)
+        assert np.array_equal(codec.decode(again, current)[1], spin)
 
 
-def test_choice_encoder_rounds_a_target_to_the_nearest_centimetre(table):
-    encoder = ChoiceEncoder(ActionDecoder(table, 'absolute'))
+def test_action_codec_rounds_a_target_to_the_nearest_centimetre(table):
+    codec = ActionCodec(table, 'absolute')
     spins = table.spin_presets
-    targets = RodTargets(np.array([0.0134, -0.0251, 0.0, 0.0]),
-                         np.array([spins.shoot, spins.avoid, spins.block, 0.1]))
-    choices = encoder.encode(targets, np.zeros(ROD_COUNT))
-    slide, spin = ActionDecoder(table, 'absolute').decode(choices, np.zeros(ROD_COUNT))
+    choices = codec.encode(np.array([0.0134, -0.0251, 0.0, 0.0]),
+                           np.array([spins.shoot, spins.avoid, spins.block, 0.1]),
+                           np.zeros(ROD_COUNT))
+    slide, spin = codec.decode(choices, np.zeros(ROD_COUNT))
     np.testing.assert_allclose(slide, [0.01, -0.03, 0.0, 0.0])
     assert spin.tolist() == [spins.shoot, spins.avoid, spins.block, spins.block]
 
@@ -92,7 +90,7 @@ def test_fit_regresses_slides_and_classifies_spins(table):
     fitted = fit(networks, torch.optim.Adam(networks.parameters(), lr=3e-3), data,
                  DAggerConfig(network=config, epochs=20, batch_size=128, mirror=False), rng)
     assert fitted['accuracy'] > 0.8 and fitted['slide_error'] < 0.25  # means over all epochs
-    decoder = ActionDecoder(table, 'absolute')
+    decoder = ActionCodec(table, 'absolute')
     chosen = networks.greedy(torch.from_numpy(data['states'][:300])).numpy()
     slide_hits, spin_hits = 0, 0
     for row, choices in enumerate(chosen):
@@ -161,8 +159,8 @@ def test_mirror_matches_the_inputs_of_the_mirrored_situation(table):
     config = NetworkConfig(layers=(8,), action_mode='absolute', output='regression',
                            intercepts=True)
     encoder, intercepts = ObservationEncoder(table), InterceptInputs(table)
-    mirror = Mirror(config, ActionDecoder(table, 'absolute').nvec.tolist())
-    labels = ChoiceEncoder(ActionDecoder(table, 'absolute'))
+    labels = ActionCodec(table, 'absolute')
+    mirror = Mirror(config, labels.nvec.tolist())
     blocker = make_agent('ib', table)
     for observation in sample_states(table, 25, seed=8):
         observation.targets.slide[:] = observation.own.slide  # a consistent command
@@ -173,15 +171,16 @@ def test_mirror_matches_the_inputs_of_the_mirrored_situation(table):
         targets = blocker.act(observation)
         batch = {'states': torch.from_numpy(state[None]),
                  'slides': torch.from_numpy(targets.slide[None] / table.slide_travel),
-                 'spins': torch.from_numpy(labels.spin_index(targets)[None]),
-                 'choices': torch.from_numpy(labels.encode(targets, observation.own.slide)[None])}
+                 'spins': torch.from_numpy(labels.spin_index(targets.spin)[None]),
+                 'choices': torch.from_numpy(labels.encode(targets.slide, targets.spin,
+                                                           observation.own.slide)[None])}
         both = mirror(batch)
         np.testing.assert_allclose(both['states'][1].numpy(), flipped_state, atol=1e-6)
         flipped_targets = blocker.act(flipped)
         np.testing.assert_allclose(both['slides'][1].numpy(),
                                    flipped_targets.slide / table.slide_travel, atol=1e-9)
-        assert both['choices'][1].tolist() == labels.encode(flipped_targets,
-                                                           flipped.own.slide).tolist()
+        assert both['choices'][1].tolist() == labels.encode(
+            flipped_targets.slide, flipped_targets.spin, flipped.own.slide).tolist()
 
 
 def test_the_learned_agent_config_trains_through_foosball_train(tmp_path):

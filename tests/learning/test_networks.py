@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from foosball_agents.encoding import FRAME_SIZE, ActionDecoder
+from foosball_agents.encoding import FRAME_SIZE, ActionCodec
 from foosball_agents.networks import (
     LAYOUTS,
     InferencePolicy,
@@ -38,7 +38,7 @@ def _trained_statistics(networks: QNetworks, inputs: int) -> None:
 def test_layout_index_picks_table_4_3_and_unknown_options_are_refused():
     assert NetworkConfig.from_dict({'layout': 7}).layers == (512, 512, 512, 512)
     assert NetworkConfig().layers == LAYOUTS[4] == (500, 400, 300, 200, 100)
-    with pytest.raises(ValueError, match='unknown network options'):
+    with pytest.raises(ValueError, match=r"network: unknown options \['layerz'\]; valid .*layers"):
         NetworkConfig.from_dict({'layerz': [4]})
     with pytest.raises(ValueError, match='layout'):
         NetworkConfig.from_dict({'layout': 12})
@@ -55,7 +55,7 @@ def test_layout_index_picks_table_4_3_and_unknown_options_are_refused():
 def test_checkpoint_round_trip_and_inference_match_torch(tmp_path, table, config):
     torch.manual_seed(0)
     networks = QNetworks.for_table(config, table)
-    assert networks.action_counts == tuple(ActionDecoder(table, config.action_mode).nvec)
+    assert networks.action_counts == tuple(ActionCodec(table, config.action_mode).nvec)
     _trained_statistics(networks, config.input_size)
     path = save_checkpoint(tmp_path / 'net.pt', networks, {'note': 'test'})
     loaded, metadata = load_checkpoint(path)
@@ -94,7 +94,7 @@ def test_dqn_agent_plays_a_checkpoint_within_the_rod_limits(tmp_path, table):
         assert targets.slide.shape == targets.spin.shape == (ROD_COUNT,)
         assert np.all(np.abs(targets.slide) <= table.slide_travel + 1e-12)
         assert set(targets.spin.tolist()) <= set(table.spin_presets.as_array().tolist())
-    assert agent.frames.vector.shape == (2 * FRAME_SIZE,)
+    assert agent.inputs.vector.shape == (2 * FRAME_SIZE,)
     record = run_match(agent, make_agent('sb', table), seed=4, table=table, time_limit=1.0)
     assert record.steps == round(1.0 * table.physics.rate)
 

@@ -35,36 +35,22 @@ import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from foosball_agents.registry import agent_config_path, load_agent_params, make_agent
 from foosball_core.messages import ObservationBuilder, rod_targets_msg
-from foosball_core.shutdown import ShutdownSignals
+from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import ROD_COUNT, Team, load_table
-from foosball_core.throttle import WarningThrottle
+from foosball_core.topics import BALL, GAME_STATE, RODS_STATE, rod_targets_topic
 from foosball_core.types import Observation, RodTargets
 from foosball_interfaces.msg import BallState, GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
-# As sim_node publishes them: ball and rods reliable with a queue for every lockstep state,
-# the game state reliable and latched.
-STATE_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,
-                       reliability=QoSReliabilityPolicy.RELIABLE)
-GAME_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=QoSReliabilityPolicy.RELIABLE,
-                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-TARGETS_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
-                         reliability=QoSReliabilityPolicy.RELIABLE)
-WARN_PERIOD = 2.0  # seconds between repeats of the same warning
 DECISION_BUDGET = 1.0 / 120.0  # one camera frame (design brief)
 
 
-class AgentNode(Node):
+class AgentNode(FoosballNode):
     """Feeds one team's observations to a registered policy and publishes its targets."""
 
     def __init__(self) -> None:
@@ -103,13 +89,15 @@ class AgentNode(Node):
         self._last_answer: RodTargetsMsg | None = None
         self._decisions = 0  # sync_inputs false without /game/state: the step counter
         self._decision_times: list[float] = []
-        self._throttle = WarningThrottle(WARN_PERIOD)
 
-        self.targets_pub = self.create_publisher(
-            RodTargetsMsg, f'/{self.team.label}/rod_targets', TARGETS_QOS)
-        self.create_subscription(BallState, '/ball', self._on_ball, STATE_QOS)
-        self.create_subscription(JointState, '/rods/state', self._on_rods, STATE_QOS)
-        self.create_subscription(GameState, '/game/state', self._on_game, GAME_QOS)
+        targets = rod_targets_topic(self.team)
+        self.targets_pub = self.create_publisher(RodTargetsMsg, targets.name,
+                                                 qos_profile(targets))
+        self.create_subscription(BallState, BALL.name, self._on_ball, qos_profile(BALL))
+        self.create_subscription(JointState, RODS_STATE.name, self._on_rods,
+                                 qos_profile(RODS_STATE))
+        self.create_subscription(GameState, GAME_STATE.name, self._on_game,
+                                 qos_profile(GAME_STATE))
         if stats_period > 0.0:
             self._stats_period = stats_period
             self.create_timer(stats_period, self._log_stats)
@@ -121,15 +109,6 @@ class AgentNode(Node):
             f'agent {self.agent!r} playing {self.team.label}, seed {self.seed}, '
             f'{"lockstep (synchronised inputs)" if self.sync_inputs else "latest inputs"}; '
             f'params {config} from {source}')
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
-
-    def _warn(self, key, text: str) -> None:
-        held_back = self._throttle.admit(key)
-        if held_back is not None:
-            suffix = f' ({held_back} more like it since the last report)' if held_back else ''
-            self.get_logger().warning(text + suffix)
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -180,7 +159,7 @@ class AgentNode(Node):
         observation = None
         try:
             if self.builder.joints is None:
-                self._warn('no rods', 'no /rods/state yet: holding the rods')
+                self._warn('no rods', f'no {RODS_STATE.name} yet: holding the rods')
             else:
                 observation = self.builder.observation(self.targets)
                 step = observation.step
@@ -245,21 +224,7 @@ class AgentNode(Node):
 
 
 def main(args=None) -> None:
-    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AgentNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok() and signals.received is None:
-            raise  # a real error; otherwise a callback raced the shutdown signal
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(AgentNode, args=args)
 
 
 if __name__ == '__main__':

@@ -1,8 +1,9 @@
 """The agent of a trained checkpoint (registry name 'dqn'): four rod networks choose greedily.
 
-It builds the thesis' input (4.1.3, foosball_agents.encoding.ObservationEncoder) from each
-Observation, stacks frames as the training environment did, and turns the four choices into
-rod targets with the checkpoint's action mode. Any checkpoint of networks.save_checkpoint
+It builds the thesis' input (4.1.3) from each Observation with foosball_agents.encoding's
+NetworkInput (frames stacked and restarted as in training, IB's targets appended for
+NetworkConfig.intercepts: `network_input`), and turns the four choices into rod targets with
+the checkpoint's action mode (ActionCodec). Any checkpoint of networks.save_checkpoint
 plays: the thesis DQN (foosball_learning.dqn) and the project's learned agent alike.
 
     agent: dqn
@@ -13,13 +14,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from foosball_agents.encoding import SPIN_SCALE, ActionDecoder, FrameStack, ObservationEncoder
+from foosball_agents.encoding import SPIN_SCALE, ActionCodec, NetworkInput, ObservationEncoder
 from foosball_agents.reference import InterpolatedBlock
 from foosball_core.table import Table, config_dir
 from foosball_core.types import Observation, RodTargets
+
+if TYPE_CHECKING:
+    from foosball_agents.networks import NetworkConfig
 
 DEFAULT_CHECKPOINT = 'models/learned.pt'
 INTERCEPT_BOUND = 1.5  # |intercept input| clip, in travels (IB may ask beyond the travel)
@@ -46,6 +51,13 @@ class InterceptInputs:
         return inputs
 
 
+def network_input(table: Table, config: NetworkConfig) -> NetworkInput:
+    """The input builder of a network config: its frames, and IB's targets with intercepts
+    (the learned agent and DAgger build their states with it)."""
+    extra = InterceptInputs(table) if config.intercepts else None
+    return NetworkInput(ObservationEncoder(table), config.frames, extra)
+
+
 @dataclass(frozen=True)
 class DQNAgentConfig:
     """checkpoint: a networks checkpoint; a relative path is looked up in the working
@@ -69,7 +81,8 @@ def resolve_checkpoint(checkpoint: str | Path) -> Path:
 
 
 class DQNAgent:
-    """Greedy play of trained rod networks (the frame stack restarts after every goal)."""
+    """Greedy play of trained rod networks (the frame stack restarts at a new game and after
+    every goal: encoding's reset rule)."""
 
     def __init__(self, table: Table, config: DQNAgentConfig | None = None,
                  seed: int = 0) -> None:
@@ -81,28 +94,14 @@ class DQNAgent:
         networks, self.metadata = load_checkpoint(self.path)
         self.network_config = networks.config
         self.policy = InferencePolicy(networks)
-        self.encoder = ObservationEncoder(table)
-        self.decoder = ActionDecoder(table, networks.config.action_mode)
-        if tuple(self.decoder.nvec.tolist()) != networks.action_counts:
+        self.codec = ActionCodec(table, networks.config.action_mode)
+        if tuple(self.codec.nvec.tolist()) != networks.action_counts:
             raise ValueError(f'{self.path}: its action counts {list(networks.action_counts)} '
-                             f'do not fit this table ({self.decoder.nvec.tolist()})')
-        self.frames = FrameStack(networks.config.frames)
-        self.intercepts = InterceptInputs(table) if networks.config.intercepts else None
-        self._frame = np.empty(self.encoder.high.shape, dtype=np.float32)
-        self._last: tuple[int, int, int] | None = None  # step, own score, opponent score
+                             f'do not fit this table ({self.codec.nvec.tolist()})')
+        self.inputs = network_input(table, networks.config)
 
     def act(self, observation: Observation) -> RodTargets:
-        frame = self.encoder.from_observation(observation, out=self._frame)
-        moment = (observation.step, observation.own_score, observation.opponent_score)
-        last = self._last
-        if last is None or moment[0] <= last[0] or moment[1:] != last[1:]:
-            state = self.frames.reset(frame)  # a new game or a kickoff after a goal
-        else:
-            state = self.frames.push(frame)
-        self._last = moment
-        if self.intercepts is not None:
-            state = np.concatenate([state, self.intercepts(observation)])
-        choices = self.policy.choose(state)
-        slide, spin = self.decoder.decode(choices, np.asarray(observation.targets.slide,
-                                                              dtype=float))
+        choices = self.policy.choose(self.inputs(observation))
+        slide, spin = self.codec.decode(choices, np.asarray(observation.targets.slide,
+                                                            dtype=float))
         return RodTargets(slide, spin)

@@ -24,7 +24,7 @@ numpy, which is several times faster than torch for one state (the 120 Hz loop's
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +33,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from foosball_agents.encoding import ACTION_MODES, FRAME_SIZE, ActionDecoder
+from foosball_agents.encoding import ACTION_MODES, FRAME_SIZE, OWN_TARGET_INPUTS, ActionCodec
+from foosball_core.config import ConfigError, config_from_mapping
 from foosball_core.table import ROD_COUNT, Table
 
 __all__ = [
@@ -52,8 +53,6 @@ CHECKPOINT_FORMAT = 'foosball-qnetworks/1'
 OUTPUTS = ('q', 'regression')
 SPIN_COUNT = 3  # AVOID, BLOCK, SHOOT: absolute choice = SPIN_COUNT * position + spin
 INTERCEPT_INPUTS = 2 * ROD_COUNT  # NetworkConfig.intercepts: IB's slide and spin per rod
-# The own rods' translation and rotation targets in a frame (envs module docstring).
-OWN_TARGET_INPUTS = [4 + 5 * rod + part for rod in range(ROD_COUNT) for part in (0, 1)]
 
 # Thesis Table 4.3: the fully connected layouts of the neuron layer experiments, by index.
 LAYOUTS: dict[int, tuple[int, ...]] = {
@@ -124,19 +123,19 @@ class NetworkConfig:
             raise ValueError('intercepts are not supported with convolution')
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> NetworkConfig:
-        """From a YAML/checkpoint mapping; `layout: N` picks Table 4.3's layout N."""
+    def from_dict(cls, values: Mapping[str, Any], where: str = 'network') -> NetworkConfig:
+        """From a YAML/checkpoint mapping; `layout: N` picks Table 4.3's layout N. Bad
+        options: ConfigError (a ValueError) naming `where` and the option."""
+        if not isinstance(values, Mapping):
+            raise ConfigError(f'{where}: expected a mapping, not {values!r}')
         values = dict(values)
         if 'layout' in values:
             layout = values.pop('layout')
-            if layout not in LAYOUTS:
-                raise ValueError(f'layout must be one of {sorted(LAYOUTS)}, not {layout!r}')
+            if not isinstance(layout, int) or layout not in LAYOUTS:
+                raise ConfigError(f'{where}: layout must be one of {sorted(LAYOUTS)}, not '
+                                  f'{layout!r}')
             values.setdefault('layers', LAYOUTS[layout])
-        known = {field.name for field in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f'unknown network options {unknown}; valid: {", ".join(known)}')
-        return cls(**values)
+        return config_from_mapping(cls, values, where)
 
     def to_dict(self) -> dict[str, Any]:
         return {key: list(value) if isinstance(value, tuple) else value
@@ -252,11 +251,11 @@ class QNetworks(nn.Module):
 
     @classmethod
     def for_table(cls, config: NetworkConfig, table: Table) -> QNetworks:
-        decoder = ActionDecoder(table, config.action_mode)
-        networks = cls(config, decoder.nvec.tolist())
+        codec = ActionCodec(table, config.action_mode)
+        networks = cls(config, codec.nvec.tolist())
         if config.output == 'regression':
             for rod, network in enumerate(networks.rods):
-                positions = decoder.slide_values(rod)[::SPIN_COUNT] / decoder.travel[rod]
+                positions = codec.slide_values(rod)[::SPIN_COUNT] / codec.travel[rod]
                 network.positions.copy_(torch.as_tensor(positions))
         return networks
 

@@ -12,11 +12,8 @@ are the thesis' final values, so a parameter left out of the YAML takes its defa
 
 from __future__ import annotations
 
-import dataclasses
-import typing
+from dataclasses import dataclass
 from pathlib import Path
-
-import yaml
 
 from foosball_agents.learned import DQNAgent, DQNAgentConfig
 from foosball_agents.planners import (
@@ -34,6 +31,7 @@ from foosball_agents.reference import (
     SimpleBlock,
     SimpleBlockConfig,
 )
+from foosball_core.config import ConfigError, config_from_file, config_from_mapping
 from foosball_core.table import Table, config_dir
 from foosball_core.types import Policy
 
@@ -65,32 +63,23 @@ def agent_config_path(name: str) -> Path:
     return config_dir() / 'agents' / f'{name}.yaml'
 
 
-def _checked_params(name: str, params: dict | None, source: str = '') -> dict:
-    """The params with unknown keys and ill-typed values rejected (ValueError) and ints
-    accepted for float fields."""
+@dataclass(frozen=True)
+class AgentFile:
+    """config/agents/<name>.yaml: the agent it configures and its parameters."""
+
+    agent: str | None = None
+    params: dict | None = None  # checked against the agent's config by _checked_params
+
+
+def _checked_params(name: str, params: dict | None, where: str = '') -> dict:
+    """The params, checked by the config loader against the agent's config dataclass
+    (ConfigError, a ValueError, naming `where` and the unknown or ill-typed field; ints
+    are accepted for float fields)."""
     _, config_class = _entry(name)
-    where = f' in {source}' if source else ''
     if params is None:
         return {}
-    if not isinstance(params, dict):
-        raise ValueError(f'agent {name!r}: params{where} must be a mapping, not {params!r}')
-    fields = {field.name: field for field in dataclasses.fields(config_class)}
-    unknown = sorted(set(params) - set(fields))
-    if unknown:
-        raise ValueError(f'agent {name!r}: unknown parameters {unknown}{where}; valid '
-                         f'parameters: {", ".join(fields)}')
-    hints = typing.get_type_hints(config_class)
-    checked = {}
-    for key, value in params.items():
-        hint = hints.get(key)
-        if hint is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if hint in (float, int, bool, str) and not (
-                isinstance(value, hint) and not (hint is int and isinstance(value, bool))):
-            raise ValueError(f'agent {name!r}: parameter {key!r}{where} must be '
-                             f'{hint.__name__}, not {value!r}')
-        checked[key] = value
-    return checked
+    config = config_from_mapping(config_class, params, where or f'agent {name!r}')
+    return {key: getattr(config, key) for key in params}
 
 
 def check_agent_params(name: str, params: dict | None) -> dict:
@@ -104,27 +93,20 @@ def load_agent_params(name: str, path: str | Path | None = None) -> dict:
 
     The file holds `agent: <name>` and `params: {...}`. A missing default file gives {} (all
     defaults); a missing explicit path raises FileNotFoundError. A file naming another agent,
-    unknown keys or ill-typed values raise ValueError.
+    unknown keys or ill-typed values raise ConfigError (a ValueError) naming the file.
     """
     _entry(name)
     explicit = path is not None
     path = Path(path) if explicit else agent_config_path(name)
-    if not explicit and not path.is_file():
-        return {}
-    with open(path) as stream:
-        raw = yaml.safe_load(stream) or {}
-    if not isinstance(raw, dict):
-        raise ValueError(f'{path}: expected a mapping with keys agent and params')
-    extra = sorted(set(raw) - {'agent', 'params'})
-    if extra:
-        raise ValueError(f'{path}: unknown keys {extra}; expected agent and params')
-    if raw.get('agent', name) != name:
-        raise ValueError(f'{path} configures agent {raw.get("agent")!r}, not {name!r}')
-    return _checked_params(name, raw.get('params'), str(path))
+    file = config_from_file(AgentFile, path, missing_ok=not explicit)
+    if file.agent not in (None, name):
+        raise ConfigError(f'{path} configures agent {file.agent!r}, not {name!r}')
+    return _checked_params(name, file.params, f'{path}: params')
 
 
 def make_agent(name: str, table: Table, params: dict | None = None, seed: int = 0) -> Policy:
     """A new policy of the named agent; parameters not given take the config defaults."""
     policy_class, config_class = _entry(name)
-    config = config_class(**_checked_params(name, params))
+    config = config_from_mapping(config_class, {} if params is None else params,
+                                 f'agent {name!r}')
     return policy_class(table, config, seed=seed)

@@ -28,12 +28,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -64,9 +60,9 @@ from foosball_core.messages import (
     out_of_range,
     rod_targets_from_msg,
 )
-from foosball_core.shutdown import ShutdownSignals
+from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import ROD_COUNT, Team, load_table
-from foosball_core.throttle import WarningThrottle
+from foosball_core.topics import DIAGNOSTICS, RODS_STATE, rod_targets_topic
 from foosball_core.types import RodTargets
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
@@ -508,11 +504,6 @@ class BridgeController:
 
 # --- the ROS node -------------------------------------------------------------------------
 
-STATE_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,
-                       reliability=QoSReliabilityPolicy.RELIABLE)
-TARGETS_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=5,
-                         reliability=QoSReliabilityPolicy.RELIABLE)
-WARN_PERIOD = 2.0  # seconds between repeats of the same warning
 LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 
 
@@ -533,7 +524,7 @@ def _guarded(method):
     return wrapper
 
 
-class BridgeNode(Node):
+class BridgeNode(FoosballNode):
     def __init__(self) -> None:
         super().__init__('bridge_node')
         self.declare_parameter('hardware_config', '')
@@ -561,7 +552,6 @@ class BridgeNode(Node):
             if not self._param(name) > 0:
                 raise ValueError(f'parameter {name} must be positive, not {self._param(name)}')
         self.internal_errors = 0
-        self._throttle = WarningThrottle(WARN_PERIOD)
         self.table = load_table(self._param('table_config') or None)
         hardware = load_hardware(self._param('hardware_config') or None, self.table)
         driven = self.get_parameter_or('driven', None)
@@ -586,12 +576,14 @@ class BridgeNode(Node):
         self.controller = BridgeController(hardware, self.link, settings, self._report)
         self._names = joint_names(self.table)
 
-        self.rods_pub = self.create_publisher(JointState, '/rods/state', STATE_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.rods_pub = self.create_publisher(JointState, RODS_STATE.name, qos_profile(RODS_STATE))
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
+                                                     qos_profile(DIAGNOSTICS))
         for team in Team:
+            targets = rod_targets_topic(team)
             self.create_subscription(
-                RodTargetsMsg, f'/{team.label}/rod_targets',
-                lambda msg, team=team: self._on_targets(team, msg), TARGETS_QOS)
+                RodTargetsMsg, targets.name,
+                lambda msg, team=team: self._on_targets(team, msg), qos_profile(targets))
         self.create_service(Trigger, '~/home', self._on_home)
         # At equal rates one timer does both (each rclpy callback costs more than the work).
         publish_rate = self._param('publish_rate')
@@ -605,21 +597,8 @@ class BridgeNode(Node):
             f'bridge to {self.link.port} at {self.link.baud} baud, driving '
             f'{[r.name for r in hardware.driven_rods]}, {settings.send_rate:g} Hz')
 
-    def _param(self, name: str):
-        return self.get_parameter(name).value
-
     def _now(self) -> float:
         return time.monotonic()
-
-    def _warn(self, key, text: str, error: bool = False) -> None:
-        held_back = self._throttle.admit(key)
-        if held_back is not None:
-            text += f' ({held_back} more like it since the last report)' if held_back else ''
-            # rclpy wants one severity per call site.
-            if error:
-                self.get_logger().error(text)
-            else:
-                self.get_logger().warning(text)
 
     def _report(self, level: int, key, text: str) -> None:
         if level == OK:
@@ -703,22 +682,8 @@ class BridgeNode(Node):
 
 
 def main(args=None) -> None:
-    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BridgeNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok() and signals.received is None:
-            raise  # a real error; otherwise a callback raced the shutdown signal
-    finally:
-        if node is not None:
-            node.stop_motors()  # before anything else goes away
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # The motors get their emergency stop before anything else goes away.
+    run_node(BridgeNode, args=args, before_destroy=BridgeNode.stop_motors)
 
 
 if __name__ == '__main__':

@@ -20,31 +20,15 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from foosball_core import topics
+
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 BAG_VERSION = 9  # rosbag2 metadata version of ROS 2 Jazzy
 
-# The topics of the design brief: type and the QoS their publishers offer (docs/nodes.md).
-# The recorder subscribes to these at once, before any publisher is discovered, so that a
-# lockstep game is recorded from its first step.
-BRIEF_TOPICS: dict[str, tuple[str, str]] = {
-    '/ball': ('foosball_interfaces/msg/BallState', 'state'),
-    '/ball/truth': ('foosball_interfaces/msg/BallState', 'state'),
-    '/rods/state': ('sensor_msgs/msg/JointState', 'state'),
-    '/home/rod_targets': ('foosball_interfaces/msg/RodTargets', 'targets'),
-    '/away/rod_targets': ('foosball_interfaces/msg/RodTargets', 'targets'),
-    '/game/state': ('foosball_interfaces/msg/GameState', 'latched'),
-    '/camera/image_raw': ('sensor_msgs/msg/Image', 'sensor'),
-    '/camera/camera_info': ('sensor_msgs/msg/CameraInfo', 'sensor'),
-    '/clock': ('rosgraph_msgs/msg/Clock', 'clock'),
-}
-# QoS of each kind: (reliable, transient_local, depth).
-QOS_KINDS: dict[str, tuple[bool, bool, int]] = {
-    'state': (True, False, 100),
-    'targets': (True, False, 5),
-    'latched': (True, True, 10),
-    'clock': (True, False, 1),
-    'sensor': (False, False, 5),
-}
+# The topics of the design brief by name, with type and the QoS their publishers offer
+# (foosball_core.topics, docs/nodes.md). The recorder subscribes to these at once, before any
+# publisher is discovered, so that a lockstep game is recorded from its first step.
+BRIEF_TOPICS = topics.BRIEF_TOPICS
 # Never recorded unless asked for by name.
 HIDDEN_TOPICS = ('/rosout', '/parameter_events')
 

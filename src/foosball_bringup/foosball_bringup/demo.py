@@ -56,8 +56,9 @@ def run(args: argparse.Namespace) -> int:
 def _show_score_until_exit(launch: subprocess.Popen, home: str, away: str) -> int:
     """Spin a /game/state subscriber and redraw one status line until the launch exits."""
     import rclpy
-    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
+    from foosball_core.node_runner import qos_profile
+    from foosball_core.topics import GAME_STATE
     from foosball_interfaces.msg import GameState
 
     phases = {GameState.PHASE_KICKOFF: 'kickoff', GameState.PHASE_PLAYING: 'playing',
@@ -67,10 +68,8 @@ def _show_score_until_exit(launch: subprocess.Popen, home: str, away: str) -> in
     rclpy.init()
     node = rclpy.create_node('demo_scoreboard')
     node.create_subscription(
-        GameState, '/game/state', lambda msg: latest.append(msg) if not latest else
-        latest.__setitem__(0, msg),
-        QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
-                   durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
+        GameState, GAME_STATE.name, lambda msg: latest.append(msg) if not latest else
+        latest.__setitem__(0, msg), qos_profile(GAME_STATE))
     shown = 0.0
     try:
         while launch.poll() is None:
@@ -94,8 +93,8 @@ def _report(bag: Path, output: Path, args: argparse.Namespace) -> int:
     from foosball_bringup.bag_metrics import format_game, game_metrics, recorded_games
     from foosball_bringup.video import render_bag_video
     from foosball_core.table import load_table
+    from foosball_evaluation.game import HEATMAP_BINS
     from foosball_evaluation.plots import plot_ball_heatmap
-    from foosball_evaluation.tournament import HEATMAP_BINS
 
     table = load_table()
     games = recorded_games(bag)

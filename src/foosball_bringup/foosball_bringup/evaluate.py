@@ -154,7 +154,8 @@ def run(args: argparse.Namespace) -> int:
     """`foosball tournament`."""
     from foosball_evaluation.analysis import tournament_matrices
     from foosball_evaluation.execution import ResultStore, run_games
-    from foosball_evaluation.tournament import Entrant, round_robin
+    from foosball_evaluation.game import Entrant
+    from foosball_evaluation.tournament import round_robin
 
     config = load_run_config(args, 'tournament')
     entrants = [Entrant.from_dict(raw) for raw in config['entrants']]
@@ -175,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
 def run_experiment(args: argparse.Namespace) -> int:
     """`foosball experiment`."""
     from foosball_evaluation.execution import ResultStore, run_games
-    from foosball_evaluation.tournament import Entrant, parameter_sweep
+    from foosball_evaluation.game import Entrant
+    from foosball_evaluation.tournament import parameter_sweep
 
     config = load_run_config(args, 'experiment')
     opponent = Entrant.from_dict(config['opponent'])

@@ -4,11 +4,18 @@ examples:
   foosball match ea ib                      one 120 s game, EA (home) vs IB (away)
   foosball match ib sb --games 20 --swap    20 games, sides swapped every other game
   foosball match 'ea:look_ahead=0.25' ib --time-limit 30 --seed 7
+
+Game k (from 0) has seed SEED + k; each agent's seed derives from the game's seed and its
+side (foosball_evaluation.game), so a tournament game of the same seed plays the same.
 """
 
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from foosball_evaluation.game import GameSpec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,31 +30,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
 
 
+def game_specs(args: argparse.Namespace) -> list[GameSpec]:
+    """The games the arguments ask for (limits not given: the table's rules)."""
+    from foosball_core.table import load_table
+    from foosball_evaluation.game import Entrant, series
+
+    rules = load_table(args.table).rules
+    time_limit = rules.time_limit if args.time_limit is None else args.time_limit
+    goal_limit = rules.goal_limit if args.goal_limit is None else args.goal_limit
+    return series(Entrant.parse(args.home), Entrant.parse(args.away), args.games, args.seed,
+                  args.swap, time_limit, goal_limit)
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from foosball_agents.registry import make_agent
-    from foosball_core.table import Team, load_table
-    from foosball_evaluation.metrics import team_metrics
-    from foosball_evaluation.tournament import Entrant
-    from foosball_sim.match import run_match
+    from foosball_core.table import Team
+    from foosball_evaluation.game import Entrant, play_game, row_metrics
 
-    table = load_table(args.table)
+    specs = game_specs(args)
     first, second = Entrant.parse(args.home), Entrant.parse(args.away)
     totals = {first.label: [], second.label: []}
-    for game in range(args.games):
-        seed = args.seed + game
-        home, away = (second, first) if args.swap and game % 2 else (first, second)
-        record = run_match(make_agent(home.agent, table, home.params, seed),
-                           make_agent(away.agent, table, away.params, seed + 1), seed, table,
-                           args.time_limit, args.goal_limit, (home.label, away.label))
-        views = {home.label: team_metrics(record, Team.HOME),
-                 away.label: team_metrics(record, Team.AWAY)}
+    for spec in specs:
+        row = play_game(spec, args.table)
+        home, away = spec.home, spec.away
+        views = {home.label: row_metrics(row, Team.HOME), away.label: row_metrics(row, Team.AWAY)}
         for label, metrics in views.items():
             totals[label].append(metrics)
         mine = views[first.label]
-        print(f'game {game + 1:>3} seed {seed:>4}: {home.label} {record.score[0]}:'
-              f'{record.score[1]} {away.label}  ({first.label}: {mine.result}, dominance '
+        print(f'game {spec.index + 1:>3} seed {spec.seed:>4}: {home.label} {row["score"][0]}:'
+              f'{row["score"][1]} {away.label}  ({first.label}: {mine.result}, dominance '
               f'{mine.dominance:.2f}, AGS {mine.average_goal_speed:.0f}, decision p99 '
               f'{mine.decision_p99_ms:.2f} ms)')
     print(f'\n{"entrant":<24}{"W-D-L":>10}{"goals":>8}{"against":>9}{"dominance":>11}'

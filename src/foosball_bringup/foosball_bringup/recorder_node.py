@@ -34,11 +34,12 @@ from foosball_bringup.bag import (
     BAG_VERSION,
     BRIEF_TOPICS,
     HIDDEN_TOPICS,
-    QOS_KINDS,
     BagError,
     local_typestore,
     message_definition,
 )
+from foosball_core.node_runner import MessageTypeError, message_class, qos_profile
+from foosball_core.topics import Topic
 
 DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
 DRAIN_LIMIT = 1.0  # seconds at most to write what is queued once asked to stop
@@ -57,26 +58,9 @@ def topic_list(value) -> list[str]:
     return [str(v).strip() for v in value if str(v).strip()]
 
 
-def message_class(msgtype: str):
-    """The Python class of 'pkg/msg/Name' (importlib: no rosidl_runtime_py needed)."""
-    import importlib
-
-    package, kind, name = msgtype.split('/')
-    try:
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
-    except (ImportError, AttributeError):
-        raise BagError(f'message type {msgtype} is not installed (no Python module '
-                       f'{package}.{kind} with {name})') from None
-
-
-def subscription_qos(kind: str) -> QoSProfile:
-    """QoS compatible with the brief's publishers of that kind; reliable ones keep all."""
-    reliable, latched, depth = QOS_KINDS[kind]
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+def subscription_qos(topic: Topic) -> QoSProfile:
+    """QoS compatible with the publishers of a brief topic; of a reliable one, keep all."""
+    return qos_profile(topic, keep_all=topic.qos.reliable)
 
 
 def adapted_qos(profiles: list[QoSProfile]) -> QoSProfile:
@@ -150,8 +134,8 @@ class RecorderNode(Node):
         # message of the reliable topics for us until we spin.
         for topic in self.wanted:
             if topic in BRIEF_TOPICS:
-                msgtype, kind = BRIEF_TOPICS[topic]
-                self._subscribe(topic, msgtype, subscription_qos(kind))
+                brief = BRIEF_TOPICS[topic]
+                self._subscribe(topic, brief.type, subscription_qos(brief))
         self.create_timer(DISCOVERY_PERIOD, self._discover)
 
         from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
@@ -192,7 +176,7 @@ class RecorderNode(Node):
             try:
                 self._subscribe(topic, msgtype, adapted_qos(
                     [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]))
-            except BagError as error:
+            except (BagError, MessageTypeError) as error:
                 self._types[topic] = msgtype  # do not try again
                 self.get_logger().error(f'not recording {topic}: {error}')
                 continue

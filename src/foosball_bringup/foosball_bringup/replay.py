@@ -20,6 +20,8 @@ import argparse
 import sys
 import time
 
+from foosball_core.topics import CLOCK
+
 DEFAULT_CLOCK_HZ = 40.0
 WAIT_FOR_SUBSCRIBERS_S = 30.0
 
@@ -32,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--topics', nargs='+', metavar='TOPIC',
                         help='replay only these topics (default: all)')
     parser.add_argument('--clock', type=float, nargs='?', const=DEFAULT_CLOCK_HZ, default=None,
-                        metavar='HZ', help='publish /clock with the bag time at HZ '
+                        metavar='HZ', help=f'publish {CLOCK.name} with the bag time at HZ '
                                            f'(default: {DEFAULT_CLOCK_HZ:g} Hz)')
     parser.add_argument('-d', '--delay', type=float, default=0.0, metavar='SECONDS',
                         help='wait this long before the first message (default: 0)')
@@ -74,9 +76,9 @@ def _select_connections(bag, args: argparse.Namespace) -> list:
             raise BagError(f'{bag.path}: no topic {", ".join(missing)} in the bag (it has: '
                            f'{", ".join(sorted(topics))})')
         connections = [c for c in connections if c.topic in args.topics]
-    if args.clock is not None and '/clock' in {c.topic for c in connections}:
-        print('foosball replay: --clock: the recorded /clock is not replayed', flush=True)
-        connections = [c for c in connections if c.topic != '/clock']
+    if args.clock is not None and CLOCK.name in {c.topic for c in connections}:
+        print(f'foosball replay: --clock: the recorded {CLOCK.name} is not replayed', flush=True)
+        connections = [c for c in connections if c.topic != CLOCK.name]
     return connections
 
 
@@ -85,7 +87,7 @@ def publisher_qos(connection):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.interfaces import QosDurability, QosReliability
 
-    from foosball_bringup.bag import BRIEF_TOPICS, QOS_KINDS
+    from foosball_bringup.bag import BRIEF_TOPICS
 
     offered = list(getattr(connection.ext, 'offered_qos_profiles', []) or [])
     reliable = not offered or all(q.reliability != QosReliability.BEST_EFFORT
@@ -94,7 +96,7 @@ def publisher_qos(connection):
                                     for q in offered)
     depth = max([q.depth for q in offered] + [10])
     if connection.topic in BRIEF_TOPICS:
-        depth = max(depth, QOS_KINDS[BRIEF_TOPICS[connection.topic][1]][2])
+        depth = max(depth, BRIEF_TOPICS[connection.topic].qos.depth)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -107,10 +109,14 @@ def _replay(bag, args: argparse.Namespace) -> int:
     from rclpy.executors import ExternalShutdownException
     from rosgraph_msgs.msg import Clock
 
-    from foosball_bringup.recorder_node import message_class
+    from foosball_bringup.bag import BagError
+    from foosball_core.node_runner import MessageTypeError, message_class, qos_profile
 
     connections = _select_connections(bag, args)
-    classes = {c.topic: message_class(c.msgtype) for c in connections}
+    try:
+        classes = {c.topic: message_class(c.msgtype) for c in connections}
+    except MessageTypeError as error:
+        raise BagError(str(error)) from None
     count = sum(c.msgcount for c in connections)
     if count == 0:
         print(f'replaying {bag.path}: no messages to replay', flush=True)
@@ -125,10 +131,12 @@ def _replay(bag, args: argparse.Namespace) -> int:
             if connection.topic not in publishers:
                 publishers[connection.topic] = node.create_publisher(
                     classes[connection.topic], connection.topic, publisher_qos(connection))
-        clock = node.create_publisher(Clock, '/clock', 10) if args.clock else None
+        clock = None
+        if args.clock:
+            clock = node.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK))
+        clock_note = f', {CLOCK.name} at {args.clock:g} Hz' if clock else ''
         print(f'replaying {bag.path}: {count} messages on {", ".join(sorted(publishers))} '
-              f'at rate {args.rate:g}' + (f', /clock at {args.clock:g} Hz' if clock else ''),
-              flush=True)
+              f'at rate {args.rate:g}{clock_note}', flush=True)
         if args.wait_for_subscribers:
             _wait_for_subscribers(node, publishers)
         if args.delay > 0:

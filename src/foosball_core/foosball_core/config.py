@@ -19,10 +19,12 @@ import yaml
 __all__ = [
     'ConfigError',
     'apply_overrides',
+    'config_from_file',
     'config_from_mapping',
     'config_to_mapping',
     'deep_copy',
     'load_config',
+    'load_yaml_mapping',
 ]
 
 
@@ -38,6 +40,35 @@ def load_config(path: str | Path, overrides: Sequence[str] = ()) -> dict[str, An
     if not isinstance(raw, dict):
         raise ConfigError(f'{path}: expected a mapping of options, not {type(raw).__name__}')
     return apply_overrides(raw, overrides)
+
+
+def load_yaml_mapping(path: str | Path, missing_ok: bool = False) -> dict[str, Any]:
+    """The YAML mapping in the file at `path`: an empty file gives {}, so does a missing one
+    when `missing_ok` (else FileNotFoundError); invalid YAML or a document that is not a
+    mapping is a ConfigError naming the file."""
+    path = Path(path)
+    if missing_ok and not path.is_file():
+        return {}
+    with open(path) as stream:
+        try:
+            raw = yaml.safe_load(stream)
+        except yaml.YAMLError as error:
+            raise ConfigError(f'{path}: not valid YAML: {error}') from error
+    if raw is None:
+        return {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f'{path}: expected a mapping of options, not {type(raw).__name__}')
+    return dict(raw)
+
+
+def config_from_file(cls: type, path: str | Path, missing_ok: bool = False,
+                     nested: Mapping[str, Callable[[Any], Any]] | None = None,
+                     ignore: Iterable[str] = ()):
+    """A config dataclass from the YAML file at `path` (load_yaml_mapping, then
+    config_from_mapping): options left out, or an empty file, keep the defaults; errors
+    name the file and the field."""
+    return config_from_mapping(cls, load_yaml_mapping(path, missing_ok), str(path),
+                               nested=nested, ignore=ignore)
 
 
 def apply_overrides(mapping: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
@@ -71,7 +102,9 @@ def config_from_mapping(cls: type, mapping: Mapping[str, Any], where: str = 'con
     """A frozen config dataclass from a YAML mapping, strictly: unknown keys are rejected
     with the valid ones named, values must fit the field types (an int is accepted for a
     float, a list for a tuple), and `nested` fields are built by their own function from
-    their sub-mapping. Keys in `ignore` are skipped (e.g. `algorithm`)."""
+    their sub-mapping; a field typed as a dataclass is built from its sub-mapping by this
+    loader (null or {} gives its defaults). Keys in `ignore` are skipped (e.g. `algorithm`).
+    Errors are ConfigError (a ValueError) and read `<where>: <field>: ...`."""
     if not isinstance(mapping, Mapping):
         raise ConfigError(f'{where}: expected a mapping, not {mapping!r}')
     nested = dict(nested or {})
@@ -90,7 +123,9 @@ def config_from_mapping(cls: type, mapping: Mapping[str, Any], where: str = 'con
             try:
                 values[key] = nested[key](value if value is not None else {})
             except (TypeError, ValueError) as error:
-                raise ConfigError(f'{where}: {key}: {error}') from error
+                # A nested loader's message may name the field already (`network: ...`).
+                inner = str(error).removeprefix(f'{key}: ')
+                raise ConfigError(f'{where}: {key}: {inner}') from error
         else:
             values[key] = _coerce(value, hints[key], f'{where}: {key}')
     try:
@@ -134,6 +169,10 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         if isinstance(value, hint):
             return value
         raise ConfigError(f'{where} must be {hint.__name__}, not {value!r}')
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):  # a nested section
+        if isinstance(value, hint):
+            return value
+        return config_from_mapping(hint, {} if value is None else value, where)
     return value
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from foosball_evaluation.tournament import GameSpec, play_game
+from foosball_evaluation.game import GameSpec, play_game
 
 BACKENDS = ('serial', 'process', 'ray')
 

@@ -43,11 +43,11 @@ import numpy as np
 import torch
 from torch.nn import functional
 
-from foosball_agents.encoding import FRAME_SIZE, SPIN_CHOICES, ActionDecoder
+from foosball_agents.encoding import FRAME_SIZE, ActionCodec
 from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
 from foosball_agents.registry import AGENT_NAMES, make_agent
 from foosball_core.config import ConfigError, config_from_mapping, config_to_mapping
-from foosball_core.table import ROD_COUNT, Table, Team, load_table
+from foosball_core.table import ROD_COUNT, Table, load_table
 from foosball_learning.batched_inference import BatchedInference
 from foosball_learning.envs import REWARDS, EnvConfig, VectorFoosballEnv, VectorSelfPlayEnv
 from foosball_learning.replay import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer
@@ -72,7 +72,6 @@ __all__ = [
     'Learner',
     'Schedule',
     'Tables',
-    'TargetEncoder',
     'double_q_targets',
     'q_targets',
     'schedule',
@@ -256,36 +255,6 @@ def schedule(config: DQNConfig, step: int) -> Schedule:
         learning_rod=(step // config.solo_switch_steps) % ROD_COUNT if config.solo else None)
 
 
-# --- SB's decisions as choices --------------------------------------------------------------
-
-
-class TargetEncoder:
-    """The discrete choice per rod nearest to given rod targets: how SB's decisions enter the
-    learner's action space (bootstrapping, solo). Relative mode: the slide step nearest to
-    (target clamped to the travel) - current target; absolute: the nearest 1 cm position;
-    the spin: the nearest preset (SB only commands presets)."""
-
-    def __init__(self, decoder: ActionDecoder) -> None:
-        self.decoder = decoder
-        self.relative = decoder.mode == 'relative'
-        spins = len(SPIN_CHOICES)
-        self._slides = [decoder.slide_values(rod)[::spins] for rod in range(ROD_COUNT)]
-        self._spins = decoder.table.spin_presets.as_array()
-
-    def encode(self, slide: np.ndarray, spin: np.ndarray, current_slide: np.ndarray
-               ) -> np.ndarray:
-        """(B, 4) int64 choices for (B, 4) slide and spin targets, given the current slide
-        targets (B, 4)."""
-        slide = np.clip(slide, -self.decoder.travel, self.decoder.travel)
-        wanted = slide - current_slide if self.relative else slide
-        spin_choice = np.abs(spin[..., None] - self._spins).argmin(axis=-1)
-        choices = np.empty(slide.shape, dtype=np.int64)
-        for rod, values in enumerate(self._slides):
-            move = np.abs(wanted[:, rod, None] - values).argmin(axis=-1)
-            choices[:, rod] = len(SPIN_CHOICES) * move + spin_choice[:, rod]
-        return choices
-
-
 # --- the tables the learner plays ------------------------------------------------------------
 
 
@@ -318,15 +287,14 @@ class Tables:
         self.self_play = (VectorSelfPlayEnv(self_tables, env_config, table) if self_tables
                           else None)
         self.table, self.config = table, env_config
-        self.decoder = ActionDecoder(table, network.action_mode)
-        self.nvec = self.decoder.nvec
-        # Per stream: (match, team), to ask SB for its decision (bootstrapping, solo).
-        self.sides = ([(match, Team.HOME) for match in self.sb.matches] if self.sb else [])
-        if self.self_play:
-            self.sides += [(match, team) for match in self.self_play.matches for team in Team]
+        # SB's decisions enter the learner's action space as the nearest choices.
+        self.codec = ActionCodec(table, network.action_mode)
+        self.nvec = self.codec.nvec
+        # Per stream: (env, its stream), to ask SB for its decision (bootstrapping, solo).
+        self.sides = [(env, stream) for env in (self.sb, self.self_play) if env is not None
+                      for stream in range(env.num_streams)]
         self.streams = len(self.sides)
         self.tables = count
-        self.encoder = TargetEncoder(self.decoder)
         self.expert = make_agent(EXPERT, table)  # SB is stateless: one serves every stream
 
     def set_handicap(self, frames: int) -> None:
@@ -347,18 +315,19 @@ class Tables:
         """(len(streams), 4) SB's decisions for the given streams, as choices."""
         slides, spins, current = [], [], []
         for stream in streams:
-            match, team = self.sides[stream]
-            targets = self.expert.act(match.game.observe(team))
+            env, env_stream = self.sides[stream]
+            observation = env.observe(env_stream)
+            targets = self.expert.act(observation)
             slides.append(targets.slide)
             spins.append(targets.spin)
-            current.append(match.game.targets[team].slide)
-        return self.encoder.encode(np.array(slides), np.array(spins), np.array(current))
+            current.append(observation.targets.slide)
+        return self.codec.encode(np.array(slides), np.array(spins), np.array(current))
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Step every table with (S, 4) choices; ended games restart at once (same-step
         autoreset), their final observations giving the transitions' next frames."""
         parts, games_ended = [], 0
-        split = len(self.sb.matches) if self.sb is not None else 0
+        split = self.sb.num_streams if self.sb is not None else 0
         for env, part in ((self.sb, actions[:split]), (self.self_play, actions[split:])):
             if env is None:
                 continue

@@ -13,7 +13,7 @@ per-rod DQNs of the thesis (Figure 4.1) each own one entry:
 - 'relative' actions (thesis 4.1.2, Figure 4.2): 15 per rod, `3 * move + spin`, move in
   (fast up, slow up, stay, slow down, fast down), spin in (AVOID, BLOCK, SHOOT). "Up" is a
   positive slide (the team's left). The slide target moves from the current target by
-  ActionDecoder.fast_step = slide speed / rate (16.7 mm: what the rod travels in one step
+  ActionCodec.fast_step = slide speed / rate (16.7 mm: what the rod travels in one step
   at full speed) or slow_step = a fifth of that (3.3 mm), clamped to the rod's travel.
 - 'absolute' actions: `3 * position + spin`, the slide target k * 1 cm for k = -K ... K
   (K = ceil(travel / 1 cm), the outermost clamped to the travel), so the count differs by
@@ -67,15 +67,15 @@ from pettingzoo import ParallelEnv
 from foosball_agents.encoding import (
     ACTION_MODES,
     FRAME_SIZE,
-    ActionDecoder,
-    FrameStack,
+    ActionCodec,
+    NetworkInput,
     ObservationEncoder,
     default_table,
 )
 from foosball_agents.handicap import Handicap
 from foosball_agents.registry import AGENT_NAMES, make_agent
 from foosball_core.table import ROD_COUNT, Table, Team, ball_to_team_frame
-from foosball_core.types import Policy, RodTargets
+from foosball_core.types import Observation, Policy, RodTargets
 from foosball_sim.game import Game
 from foosball_sim.physics import TablePhysics
 
@@ -167,17 +167,20 @@ class _BallRecorder:
 
 
 class _Match:
-    """One table: a fresh Game per episode, its learners' frame stacks and targets, and the
-    opponent policy (when one team is not learning). Shared by all three environments."""
+    """One table: a fresh Game per episode, its learners' network inputs and targets, and the
+    opponent policy (when one team is not learning). Shared by all the environments.
+
+    Each episode is one Game, from reset to a goal or the time limit, so every learner's
+    input is started at reset and pushed after every step (encoding's reset rule)."""
 
     def __init__(self, table: Table, config: EnvConfig, learners: tuple[Team, ...],
-                 encoder: ObservationEncoder, decoder: ActionDecoder) -> None:
+                 encoder: ObservationEncoder, codec: ActionCodec) -> None:
         self.table, self.config, self.learners = table, config, learners
-        self.encoder, self.decoder = encoder, decoder
+        self.encoder, self.codec = encoder, codec
         self.opponent_team = learners[0].opponent if len(learners) == 1 else None
         self.handicap_frames = config.handicap_frames
         self.max_steps = max(1, round(config.episode_seconds * table.physics.rate))
-        self.stacks = {team: FrameStack(config.frames) for team in Team}
+        self.inputs = {team: NetworkInput(encoder, config.frames) for team in Team}
         self._frame = np.zeros(FRAME_SIZE, dtype=np.float32)
         self._source = encoder.source()
         self._goal = (table.field.length, table.field.width / 2)
@@ -198,7 +201,7 @@ class _Match:
             self.opponent = (Handicap(policy, self.handicap_frames)
                              if self.handicap_frames else policy)
         for team in self.learners:
-            self.stacks[team].reset(self._encode(team))
+            self.inputs[team].start(self._encode(team))
 
     def fill_source(self, team: Team, source: np.ndarray) -> None:
         """Write a team's frame inputs into an ObservationEncoder source row."""
@@ -217,12 +220,12 @@ class _Match:
         if action is None:
             return
         current = self.game.targets[team]
-        slide, spin = self.decoder.decode(action, current.slide)
+        slide, spin = self.codec.decode(action, current.slide)
         self.game.set_targets(team, RodTargets(slide, spin))
 
     def advance(self, encode: bool = True) -> tuple[bool, bool]:
         """The opponent acts, the game steps; returns (terminated, truncated) and updates
-        every learner's frame stack (encode=False: the caller encodes and pushes)."""
+        every learner's input (encode=False: the caller encodes and pushes)."""
         game = self.game
         if self.opponent is not None:
             opponent = self.opponent_team
@@ -235,7 +238,7 @@ class _Match:
         truncated = not terminated and (self.steps >= self.max_steps or game.finished)
         if encode:
             for team in self.learners:
-                self.stacks[team].push(self._encode(team))
+                self.inputs[team].push(self._encode(team))
         return terminated, truncated
 
     def reward(self, team: Team) -> float:
@@ -314,11 +317,11 @@ class FoosballEnv(gymnasium.Env):
         self.table = table if table is not None else default_table()
         self.team = self.config.learner
         self.encoder = ObservationEncoder(self.table)
-        self.decoder = ActionDecoder(self.table, self.config.action_mode)
-        self.action_space = spaces.MultiDiscrete(self.decoder.nvec)
+        self.codec = ActionCodec(self.table, self.config.action_mode)
+        self.action_space = spaces.MultiDiscrete(self.codec.nvec)
         self.observation_space = _observation_space(self.encoder, self.config.frames)
-        self._match = _Match(self.table, self.config, (self.team,), self.encoder, self.decoder)
-        self._stack = self._match.stacks[self.team]
+        self._match = _Match(self.table, self.config, (self.team,), self.encoder, self.codec)
+        self._input = self._match.inputs[self.team]
 
     @property
     def game(self) -> Game:
@@ -340,13 +343,13 @@ class FoosballEnv(gymnasium.Env):
         if handicap is not None:
             self._match.handicap_frames = handicap
         self._match.reset(seed if seed is not None else _next_seed(self.np_random))
-        return self._stack.vector.copy(), self._match.info()
+        return self._input.vector.copy(), self._match.info()
 
     def step(self, action):
         match = self._match
         match.apply(self.team, action)
         terminated, truncated = match.advance()
-        return (self._stack.vector.copy(), match.reward(self.team), terminated, truncated,
+        return (self._input.vector.copy(), match.reward(self.team), terminated, truncated,
                 match.info())
 
 
@@ -370,16 +373,16 @@ class FoosballParallelEnv(ParallelEnv):
         self.config = config or EnvConfig()
         self.table = table if table is not None else default_table()
         self.encoder = ObservationEncoder(self.table)
-        self.decoder = ActionDecoder(self.table, self.config.action_mode)
+        self.codec = ActionCodec(self.table, self.config.action_mode)
         self.possible_agents = [team.label for team in Team]
         self.agents: list[str] = []
         self._teams = {team.label: team for team in Team}
         self._observation_spaces = {
             agent: _observation_space(self.encoder, self.config.frames)
             for agent in self.possible_agents}
-        self._action_spaces = {agent: spaces.MultiDiscrete(self.decoder.nvec)
+        self._action_spaces = {agent: spaces.MultiDiscrete(self.codec.nvec)
                                for agent in self.possible_agents}
-        self._match = _Match(self.table, self.config, tuple(Team), self.encoder, self.decoder)
+        self._match = _Match(self.table, self.config, tuple(Team), self.encoder, self.codec)
         self._np_random: np.random.Generator | None = None
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -393,8 +396,8 @@ class FoosballParallelEnv(ParallelEnv):
         return self._match.game
 
     def _observations(self) -> dict[str, np.ndarray]:
-        stacks = self._match.stacks
-        return {agent: stacks[self._teams[agent]].vector.copy() for agent in self.agents}
+        inputs = self._match.inputs
+        return {agent: inputs[self._teams[agent]].vector.copy() for agent in self.agents}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None or self._np_random is None:
@@ -445,7 +448,93 @@ def make_async_vector_env(num_envs: int, config: EnvConfig | None = None,
         autoreset_mode=AutoresetMode.SAME_STEP)
 
 
-class VectorFoosballEnv(gymnasium.vector.VectorEnv):
+class _VectorTables:
+    """N tables stepped in one loop on batched arrays, one stream per table and learner: what
+    VectorFoosballEnv (one learner per table) and VectorSelfPlayEnv (both teams learn) share.
+
+    Stream `len(learners) * i + k` is table i's learner learners[k]; `observe(stream)` is
+    the live Observation of a stream's side (for an expert deciding in its place).
+    """
+
+    def __init__(self, num_envs: int, config: EnvConfig | None, table: Table | None,
+                 self_play: bool) -> None:
+        if num_envs < 1:
+            raise ValueError(f'num_envs must be >= 1, got {num_envs}')
+        self.num_envs = num_envs
+        self.config = config or EnvConfig()
+        self.table = table if table is not None else default_table()
+        self.learners = tuple(Team) if self_play else (self.config.learner,)
+        self.num_streams = num_envs * len(self.learners)
+        self.teams = [team for _ in range(num_envs) for team in self.learners]  # per stream
+        self.encoder = ObservationEncoder(self.table)
+        self.codec = ActionCodec(self.table, self.config.action_mode)
+        self.single_action_space = spaces.MultiDiscrete(self.codec.nvec)
+        self.single_observation_space = _observation_space(self.encoder, self.config.frames)
+        self._matches = [_Match(self.table, self.config, self.learners, self.encoder,
+                                self.codec) for _ in range(num_envs)]
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        self._size = FRAME_SIZE * self.config.frames
+        self._sources = self.encoder.source(self.num_streams)  # one frame's inputs per stream
+
+    def observe(self, stream: int) -> Observation:
+        """The Observation a policy playing a stream's side would get now."""
+        match = self._matches[stream // len(self.learners)]
+        return match.game.observe(self.teams[stream])
+
+    def _reset_one(self, index: int, seed: int | None, observations: np.ndarray) -> None:
+        """A fresh episode on table `index`; its streams' first observations."""
+        if seed is not None or self._rngs[index] is None:
+            self._rngs[index], _ = seeding.np_random(seed)
+        match = self._matches[index]
+        match.reset(seed if seed is not None else _next_seed(self._rngs[index]))
+        first = len(self.learners) * index
+        for offset, team in enumerate(self.learners):
+            observations[first + offset] = match.inputs[team].vector
+
+    def _reset_tables(self, seeds: list[int | None]) -> np.ndarray:
+        """Fresh episodes on every table, one seed each; the first observations."""
+        observations = np.empty((self.num_streams, self._size), dtype=np.float32)
+        for index, table_seed in enumerate(seeds):
+            self._reset_one(index, table_seed, observations)
+        return observations
+
+    def _step_tables(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step every table once with (streams, 4) choices; (observations, rewards,
+        terminations, ended) per stream, ended tables not reset yet."""
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_streams, ROD_COUNT):
+            raise ValueError(f'actions must have shape ({self.num_streams}, {ROD_COUNT}), '
+                             f'not {actions.shape}')
+        learners, matches, sources = self.learners, self._matches, self._sources
+        # Decode every stream's action in one call, step the tables, encode in one call.
+        current = np.array([match.game.targets[team].slide
+                            for match in matches for team in learners])
+        slides, spins = self.codec.decode(actions, current)
+        rewards, terminations, ended = [], [], []
+        row = 0
+        for match in matches:
+            for offset, team in enumerate(learners):
+                match.game.set_targets(team, RodTargets(slides[row + offset],
+                                                        spins[row + offset]))
+            terminated, truncated = match.advance(encode=False)
+            for team in learners:
+                rewards.append(match.reward(team))
+                terminations.append(terminated)
+                ended.append(terminated or truncated)
+                match.fill_source(team, sources[row])
+                row += 1
+        frames = self.encoder.finish(sources)
+        if self.config.frames == 1:
+            observations = frames  # (a one-frame stack is only read after reset)
+        else:
+            observations = np.empty((self.num_streams, self._size), dtype=np.float32)
+            for row, team in enumerate(self.teams):
+                observations[row] = matches[row // len(learners)].inputs[team].push(frames[row])
+        return (observations, np.array(rewards), np.array(terminations, dtype=np.bool_),
+                np.array(ended, dtype=np.bool_))
+
+
+class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
     """N tables, each a FoosballEnv's episode logic, stepped in one loop on batched arrays.
 
     reset(seed=s) seeds table i with s + i (a list gives one seed per table; None draws from
@@ -467,36 +556,16 @@ class VectorFoosballEnv(gymnasium.vector.VectorEnv):
 
     def __init__(self, num_envs: int, config: EnvConfig | None = None,
                  table: Table | None = None) -> None:
-        if num_envs < 1:
-            raise ValueError(f'num_envs must be >= 1, got {num_envs}')
-        self.num_envs = num_envs
-        self.config = config or EnvConfig()
-        self.table = table if table is not None else default_table()
+        super().__init__(num_envs, config, table, self_play=False)
         self.team = self.config.learner
-        self.encoder = ObservationEncoder(self.table)
-        self.decoder = ActionDecoder(self.table, self.config.action_mode)
-        self.single_action_space = spaces.MultiDiscrete(self.decoder.nvec)
-        self.single_observation_space = _observation_space(self.encoder, self.config.frames)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.matches = [_Match(self.table, self.config, (self.team,), self.encoder,
-                               self.decoder) for _ in range(num_envs)]
-        self._rngs: list[np.random.Generator | None] = [None] * num_envs
-        self._size = FRAME_SIZE * self.config.frames
-        self._sources = self.encoder.source(num_envs)  # one frame's inputs per table
 
     def set_handicap(self, frames: int) -> None:
         """Every table's opponent handicap from its next episode on."""
         frames = _check_options({'handicap_frames': frames})
-        for match in self.matches:
+        for match in self._matches:
             match.handicap_frames = frames
-
-    def _reset_one(self, index: int, seed: int | None, observations: np.ndarray) -> None:
-        if seed is not None or self._rngs[index] is None:
-            self._rngs[index], _ = seeding.np_random(seed)
-        match = self.matches[index]
-        match.reset(seed if seed is not None else _next_seed(self._rngs[index]))
-        observations[index] = match.stacks[self.team].vector
 
     def reset(self, *, seed: int | Sequence[int] | None = None,
               options: dict | None = None):
@@ -504,13 +573,10 @@ class VectorFoosballEnv(gymnasium.vector.VectorEnv):
         handicap = _check_options(options)
         if handicap is not None:
             self.set_handicap(handicap)
-        observations = np.empty((self.num_envs, self._size), dtype=np.float32)
-        for index, table_seed in enumerate(seeds):
-            self._reset_one(index, table_seed, observations)
-        return observations, self._infos()
+        return self._reset_tables(seeds), self._infos()
 
     def _infos(self) -> dict[str, Any]:
-        matches = self.matches
+        matches = self._matches
         mask = np.ones(self.num_envs, dtype=np.bool_)
         return {
             'score': np.array([match.game.score for match in matches], dtype=np.int64),
@@ -524,45 +590,21 @@ class VectorFoosballEnv(gymnasium.vector.VectorEnv):
         }
 
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape != (self.num_envs, ROD_COUNT):
-            raise ValueError(f'actions must have shape ({self.num_envs}, {ROD_COUNT}), '
-                             f'not {actions.shape}')
-        team, matches, sources = self.team, self.matches, self._sources
-        # Decode every table's action in one call, step the tables, encode in one call.
-        current = np.array([match.game.targets[team].slide for match in matches])
-        slides, spins = self.decoder.decode(actions, current)
-        rewards, terminations, truncations = [], [], []
-        for index, match in enumerate(matches):
-            match.game.set_targets(team, RodTargets(slides[index], spins[index]))
-            terminated, truncated = match.advance(encode=False)
-            rewards.append(match.reward(team))
-            terminations.append(terminated)
-            truncations.append(truncated)
-            match.fill_source(team, sources[index])
-        frames = self.encoder.finish(sources)
-        if self.config.frames == 1:
-            observations = frames  # (a table's one-frame stack is only read after reset)
-        else:
-            observations = np.empty((self.num_envs, self._size), dtype=np.float32)
-            for index, match in enumerate(matches):
-                observations[index] = match.stacks[team].push(frames[index])
+        observations, rewards, terminations, ended = self._step_tables(actions)
         final: dict[str, Any] = {}
-        for index in range(self.num_envs):
-            if terminations[index] or truncations[index]:
-                final = self._add_info(final, {'final_obs': observations[index].copy(),
-                                               'final_info': matches[index].info()}, index)
-                self._reset_one(index, None, observations)
+        for index in np.flatnonzero(ended).tolist():
+            final = self._add_info(final, {'final_obs': observations[index].copy(),
+                                           'final_info': self._matches[index].info()}, index)
+            self._reset_one(index, None, observations)
         infos = self._infos()
         infos.update(final)
-        return (observations, np.array(rewards), np.array(terminations, dtype=np.bool_),
-                np.array(truncations, dtype=np.bool_), infos)
+        return observations, rewards, terminations, ended & ~terminations, infos
 
     def close_extras(self, **kwargs: Any) -> None:
-        self.matches = []
+        self._matches = []
 
 
-class VectorSelfPlayEnv:
+class VectorSelfPlayEnv(_VectorTables):
     """N self-play tables (FoosballParallelEnv's episodes) stepped in one loop: 2N streams,
     table i's home learner at row 2 i and its away learner at row 2 i + 1.
 
@@ -578,40 +620,13 @@ class VectorSelfPlayEnv:
 
     def __init__(self, num_envs: int, config: EnvConfig | None = None,
                  table: Table | None = None) -> None:
-        if num_envs < 1:
-            raise ValueError(f'num_envs must be >= 1, got {num_envs}')
-        self.num_envs = num_envs
-        self.num_streams = 2 * num_envs
-        self.config = config or EnvConfig()
-        self.table = table if table is not None else default_table()
-        self.encoder = ObservationEncoder(self.table)
-        self.decoder = ActionDecoder(self.table, self.config.action_mode)
-        self.single_action_space = spaces.MultiDiscrete(self.decoder.nvec)
-        self.single_observation_space = _observation_space(self.encoder, self.config.frames)
-        self.matches = [_Match(self.table, self.config, tuple(Team), self.encoder,
-                               self.decoder) for _ in range(num_envs)]
-        self.teams = [team for _ in range(num_envs) for team in Team]  # per stream
-        self._rngs: list[np.random.Generator | None] = [None] * num_envs
-        self._size = FRAME_SIZE * self.config.frames
-        self._sources = self.encoder.source(self.num_streams)
-
-    def _reset_one(self, index: int, seed: int | None, observations: np.ndarray) -> None:
-        if seed is not None or self._rngs[index] is None:
-            self._rngs[index], _ = seeding.np_random(seed)
-        match = self.matches[index]
-        match.reset(seed if seed is not None else _next_seed(self._rngs[index]))
-        for team in Team:
-            observations[2 * index + team] = match.stacks[team].vector
+        super().__init__(num_envs, config, table, self_play=True)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
-        seeds = _table_seeds(seed, self.num_envs)
-        observations = np.empty((self.num_streams, self._size), dtype=np.float32)
-        for index, table_seed in enumerate(seeds):
-            self._reset_one(index, table_seed, observations)
-        return observations, self._infos()
+        return self._reset_tables(_table_seeds(seed, self.num_envs)), self._infos()
 
     def _infos(self) -> dict[str, Any]:
-        matches = self.matches
+        matches = self._matches
         return {
             'score': np.array([match.game.score for match in matches], dtype=np.int64),
             'scorer': np.array([match.scorer for match in matches], dtype=np.int64),
@@ -619,42 +634,14 @@ class VectorSelfPlayEnv:
         }
 
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape != (self.num_streams, ROD_COUNT):
-            raise ValueError(f'actions must have shape ({self.num_streams}, {ROD_COUNT}), '
-                             f'not {actions.shape}')
-        matches, sources, teams = self.matches, self._sources, self.teams
-        current = np.array([match.game.targets[team].slide
-                            for match in matches for team in Team])
-        slides, spins = self.decoder.decode(actions, current)
-        rewards = np.empty(self.num_streams)
-        ended = np.zeros(self.num_streams, dtype=np.bool_)
-        terminations = np.zeros(self.num_streams, dtype=np.bool_)
-        for index, match in enumerate(matches):
-            for team in Team:
-                row = 2 * index + team
-                match.game.set_targets(team, RodTargets(slides[row], spins[row]))
-            terminated, truncated = match.advance(encode=False)
-            for team in Team:
-                row = 2 * index + team
-                rewards[row] = match.reward(team)
-                terminations[row] = terminated
-                ended[row] = terminated or truncated
-                match.fill_source(team, sources[row])
-        frames = self.encoder.finish(sources)
-        if self.config.frames == 1:
-            observations = frames
-        else:
-            observations = np.empty((self.num_streams, self._size), dtype=np.float32)
-            for row, team in enumerate(teams):
-                observations[row] = matches[row // 2].stacks[team].push(frames[row])
+        observations, rewards, terminations, ended = self._step_tables(actions)
         infos = {}
         if ended.any():
             final = np.full(self.num_streams, None, dtype=object)
             for row in np.flatnonzero(ended):
                 final[row] = observations[row].copy()
-            for index in np.flatnonzero(ended[::2]):
-                self._reset_one(int(index), None, observations)
+            for index in np.flatnonzero(ended[::len(self.learners)]).tolist():
+                self._reset_one(index, None, observations)
             infos = {'final_obs': final, '_final_obs': ended}
         infos.update(self._infos())
         return observations, rewards, terminations, ended & ~terminations, infos

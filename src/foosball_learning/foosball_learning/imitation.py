@@ -32,13 +32,16 @@ import torch
 from torch.nn import functional
 
 from foosball_agents.encoding import (
+    BALL_VY,
+    BALL_Y,
     FRAME_SIZE,
     SPIN_CHOICES,
-    ActionDecoder,
-    FrameStack,
-    ObservationEncoder,
+    TRANSLATION_TARGET,
+    VERTICAL_OFFSET,
+    ActionCodec,
+    rod_inputs,
 )
-from foosball_agents.learned import InterceptInputs
+from foosball_agents.learned import network_input
 from foosball_agents.networks import (
     InferencePolicy,
     NetworkConfig,
@@ -62,7 +65,7 @@ from foosball_learning.training import (
 )
 from foosball_sim.game import Game
 
-__all__ = ['ChoiceEncoder', 'DAggerConfig', 'Mirror', 'collect_game', 'fit', 'train']
+__all__ = ['DAggerConfig', 'Mirror', 'collect_game', 'fit', 'train']
 
 _SEED_LIMIT = 2**31 - 1
 EVALUATION_OPPONENTS = ('sb', 'ib')
@@ -141,37 +144,6 @@ class DAggerConfig:
         return self.expert_share[min(iteration, len(self.expert_share) - 1)]
 
 
-# --- labels -------------------------------------------------------------------------------
-
-
-class ChoiceEncoder:
-    """Rod targets -> the nearest discrete choice per rod of an action mode (the inverse of
-    ActionDecoder for absolute actions; for relative ones, the move nearest the change)."""
-
-    def __init__(self, decoder: ActionDecoder) -> None:
-        self.decoder = decoder
-        presets = decoder.table.spin_presets.as_array()
-        self._presets = presets
-        spins = len(presets)
-        self._slides = [decoder.slide_values(rod)[::spins] for rod in range(ROD_COUNT)]
-        self._spins = spins
-
-    def spin_index(self, targets: RodTargets) -> np.ndarray:
-        """(4,) index of the preset nearest each rod's spin target."""
-        return np.abs(np.asarray(targets.spin)[:, None] - self._presets).argmin(axis=1)
-
-    def encode(self, targets: RodTargets, current_slide: np.ndarray) -> np.ndarray:
-        spin = self.spin_index(targets)
-        wanted = np.asarray(targets.slide, dtype=float)
-        if self.decoder.mode == 'relative':
-            wanted = wanted - current_slide
-        choices = np.empty(ROD_COUNT, dtype=np.int64)
-        for rod in range(ROD_COUNT):
-            position = int(np.abs(self._slides[rod] - wanted[rod]).argmin())
-            choices[rod] = self._spins * position + spin[rod]
-        return choices
-
-
 # --- collection ---------------------------------------------------------------------------
 
 
@@ -203,12 +175,8 @@ def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, A
     network = None
     if job.checkpoint is not None and job.expert_share < 1.0:
         network = InferencePolicy(load_checkpoint(job.checkpoint)[0])
-    encoder = ObservationEncoder(table)
-    decoder = ActionDecoder(table, job.network.action_mode)
-    labels = ChoiceEncoder(decoder)
-    stack = FrameStack(job.network.frames)
-    intercepts = InterceptInputs(table) if job.network.intercepts else None
-    frame_inputs = job.network.frames * FRAME_SIZE
+    codec = ActionCodec(table, job.network.action_mode)
+    inputs = network_input(table, job.network)
     game = Game.with_limits(table, job.seed, time_limit=job.game_seconds, goal_limit=1000)
     steps = round(job.game_seconds * table.physics.rate)
     states = np.empty((steps, job.network.input_size), dtype=np.float32)
@@ -216,23 +184,17 @@ def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, A
     slides = np.empty((steps, ROD_COUNT), dtype=np.float32)
     spins = np.empty((steps, ROD_COUNT), dtype=np.int64)
     travel = table.slide_travel
-    count, expert_steps, last_score = 0, 0, None
+    count, expert_steps = 0, 0
     while not game.finished and count < steps:
         observation = game.observe(learner)
-        frame = encoder.from_observation(observation)
-        score = (observation.own_score, observation.opponent_score)
-        state = stack.reset(frame) if score != last_score else stack.push(frame)
-        last_score = score
+        states[count] = inputs(observation)
         current = np.asarray(observation.targets.slide, dtype=float)
         wanted = expert.act(observation)
-        states[count, :frame_inputs] = state
-        if intercepts is not None:
-            states[count, frame_inputs:] = intercepts(observation)
-        choices[count] = labels.encode(wanted, current)
+        choices[count] = codec.encode(wanted.slide, wanted.spin, current)
         slides[count] = np.clip(wanted.slide / travel, -1.0, 1.0)
-        spins[count] = labels.spin_index(wanted)
+        spins[count] = codec.spin_index(wanted.spin)
         if network is not None and rng.random() >= job.expert_share:
-            slide, spin = decoder.decode(network.choose(states[count]), current)
+            slide, spin = codec.decode(network.choose(states[count]), current)
             wanted = RodTargets(slide, spin)
         else:
             expert_steps += 1
@@ -251,10 +213,9 @@ def collect_game(job: CollectionJob) -> tuple[dict[str, np.ndarray], dict[str, A
 
 
 LABELS = ('states', 'choices', 'slides', 'spins')
-# Frame inputs that change sign in the mirror image: ball y and vy, and per rod (own, then
-# opponent) its translation target and vertical offset (envs module docstring).
-_MIRRORED_FRAME_INPUTS = [1, 3] + [4 + 5 * rod + part for rod in range(2 * ROD_COUNT)
-                                   for part in (0, 4)]
+# Frame inputs that change sign in the mirror image: ball y and vy, and on every rod (own
+# and opponent) its translation target and vertical offset (envs module docstring).
+_MIRRORED_FRAME_INPUTS = [BALL_Y, BALL_VY, *rod_inputs((TRANSLATION_TARGET, VERTICAL_OFFSET))]
 
 
 class Mirror:

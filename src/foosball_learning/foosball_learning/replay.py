@@ -5,7 +5,7 @@ side of one table), so the previous step of a stream is the row above. Each slot
 only single 44-value frames, the newest frame of the state and of the next state, the four
 rods' choices, the reward, whether a goal ended the episode, and the slot's step within its
 episode. Stacks of F frames are assembled by index when sampled, the first frame of an
-episode repeated as envs.FrameStack.reset does: a million 120-frame states would take
+episode repeated as encoding.FrameStack.reset does: a million 120-frame states would take
 21 GB, a million single frames 0.35 GB. The next state is the state shifted by one frame
 with the stored next frame appended (FrameStack.push), which also holds for the last step
 of an episode, whose next frame is the final observation of the ended episode.
@@ -29,11 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from foosball_agents.encoding import FRAME_SIZE
 from foosball_core.table import ROD_COUNT
 
 __all__ = ['PrioritizedReplayBuffer', 'ReplayBatch', 'ReplayBuffer', 'SumTree']
-
-FRAME_SIZE = 44  # envs.FRAME_SIZE (not imported: envs pulls in the simulator and gymnasium)
 
 
 class SumTree:

@@ -314,35 +314,43 @@ def evaluate_checkpoint(checkpoint, opponents: Sequence[str] = ('sb', 'ib'), gam
                         game_seconds: float = 60.0, seed: int = 0, workers: int = 1,
                         table_path: str | None = None) -> dict[str, Evaluation]:
     """Play a checkpoint (a path, or QNetworks saved to a temporary file) through the 'dqn'
-    registry agent, as agent_node and the tournament do, against each opponent in seeded
-    in-process games (game g: seed + g). workers > 1 plays them in a process pool."""
+    registry agent against each opponent, in the games of `foosball match
+    dqn:checkpoint=PATH OPPONENT --games N --swap --seed SEED` (foosball_evaluation.game: game
+    g has seed SEED + g, the learner home in even games). workers > 1: a process pool."""
     from foosball_agents.networks import QNetworks, save_checkpoint
+    from foosball_core.table import load_table
+    from foosball_evaluation.game import Entrant, play_game, series
 
+    goal_limit = load_table(table_path).rules.goal_limit
     with tempfile.TemporaryDirectory(prefix='foosball-eval-') as scratch:
         if isinstance(checkpoint, QNetworks):
             checkpoint = save_checkpoint(Path(scratch) / 'networks.pt', checkpoint)
-        jobs = [(str(checkpoint), opponent, game, game_seconds, seed + game, table_path)
-                for opponent in opponents for game in range(games)]
-        if workers > 1 and len(jobs) > 1:
+        learner = Entrant('dqn', {'checkpoint': str(checkpoint)}, 'dqn')
+        specs = [spec for opponent in opponents
+                 for spec in series(learner, Entrant(opponent), games, seed, True,
+                                    game_seconds, goal_limit)]
+        if workers > 1 and len(specs) > 1:
             context = multiprocessing.get_context('spawn')  # no fork of a torch process
             with ProcessPoolExecutor(workers, mp_context=context,
                                      initializer=_single_threaded) as pool:
-                results = list(pool.map(_evaluation_game, jobs))
+                rows = list(pool.map(play_game, specs, [table_path] * len(specs)))
         else:
-            results = [_evaluation_game(job) for job in jobs]
+            rows = [play_game(spec, table_path) for spec in specs]
     evaluations = {}
-    for opponent in opponents:
-        rows = [row for job, row in zip(jobs, results, strict=True) if job[1] == opponent]
-        outcomes = [row['result'] for row in rows]
+    for number, opponent in enumerate(opponents):
+        games_played = slice(number * games, (number + 1) * games)  # specs: opponent by opponent
+        views = [row[('home' if spec.home is learner else 'away') + '_metrics']
+                 for spec, row in zip(specs[games_played], rows[games_played], strict=True)]
+        outcomes = [view['result'] for view in views]
         evaluations[opponent] = Evaluation(
-            opponent=opponent, games=len(rows),
-            win_rate=outcomes.count('win') / len(rows),
-            draw_rate=outcomes.count('draw') / len(rows),
-            loss_rate=outcomes.count('loss') / len(rows),
-            goals_for=float(np.mean([row['goals_for'] for row in rows])),
-            goals_against=float(np.mean([row['goals_against'] for row in rows])),
-            average_goal_speed=float(np.mean([row['average_goal_speed'] for row in rows])),
-            dominance=float(np.mean([row['dominance'] for row in rows])))
+            opponent=opponent, games=len(views),
+            win_rate=outcomes.count('win') / len(views),
+            draw_rate=outcomes.count('draw') / len(views),
+            loss_rate=outcomes.count('loss') / len(views),
+            goals_for=float(np.mean([view['goals_for'] for view in views])),
+            goals_against=float(np.mean([view['goals_against'] for view in views])),
+            average_goal_speed=float(np.mean([view['average_goal_speed'] for view in views])),
+            dominance=float(np.mean([view['dominance'] for view in views])))
     return evaluations
 
 
@@ -350,22 +358,6 @@ def _single_threaded() -> None:
     import torch
 
     torch.set_num_threads(1)
-
-
-def _evaluation_game(job: tuple) -> dict[str, Any]:
-    from foosball_agents.registry import make_agent
-    from foosball_core.table import Team, load_table
-    from foosball_evaluation.metrics import team_metrics
-    from foosball_sim.match import run_match
-
-    checkpoint, opponent, game, game_seconds, seed, table_path = job
-    table = load_table(table_path)
-    learner = make_agent('dqn', table, {'checkpoint': checkpoint}, seed)
-    other = make_agent(opponent, table, None, seed + 1)
-    team = Team.HOME if game % 2 == 0 else Team.AWAY
-    home, away = (learner, other) if team == Team.HOME else (other, learner)
-    record = run_match(home, away, seed, table, time_limit=game_seconds)
-    return team_metrics(record, team, table.field.length).as_dict()
 
 
 def evaluation_row(evaluations: Mapping[str, Evaluation]) -> dict[str, float]:

@@ -25,9 +25,9 @@ from typing import Any
 
 import cv2
 import numpy as np
-import yaml
 
 from foosball_core.calibration import CALIBRATION_FILE, Calibration
+from foosball_core.config import config_from_file, config_from_mapping
 from foosball_core.table import ROD_COUNT, Table, Team, config_dir, load_table
 from foosball_sim.physics import TablePhysics
 
@@ -104,15 +104,10 @@ class CameraConfig:
         object.__setattr__(self, 'ball_bgr', colour)
 
     @classmethod
-    def from_dict(cls, raw: Mapping[str, Any] | None) -> CameraConfig:
-        """A config from a mapping of parameter names (missing ones keep their defaults)."""
-        values = dict(raw or {})
-        unknown = sorted(set(values) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f'unknown camera parameters: {unknown}')
-        if isinstance(values.get('ball_bgr'), Sequence):
-            values['ball_bgr'] = tuple(values['ball_bgr'])
-        return cls(**values)
+    def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'camera') -> CameraConfig:
+        """A config from a mapping of parameter names (missing ones keep their defaults);
+        unknown or ill-typed ones are a ConfigError (a ValueError) naming `where` and them."""
+        return config_from_mapping(cls, raw or {}, where)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -124,14 +119,7 @@ class CameraConfig:
 def load_camera_config(path: str | Path | None = None) -> CameraConfig:
     """Load camera parameters (default: config/camera.yaml; an empty file gives defaults)."""
     path = Path(path) if path is not None else config_dir() / CAMERA_CONFIG_FILE
-    with open(path) as stream:
-        raw = yaml.safe_load(stream)
-    if raw is not None and not isinstance(raw, Mapping):
-        raise ValueError(f'{path}: expected a mapping of camera parameters')
-    try:
-        return CameraConfig.from_dict(raw)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f'{path}: {error}') from error
+    return config_from_file(CameraConfig, path)
 
 
 # --- calibration ----------------------------------------------------------------------------

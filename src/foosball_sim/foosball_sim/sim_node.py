@@ -14,17 +14,7 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.qos import (
-    QoSDurabilityPolicy,
-    QoSHistoryPolicy,
-    QoSProfile,
-    QoSReliabilityPolicy,
-    qos_profile_sensor_data,
-)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
@@ -38,32 +28,29 @@ from foosball_core.messages import (
     rod_targets_from_msg,
     stamp_from_seconds,
 )
-from foosball_core.shutdown import ShutdownSignals
+from foosball_core.node_runner import FoosballNode, qos_profile, run_node, spin_until
 from foosball_core.table import Team, load_table
-from foosball_core.throttle import WarningThrottle
+from foosball_core.topics import (
+    BALL,
+    BALL_TRUTH,
+    CAMERA_IMAGE,
+    CAMERA_INFO,
+    CLOCK,
+    GAME_RESET,
+    GAME_STATE,
+    RODS_STATE,
+    rod_targets_topic,
+)
 from foosball_core.types import Phase
 from foosball_interfaces.msg import BallState, GameState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_interfaces.srv import ResetGame
 from foosball_sim.game import Game
 
-# Game state, ball and rods: every step matters in lockstep, so reliable with a short queue.
-STATE_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,
-                       reliability=QoSReliabilityPolicy.RELIABLE)
-# Targets: only the newest counts.
-TARGETS_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=5,
-                         reliability=QoSReliabilityPolicy.RELIABLE)
-# /game/state also latched, so a late subscriber (the CLI) sees the current state at once.
-GAME_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=QoSReliabilityPolicy.RELIABLE,
-                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=QoSReliabilityPolicy.RELIABLE)
-WARN_PERIOD = 2.0  # seconds between repeats of the same warning
 REPUBLISH_PERIOD = 0.5  # lockstep: seconds before an unanswered state is published again
 
 
-class SimNode(Node):
+class SimNode(FoosballNode):
     """Runs a Game and exchanges its state and the teams' targets over topics."""
 
     def __init__(self) -> None:
@@ -95,7 +82,6 @@ class SimNode(Node):
         self.shutdown_when_finished = self._param('shutdown_when_finished')
         self.finished_event = False  # set once the game ended and shutdown is requested
         self._names = joint_names(self.table)
-        self._throttle = WarningThrottle(WARN_PERIOD)
         self._answered: set[Team] = set()
         self._steps_before = 0  # steps of previous games, so /clock never runs backwards
         self._state_published_at = time.monotonic()
@@ -103,26 +89,27 @@ class SimNode(Node):
 
         self.camera = None
         self._camera_step = None
-        ball_topic = '/ball'
+        ball_topic = BALL
         if self._param('camera_enabled'):
             from foosball_sim.camera import SyntheticCamera, load_camera_config
 
             config = load_camera_config(self._param('camera_config') or None)
             self.camera = SyntheticCamera(self.table, config, seed=self._param('seed'))
-            ball_topic = '/ball/truth'
-            self.image_pub = self.create_publisher(Image, '/camera/image_raw',
-                                                   qos_profile_sensor_data)
-            self.info_pub = self.create_publisher(CameraInfo, '/camera/camera_info',
-                                                  qos_profile_sensor_data)
-        self.ball_pub = self.create_publisher(BallState, ball_topic, STATE_QOS)
-        self.rods_pub = self.create_publisher(JointState, '/rods/state', STATE_QOS)
-        self.game_pub = self.create_publisher(GameState, '/game/state', GAME_QOS)
-        self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
+            ball_topic = BALL_TRUTH
+            self.image_pub = self.create_publisher(Image, CAMERA_IMAGE.name,
+                                                   qos_profile(CAMERA_IMAGE))
+            self.info_pub = self.create_publisher(CameraInfo, CAMERA_INFO.name,
+                                                  qos_profile(CAMERA_INFO))
+        self.ball_pub = self.create_publisher(BallState, ball_topic.name, qos_profile(ball_topic))
+        self.rods_pub = self.create_publisher(JointState, RODS_STATE.name, qos_profile(RODS_STATE))
+        self.game_pub = self.create_publisher(GameState, GAME_STATE.name, qos_profile(GAME_STATE))
+        self.clock_pub = self.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK))
         for team in Team:
+            targets = rod_targets_topic(team)
             self.create_subscription(
-                RodTargetsMsg, f'/{team.label}/rod_targets',
-                lambda msg, team=team: self._on_targets(team, msg), TARGETS_QOS)
-        self.create_service(ResetGame, '/game/reset', self._on_reset)
+                RodTargetsMsg, targets.name,
+                lambda msg, team=team: self._on_targets(team, msg), qos_profile(targets))
+        self.create_service(ResetGame, GAME_RESET.name, self._on_reset)
         if self.mode == 'realtime':
             self.create_timer(self.game.dt, self._advance)
         else:
@@ -131,17 +118,8 @@ class SimNode(Node):
         self.get_logger().info(
             f'{self.mode} game, seed {self.game.seed}, {self.game.rules.time_limit:g} s or '
             f'{self.game.rules.goal_limit} goals, waiting for '
-            f'{[t.label for t in self.active_teams]}; ball on {ball_topic}'
+            f'{[t.label for t in self.active_teams]}; ball on {ball_topic.name}'
             + (', camera on' if self.camera else ''))
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
-
-    def _warn(self, key, text: str) -> None:
-        held_back = self._throttle.admit(key)
-        if held_back is not None:
-            suffix = f' ({held_back} more like it since the last report)' if held_back else ''
-            self.get_logger().warning(text + suffix)
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -249,27 +227,9 @@ class SimNode(Node):
 
 
 def main(args=None) -> None:
-    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        while rclpy.ok() and not node.finished_event:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        if node.finished_event:
-            # Let subscribers receive the final state before the process goes away.
-            end = time.monotonic() + 0.5
-            while time.monotonic() < end:
-                rclpy.spin_once(node, timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok() and signals.received is None:
-            raise  # a real error; otherwise a callback raced the shutdown signal
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # Once the game is over (shutdown_when_finished), spin 0.5 s more so that subscribers
+    # receive the final state before the process goes away.
+    run_node(SimNode, args=args, spin=spin_until(lambda node: node.finished_event))
 
 
 if __name__ == '__main__':

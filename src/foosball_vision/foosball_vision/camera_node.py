@@ -19,16 +19,11 @@ import time
 
 import cv2
 import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
 from foosball_core.messages import stamp_from_seconds
-from foosball_core.shutdown import ShutdownSignals
-from foosball_core.throttle import WarningThrottle
-
-WARN_PERIOD = 10.0  # seconds between repeats of the same warning
+from foosball_core.node_runner import FoosballNode, qos_profile, run_node
+from foosball_core.topics import CAMERA_IMAGE, CAMERA_INFO
 
 
 class FrameSource:
@@ -118,8 +113,10 @@ class FrameSource:
             self.capture = None
 
 
-class CameraNode(Node):
+class CameraNode(FoosballNode):
     """Publishes the frames of a FrameSource, reopening it whenever it is lost."""
+
+    WARN_PERIOD = 10.0  # seconds between repeats of the same warning
 
     def __init__(self) -> None:
         super().__init__('camera_node')
@@ -142,7 +139,6 @@ class CameraNode(Node):
         self.loop = param('loop')
         self.reopen_period = float(param('reopen_period'))
         self.capture_latency = float(param('capture_latency'))
-        self._throttle = WarningThrottle(WARN_PERIOD)
         self._frames = 0  # frames published since the last report
         self._reported_at = time.monotonic()
         self._idle = False  # a file ended without loop: nothing more to publish
@@ -150,24 +146,15 @@ class CameraNode(Node):
         # The node reports what goes wrong itself; OpenCV's own warnings would repeat it.
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 
-        self.image_pub = self.create_publisher(Image, '/camera/image_raw',
-                                               qos_profile_sensor_data)
-        self.info_pub = self.create_publisher(CameraInfo, '/camera/camera_info',
-                                              qos_profile_sensor_data)
+        self.image_pub = self.create_publisher(Image, CAMERA_IMAGE.name,
+                                               qos_profile(CAMERA_IMAGE))
+        self.info_pub = self.create_publisher(CameraInfo, CAMERA_INFO.name,
+                                              qos_profile(CAMERA_INFO))
         self.create_timer(float(param('report_period')), self._report)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._capture_loop, name='capture', daemon=True)
         self._thread.start()
         self.get_logger().info(f'capturing from {self.source.name}')
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
-
-    def _warn(self, key, text: str) -> None:
-        held_back = self._throttle.admit(key)
-        if held_back is not None:
-            suffix = f' ({held_back} more like it since the last report)' if held_back else ''
-            self.get_logger().warning(text + suffix)
 
     def _report(self) -> None:
         now = time.monotonic()
@@ -250,21 +237,7 @@ class CameraNode(Node):
 
 
 def main(args=None) -> None:
-    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CameraNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok() and signals.received is None:
-            raise  # a real error; otherwise a callback raced the shutdown signal
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(CameraNode, args=args)
 
 
 if __name__ == '__main__':

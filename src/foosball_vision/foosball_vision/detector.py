@@ -18,12 +18,14 @@ it, and the corners intersected from the four fitted lines.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
 import numpy as np
+
+from foosball_core.config import config_from_mapping
 
 # --- ball -----------------------------------------------------------------------------------
 
@@ -78,15 +80,9 @@ class DetectorConfig:
                 raise ValueError(f'detector {name} must be an integer >= 0, got {value!r}')
 
     @classmethod
-    def from_dict(cls, raw: Mapping[str, Any] | None) -> DetectorConfig:
-        values = dict(raw or {})
-        unknown = sorted(set(values) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f'unknown detector parameters: {unknown}')
-        for name in ('ball_hsv_low', 'ball_hsv_high'):
-            if isinstance(values.get(name), Sequence):
-                values[name] = tuple(values[name])
-        return cls(**values)
+    def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'detector') -> DetectorConfig:
+        """From a mapping (missing keys keep the defaults); bad ones: ConfigError."""
+        return config_from_mapping(cls, raw or {}, where)
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,6 +23,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from foosball_core.config import config_from_mapping
+
 
 @dataclass(frozen=True)
 class FilterConfig:
@@ -47,12 +49,9 @@ class FilterConfig:
             object.__setattr__(self, f.name, float(value))
 
     @classmethod
-    def from_dict(cls, raw: Mapping[str, Any] | None) -> FilterConfig:
-        values = dict(raw or {})
-        unknown = sorted(set(values) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f'unknown filter parameters: {unknown}')
-        return cls(**values)
+    def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'filter') -> FilterConfig:
+        """From a mapping (missing keys keep the defaults); bad ones: ConfigError."""
+        return config_from_mapping(cls, raw or {}, where)
 
 
 class BallFilter:

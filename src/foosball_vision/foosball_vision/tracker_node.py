@@ -17,16 +17,12 @@ import time
 
 import cv2
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import Image
 
 from foosball_core.messages import ball_state_msg
-from foosball_core.shutdown import ShutdownSignals
+from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import load_table
-from foosball_core.throttle import WarningThrottle
+from foosball_core.topics import BALL, CAMERA_IMAGE
 from foosball_interfaces.msg import BallState
 from foosball_vision.tracking import (
     BallTracker,
@@ -36,13 +32,7 @@ from foosball_vision.tracking import (
 )
 
 # Sensor data with a queue of one: only the newest image is ever processed.
-IMAGE_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=QoSReliabilityPolicy.BEST_EFFORT,
-                       durability=QoSDurabilityPolicy.VOLATILE)
-# /ball as sim_node publishes it (docs/nodes.md): reliable, so lockstep agents see each step.
-BALL_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,
-                      reliability=QoSReliabilityPolicy.RELIABLE)
-WARN_PERIOD = 2.0  # seconds between repeats of the same warning
+IMAGE_QOS = qos_profile(CAMERA_IMAGE, depth=1)
 RESTART_JUMP = 0.5  # seconds an image stamp may go back before the tracker starts over
 
 
@@ -61,7 +51,7 @@ def image_to_bgr(msg: Image) -> np.ndarray | None:
     return pixels
 
 
-class TrackerNode(Node):
+class TrackerNode(FoosballNode):
     """Runs a BallTracker on every image it gets and publishes the ball."""
 
     def __init__(self) -> None:
@@ -77,27 +67,17 @@ class TrackerNode(Node):
         self.config = load_vision_config(self._param('vision_config') or None)
         self.calibration = load_calibration(self._param('calibration_file') or None)
         self.tracker: BallTracker | None = None  # made for the size of the first image
-        self._throttle = WarningThrottle(WARN_PERIOD)
         self._times: list[float] = []  # processing seconds per image since the last report
         self._visible = 0
         self._last_stamp: float | None = None
         self._gaps: list[float] = []  # seconds between consecutive stamps, since the report
 
-        self.ball_pub = self.create_publisher(BallState, '/ball', BALL_QOS)
-        self.create_subscription(Image, '/camera/image_raw', self._on_image, IMAGE_QOS)
+        self.ball_pub = self.create_publisher(BallState, BALL.name, qos_profile(BALL))
+        self.create_subscription(Image, CAMERA_IMAGE.name, self._on_image, IMAGE_QOS)
         self.create_timer(float(self._param('stats_period')), self._report)
         self.get_logger().info(
-            f'tracking the ball in /camera/image_raw with a {self.calibration.width} x '
-            f'{self.calibration.height} calibration; publishing /ball')
-
-    def _param(self, name: str):
-        return self.get_parameter(name).value
-
-    def _warn(self, key, text: str) -> None:
-        held_back = self._throttle.admit(key)
-        if held_back is not None:
-            suffix = f' ({held_back} more like it since the last report)' if held_back else ''
-            self.get_logger().warning(text + suffix)
+            f'tracking the ball in {CAMERA_IMAGE.name} with a {self.calibration.width} x '
+            f'{self.calibration.height} calibration; publishing {BALL.name}')
 
     def _on_image(self, msg: Image) -> None:
         started = time.perf_counter()
@@ -141,7 +121,7 @@ class TrackerNode(Node):
     def _report(self) -> None:
         times = self._times
         if not times:
-            self.get_logger().info('no images yet on /camera/image_raw')
+            self.get_logger().info(f'no images yet on {CAMERA_IMAGE.name}')
             return
         ms = np.array(times) * 1000.0
         skipped = 0  # images missing between consecutive stamps, at the typical interval
@@ -156,21 +136,7 @@ class TrackerNode(Node):
 
 
 def main(args=None) -> None:
-    signals = ShutdownSignals()  # before rclpy.init: rclpy chains to it
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrackerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok() and signals.received is None:
-            raise  # a real error; otherwise a callback raced the shutdown signal
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrackerNode, args=args)
 
 
 if __name__ == '__main__':

@@ -24,9 +24,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from foosball_core.calibration import CALIBRATION_FILE, Calibration
+from foosball_core.config import config_from_file, config_from_mapping
 from foosball_core.table import Table, config_dir, load_table
 from foosball_vision.detector import BallDetector, Detection, DetectorConfig
 from foosball_vision.kalman import BallFilter, FilterConfig
@@ -45,26 +45,15 @@ class VisionConfig:
     filter: FilterConfig = field(default_factory=FilterConfig)
 
     @classmethod
-    def from_dict(cls, raw: Mapping[str, Any] | None) -> VisionConfig:
-        values = dict(raw or {})
-        unknown = sorted(set(values) - {'detector', 'filter'})
-        if unknown:
-            raise ValueError(f'unknown vision sections: {unknown} (expected detector, filter)')
-        return cls(DetectorConfig.from_dict(values.get('detector')),
-                   FilterConfig.from_dict(values.get('filter')))
+    def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'vision') -> VisionConfig:
+        """From a mapping of sections (missing ones keep the defaults); bad: ConfigError."""
+        return config_from_mapping(cls, raw or {}, where)
 
 
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
     """Tracker parameters (default: config/vision.yaml; missing keys keep the defaults)."""
     path = Path(path) if path is not None else config_dir() / VISION_CONFIG_FILE
-    with open(path) as stream:
-        raw = yaml.safe_load(stream)
-    if raw is not None and not isinstance(raw, Mapping):
-        raise ValueError(f'{path}: expected a mapping with detector and filter sections')
-    try:
-        return VisionConfig.from_dict(raw)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f'{path}: {error}') from error
+    return config_from_file(VisionConfig, path)
 
 
 def load_calibration(path: str | Path | None = None) -> Calibration:
