@@ -1,7 +1,7 @@
 # The two commands of README.md are `make run` and `make test`; both set up what they need.
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
-.PHONY: setup run test lint lock
+.PHONY: setup run test lint lock stress-test
 
 setup:
 	@bash scripts/setup.sh
@@ -18,3 +18,7 @@ lint: setup
 # Re-resolve requirements.in into requirements.lock (needs the venv's pip).
 lock: setup
 	@.venv/bin/python scripts/lock.py
+
+# The whole suite three times on a fresh clone while a CPU hog keeps every core busy.
+stress-test:
+	@bash scripts/stress-test 3
