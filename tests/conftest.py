@@ -153,7 +153,8 @@ def lockstep_game(test_node, ros_node):
     latched = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
-    def start(seed: int, time_limit: float):
+    def start(seed: int, time_limit: float, **params):
+        """`params`: more sim_node parameters (wait_for, ...)."""
         balls: dict[int, tuple[float, float]] = {}
         games: list = []
         test_node.create_subscription(
@@ -163,7 +164,7 @@ def lockstep_game(test_node, ros_node):
                 (m.x, m.y)), every)
         test_node.create_subscription(GameState, '/game/state', games.append, latched)
         sim = ros_node('foosball_sim', 'sim_node', seed=seed, time_limit=time_limit,
-                       mode='lockstep')
+                       mode='lockstep', **params)
         spin_until(test_node, lambda: 0 in balls and games, timeout=30, processes=(sim,))
         return sim, balls, games
 

@@ -57,6 +57,7 @@ ROSDEP_KEYS = {
     'cv2': 'python3-opencv',
     'gymnasium': 'python3-gymnasium',
     'matplotlib': 'python3-matplotlib',
+    'mcap': 'python3-mcap',
     'numba': 'python3-numba',
     'numpy': 'python3-numpy',
     'pettingzoo': 'python3-pettingzoo',

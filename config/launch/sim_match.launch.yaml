@@ -23,8 +23,23 @@ launch:
 - arg: {name: sim_params, default: '$(dirname)/../params/sim.yaml',
         description: "sim_node's parameters file"}
 - arg: {name: start_delay, default: '1.0',
-        description: 'seconds before the agents start, so that the recorder is subscribed
-          before the first step (a lockstep game waits for the agents)'}
+        description: 'seconds before the agents start (sim_node waits for the agents and the
+          recorder either way: wait_for)'}
+
+# What sim_node waits for before it publishes step 0 (wait_for, docs/nodes.md): both agents
+# subscribed to their inputs and publishing their targets, and the recorder subscribed to every
+# topic of the game, so that the bag has every step from step 0.
+- let: {name: wait_for, value: 'home_agent subscribes /ball /rods/state /game/state;
+          home_agent publishes /home/rod_targets;
+          away_agent subscribes /ball /rods/state /game/state;
+          away_agent publishes /away/rod_targets'}
+# Each agent answers no state before its targets reach sim_node and, when recording, the
+# recorder (agent_node wait_subscribers): the bag then holds every answer from step 0.
+- let: {name: target_readers, value: '1'}
+- let: {if: $(var record), name: target_readers, value: '2'}
+- let: {if: $(var record), name: wait_for,
+        value: '$(var wait_for); recorder subscribes /ball /rods/state /game/state /clock
+          /home/rod_targets /away/rod_targets'}
 
 # The recorder first, so that it is subscribed before the first step is taken.
 - node:
@@ -51,6 +66,7 @@ launch:
     - {name: time_limit, value: "$(eval 'float($(var time_limit))')"}
     - {name: goal_limit, value: $(var goal_limit)}
     - {name: shutdown_when_finished, value: true}
+    - {name: wait_for, value: $(var wait_for)}
 
 # The agents: the first step is taken once both have answered.
 - timer:
@@ -63,6 +79,7 @@ launch:
         param:
         - {name: agent, value: $(var home_agent)}
         - {name: team, value: home}
+        - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var home_config)}
         - {name: seed, value: $(var seed)}
 
@@ -73,5 +90,6 @@ launch:
         param:
         - {name: agent, value: $(var away_agent)}
         - {name: team, value: away}
+        - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var away_config)}
         - {name: seed, value: $(var seed)}

@@ -38,8 +38,8 @@ launch:
         description: "Fast DDS XML profile of every process (FASTRTPS_DEFAULT_PROFILES_FILE), one
           whose shared memory holds whole images; '' = the environment's"}
 - arg: {name: start_delay, default: '1.0',
-        description: 'seconds before the agents start, so that the recorder and the tracker
-          are subscribed before the first step (a lockstep game waits for the agents)'}
+        description: 'seconds before the agents start (sim_node waits for the tracker, the agents
+          and the recorder either way: wait_for)'}
 
 - set_env: {if: "$(eval \"'$(var fastdds_profile)' != ''\")", name: FASTRTPS_DEFAULT_PROFILES_FILE,
            value: $(var fastdds_profile)}
@@ -50,6 +50,20 @@ launch:
           /clock'}
 - let: {if: $(var record_images), name: recorded_topics,
         value: '$(var recorded_topics) /camera/image_raw /camera/camera_info'}
+# What sim_node waits for before it publishes step 0 (wait_for, docs/nodes.md): the tracker
+# between the camera and /ball, both agents, and the recorder on every recorded topic.
+- let: {name: wait_for,
+        value: 'tracker_node subscribes /camera/image_raw; tracker_node publishes /ball;
+          home_agent subscribes /ball /rods/state /game/state;
+          home_agent publishes /home/rod_targets;
+          away_agent subscribes /ball /rods/state /game/state;
+          away_agent publishes /away/rod_targets'}
+# Each agent answers no state before its targets reach sim_node and, when recording, the
+# recorder (agent_node wait_subscribers): the bag then holds every answer from step 0.
+- let: {name: target_readers, value: '1'}
+- let: {if: $(var record), name: target_readers, value: '2'}
+- let: {if: $(var record), name: wait_for,
+        value: '$(var wait_for); recorder subscribes $(var recorded_topics)'}
 - node:
     if: $(var record)
     pkg: foosball_bringup
@@ -77,6 +91,7 @@ launch:
     - {name: goal_limit, value: $(var goal_limit)}
     - {name: camera_enabled, value: true}
     - {name: shutdown_when_finished, value: true}
+    - {name: wait_for, value: $(var wait_for)}
 
 # /camera/image_raw -> /ball, stamped with the image's (= the step's) stamp.
 - node:
@@ -97,6 +112,7 @@ launch:
         param:
         - {name: agent, value: $(var home_agent)}
         - {name: team, value: home}
+        - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var home_config)}
         - {name: seed, value: $(var seed)}
 
@@ -107,5 +123,6 @@ launch:
         param:
         - {name: agent, value: $(var away_agent)}
         - {name: team, value: away}
+        - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var away_config)}
         - {name: seed, value: $(var seed)}

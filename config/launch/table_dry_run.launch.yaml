@@ -91,7 +91,19 @@ launch:
     - {name: agent_config, value: $(var opponent_config)}
     - {name: seed, value: $(var seed)}
 
-# The table and its camera, in real time; the game starts once the others are up.
+# The table and its camera, in real time; the game starts once the others are up: sim_node's
+# clock starts once the tracker, both agents, the bridge and the recorder are on the graph
+# (wait_for, docs/nodes.md).
+- let: {name: wait_for,
+        value: 'tracker_node subscribes /camera/image_raw; tracker_node publishes /ball;
+          $(var robot_team)_agent subscribes /ball /rods/state /game/state;
+          $(var robot_team)_agent publishes /$(var robot_team)/rod_targets;
+          $(var other_team)_agent subscribes /ball /rods/state /game/state;
+          $(var other_team)_agent publishes /$(var other_team)/rod_targets;
+          bridge_node subscribes /$(var robot_team)/rod_targets'}
+- let: {if: $(var record), name: wait_for,
+        value: '$(var wait_for); recorder subscribes /ball /ball/truth /rods/state
+          /home/rod_targets /away/rod_targets /game/state /clock'}
 - timer:
     period: $(var start_delay)
     children:
@@ -108,3 +120,4 @@ launch:
         - {name: goal_limit, value: $(var goal_limit)}
         - {name: camera_enabled, value: true}
         - {name: shutdown_when_finished, value: true}
+        - {name: wait_for, value: $(var wait_for)}

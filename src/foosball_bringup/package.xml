@@ -19,11 +19,13 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- rosbag2 bags (MCAP): written with the mcap library's writer (CRCs, chunks closed by
+       time) behind rosbags' rosbag2 writer, read with rosbags and checked with mcap
+       (requirements.lock). -->
+  <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbag2 bags (MCAP) are written and read with rosbags (requirements.lock). -->
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

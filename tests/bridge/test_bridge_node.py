@@ -263,3 +263,23 @@ def test_corrupted_frames_are_counted_and_do_not_crash(test_node, ros_node, node
     bridge.terminate()
     output = bridge.communicate(timeout=20)[0]
     assert 'Traceback' not in output
+
+
+def test_send_loop_overruns_are_counted_on_diagnostics(test_node, ros_node, tmp_path):
+    # 100 kHz: a period of 10 us, which no tick can keep (no device needed: the link stays
+    # down and the loop still ticks), so the loop overruns.
+    graph = Graph(test_node)
+    graph.publishing = False
+    bridge = ros_node('foosball_bridge', 'bridge_node', port=str(tmp_path / 'no-device'),
+                      driven=['away'], **{**FAST, 'send_rate': 100000.0})
+
+    def loop(key: str) -> str:
+        return graph.diagnostics.get('bridge_node: loop', {}).get(key, '')
+
+    wait(lambda: int(loop('overruns') or 0) > 0, 30, graph, [bridge])
+    assert graph.levels['bridge_node: loop'] == 1  # WARN
+    assert float(loop('expected rate Hz')) == 100000.0
+    assert 'bridge_node: link' in graph.diagnostics  # the existing statuses are still there
+    bridge.terminate()
+    output = bridge.communicate(timeout=20)[0]
+    assert 'the send loop overran' in output and 'Traceback' not in output, output

@@ -28,13 +28,12 @@ def stamp(seconds_ns: int) -> dict:
 def write_bag(path: Path, messages: list[tuple[str, str, object, int]],
               custom_data: dict[str, str] | None = None) -> None:
     """A rosbag2 MCAP bag of (topic, msgtype, rosbags message, bag time ns), written with the
-    project's typestore as the recorder writes it."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    from foosball_bringup.bag import BAG_VERSION, local_typestore, message_definition
+    project's typestore and the recorder's writer (chunks of 0.5 s of bag time, CRCs)."""
+    from foosball_bringup.bag import local_typestore, message_definition
+    from foosball_bringup.bag_storage import bag_writer
 
     store = local_typestore()
-    writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+    writer = bag_writer(path, fsync=False)
     for key, value in (custom_data or {}).items():
         writer.set_custom_data(key, value)
     connections = {}
@@ -48,15 +47,19 @@ def write_bag(path: Path, messages: list[tuple[str, str, object, int]],
 
 
 def match_messages(store, record, dt: float, start_ns: int = 10**18, step_offset: int = 0,
-                   skip_ball: tuple[int, ...] = ()) -> list[tuple[str, str, object, int]]:
+                   skip_ball: tuple[int, ...] = (), all_states: bool = False,
+                   ) -> list[tuple[str, str, object, int]]:
     """The /game/state, /ball and targets messages sim_node and two lockstep agents would
-    publish for an in-process match record (the state after each step; goals from the
-    record's goal times)."""
+    publish for an in-process match record (the state after each step, the kickoff ball at
+    the centre for step 0; goals from the record's goal times); with `all_states` also
+    /clock and /rods/state, as sim_node publishes them."""
     header = store.types['std_msgs/msg/Header']
     time_type = store.types['builtin_interfaces/msg/Time']
     game_type = store.types['foosball_interfaces/msg/GameState']
     ball_type = store.types['foosball_interfaces/msg/BallState']
     targets_type = store.types['foosball_interfaces/msg/RodTargets']
+    clock_type = store.types['rosgraph_msgs/msg/Clock']
+    joints_type = store.types['sensor_msgs/msg/JointState']
     goal_steps = [[round(t / dt) for t in times] for times in record.goal_times]
     messages = []
     score = [0, 0]
@@ -70,8 +73,15 @@ def match_messages(store, record, dt: float, start_ns: int = 10**18, step_offset
             header=header(stamp=msg_stamp, frame_id='table'), step=step, elapsed=step * dt,
             home_score=score[0], away_score=score[1], phase=phase,
             time_limit=record.time_limit, goal_limit=record.goal_limit), bag_ns))
-        if step >= 1 and step not in skip_ball:
-            x, y = (float(v) for v in record.ball_trace[step - 1])
+        if all_states:
+            messages.append(('/clock', 'rosgraph_msgs/msg/Clock', clock_type(clock=msg_stamp),
+                             bag_ns - 2000))
+            messages.append(('/rods/state', 'sensor_msgs/msg/JointState', joints_type(
+                header=header(stamp=msg_stamp, frame_id=''), name=['j'],
+                position=np.zeros(1), velocity=np.zeros(1), effort=np.zeros(0)),
+                bag_ns - 1000))
+        if step not in skip_ball:
+            x, y = (float(v) for v in record.ball_trace[step - 1]) if step else (0.6, 0.34)
             messages.append(('/ball', 'foosball_interfaces/msg/BallState', ball_type(
                 header=header(stamp=msg_stamp, frame_id='table'), x=x, y=y, vx=0.0, vy=0.0,
                 visible=True, position_stddev=0.0), bag_ns + 1000))

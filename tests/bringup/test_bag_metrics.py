@@ -1,5 +1,7 @@
 """foosball metrics: a match rebuilt from a bag's /game/state and /ball gives the metrics of
-the in-process record it came from (no ROS processes: the bags are written here)."""
+the in-process record it came from; the per-step check of `foosball metrics` and `foosball
+bag info --check` names the steps a topic lacks and fails (no ROS processes: the bags are
+written here)."""
 
 from __future__ import annotations
 
@@ -44,10 +46,12 @@ def without_decisions(metrics) -> dict:
 def test_metrics_from_a_bag_equal_the_in_process_record(tmp_path, table, record):
     store = local_typestore()
     dt = 1.0 / table.physics.rate
-    write_bag(tmp_path / 'bag', match_messages(store, record, dt),
-              {'home_agent': 'scripted', 'away_agent': 'blocker', 'seed': str(record.seed)})
+    write_bag(tmp_path / 'bag', match_messages(store, record, dt, all_states=True),
+              {'home_agent': 'scripted', 'away_agent': 'blocker', 'seed': str(record.seed),
+               'mode': 'lockstep'})
     (game,) = recorded_games(tmp_path / 'bag')
     assert game.complete and game.finished
+    assert game.steps.answers_checked and game.steps.ok
     rebuilt = game.record
     assert rebuilt.score == record.score
     assert rebuilt.time_limit == record.time_limit and rebuilt.goal_limit == record.goal_limit
@@ -66,7 +70,8 @@ def test_metrics_from_a_bag_equal_the_in_process_record(tmp_path, table, record)
 
 def test_the_cli_prints_a_table_and_json(tmp_path, table, record):
     write_bag(tmp_path / 'bag', match_messages(local_typestore(), record,
-                                               1.0 / table.physics.rate))
+                                               1.0 / table.physics.rate, all_states=True),
+              {'mode': 'lockstep'})
     text = run_foosball('metrics', str(tmp_path / 'bag'))
     assert text.returncode == 0, text.stderr
     home, away = record.score
@@ -113,3 +118,157 @@ def test_a_bag_without_the_game_state_is_refused(tmp_path):
     result = run_foosball('metrics', str(tmp_path / 'bag'))
     assert result.returncode == 1 and 'no /game/state messages' in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def without(messages, topic: str, steps) -> list:
+    """The messages less those of `topic` for `steps` (by their step, or their stamp's)."""
+    steps = set(steps)
+
+    def step_of(msg) -> int:
+        if hasattr(msg, 'step'):
+            return int(msg.step)
+        stamp = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
+        return round((stamp.sec + stamp.nanosec * 1e-9) * 120)
+
+    return [m for m in messages if m[0] != topic or step_of(m[2]) not in steps]
+
+
+@pytest.fixture
+def lockstep_messages(table, record):
+    return match_messages(local_typestore(), record, 1.0 / table.physics.rate, all_states=True)
+
+
+def test_a_lockstep_bag_lacking_steps_fails_naming_them(tmp_path, record, lockstep_messages):
+    steps = record.steps  # 720: states 0..720, answers 0..719
+    messages = without(lockstep_messages, '/home/rod_targets', range(120))
+    messages = without(messages, '/clock', [17])
+    messages = without(messages, '/rods/state', [300, 301, 650])
+    write_bag(tmp_path / 'bag', messages, {'mode': 'lockstep'})
+    (game,) = recorded_games(tmp_path / 'bag')
+    assert not game.complete and game.finished
+    assert game.steps.missing == {'/game/state': [], '/ball': [], '/rods/state': [300, 301, 650],
+                                  '/clock': [17], '/home/rod_targets': list(range(120)),
+                                  '/away/rod_targets': []}
+    problems = [f'/rods/state lacks 3 of {steps + 1} steps: 300-301, 650',
+                f'/clock lacks 1 of {steps + 1} steps: 17',
+                f'/home/rod_targets lacks 120 of {steps} answers: 0-119']
+    for command in (('metrics',), ('bag', 'info', '--check')):
+        result = run_foosball(*command, str(tmp_path / 'bag'))
+        assert result.returncode == 1, (command, result.stdout, result.stderr)
+        assert f'game 1 (steps 0-{steps}) is incomplete: ' + '; '.join(problems) \
+            in result.stderr, (command, result.stderr)
+        assert 'no lockstep timeout is in the bag (/diagnostics not recorded)' in result.stderr
+        assert 'Traceback' not in result.stderr
+    shown = run_foosball('metrics', str(tmp_path / 'bag'), '--allow-incomplete')
+    assert shown.returncode == 0 and '/home/rod_targets lacks 120: 0-119' in shown.stdout
+    data = json.loads(run_foosball('metrics', str(tmp_path / 'bag'), '--json',
+                                   '--allow-incomplete').stdout)
+    assert data[0]['complete'] is False
+    assert data[0]['step_check']['missing'] == {'/rods/state': '300-301, 650', '/clock': '17',
+                                                '/home/rod_targets': '0-119'}
+
+
+def test_answers_are_checked_in_lockstep_only(tmp_path, lockstep_messages):
+    messages = without(lockstep_messages, '/away/rod_targets', [5])
+    for name, custom, flags, code in (('lockstep', {'mode': 'lockstep'}, (), 1),
+                                      ('realtime', {'mode': 'realtime'}, (), 0),
+                                      ('unknown', {}, (), 0),
+                                      ('forced', {}, ('--lockstep',), 1),
+                                      ('waived', {'mode': 'lockstep'}, ('--no-lockstep',), 0)):
+        write_bag(tmp_path / name, messages, custom)
+        for command in (('metrics',), ('bag', 'info', '--check')):
+            result = run_foosball(*command, str(tmp_path / name), *flags)
+            assert result.returncode == code, (name, command, result.stdout, result.stderr)
+            if code:
+                assert '/away/rod_targets lacks 1 of 720 answers: 5' in result.stderr
+    unknown = run_foosball('metrics', str(tmp_path / 'unknown'))
+    assert '[complete; answers not checked: the bag does not say the game was lockstep' \
+        in unknown.stdout
+
+
+def test_a_recording_that_starts_late_or_lacks_a_topic_fails(tmp_path, lockstep_messages):
+    late = [m for m in lockstep_messages if m[3] >= 10**18 + 10 * 1_000_000 - 5000]
+    write_bag(tmp_path / 'late', late, {'mode': 'lockstep'})
+    result = run_foosball('bag', 'info', str(tmp_path / 'late'), '--check')
+    assert result.returncode == 1
+    assert '/game/state lacks 10 of 721 steps: 0-9' in result.stderr
+    assert '/home/rod_targets lacks 10 of 720 answers: 0-9' in result.stderr
+    no_clock = [m for m in lockstep_messages if m[0] != '/clock']
+    write_bag(tmp_path / 'no_clock', no_clock, {'mode': 'lockstep'})
+    result = run_foosball('metrics', str(tmp_path / 'no_clock'))
+    assert result.returncode == 1
+    assert '/clock lacks 721 of 721 steps: 0-720 (/clock is not in the bag)' in result.stderr
+
+
+def test_answers_go_to_their_game_even_when_recorded_before_their_state(tmp_path, table,
+                                                                          record):
+    store = local_typestore()
+    dt = 1.0 / table.physics.rate
+    short = replace(record, ball_trace=record.ball_trace[:120], goal_times=([], []),
+                    score=(0, 0), duration=120 * dt)
+    first = match_messages(store, short, dt, all_states=True)
+    second = match_messages(store, short, dt, start_ns=2 * 10**18, step_offset=121,
+                            all_states=True)
+    # The recorder may take an answer before the state it answers (another topic's queue).
+    early = [(t, ty, m, ns - 300_000) if t.endswith('rod_targets') else (t, ty, m, ns)
+             for t, ty, m, ns in first + without(second, '/home/rod_targets', [7])]
+    write_bag(tmp_path / 'bag', early, {'mode': 'lockstep'})
+    games = recorded_games(tmp_path / 'bag')
+    assert [g.steps.ok for g in games] == [True, False]
+    assert games[1].steps.missing['/home/rod_targets'] == [7]
+    result = run_foosball('bag', 'info', str(tmp_path / 'bag'), '--check')
+    assert result.returncode == 1
+    assert 'game 1 (steps 0-120): every step on' in result.stdout
+    assert 'game 2 (steps 0-120) is incomplete: /home/rod_targets lacks 1 of 120 answers: 7' \
+        in result.stderr
+
+
+def timeout_diagnostics(store, step: int, teams: str, bag_ns: int):
+    """The /diagnostics message sim_node publishes at once when it steps on a timeout."""
+    array = store.types['diagnostic_msgs/msg/DiagnosticArray']
+    status = store.types['diagnostic_msgs/msg/DiagnosticStatus']
+    key_value = store.types['diagnostic_msgs/msg/KeyValue']
+    header = store.types['std_msgs/msg/Header']
+    time_type = store.types['builtin_interfaces/msg/Time']
+    values = [key_value(key='mode', value='lockstep'), key_value(key='step', value=str(step)),
+              key_value(key='home lockstep timeouts', value='1'),
+              key_value(key='away lockstep timeouts', value='1'),
+              key_value(key='last timeout step', value=str(step)),
+              key_value(key='last timeout teams', value=teams)]
+    return ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', array(
+        header=header(stamp=time_type(sec=0, nanosec=0), frame_id=''),
+        status=[status(level=1, name='sim_node: targets', message='', hardware_id='',
+                       values=values)]), bag_ns)
+
+
+def test_steps_that_timed_out_are_excused_when_the_bag_records_it(tmp_path, lockstep_messages):
+    store = local_typestore()
+
+    def state_ns(step: int) -> int:  # match_messages: the state of step k at 10**18 + k ms
+        return 10**18 + step * 1_000_000
+
+    messages = without(lockstep_messages, '/home/rod_targets', [50, 300])
+    messages = without(messages, '/away/rod_targets', [300, 400])
+    messages += [timeout_diagnostics(store, 50, 'home', state_ns(50) + 900),
+                 timeout_diagnostics(store, 300, 'home away', state_ns(300) + 900)]
+    messages.sort(key=lambda m: m[3])
+    write_bag(tmp_path / 'bag', messages, {'mode': 'lockstep'})
+    (game,) = recorded_games(tmp_path / 'bag')
+    assert game.steps.timed_out == {'/home/rod_targets': [50, 300], '/away/rod_targets': [300]}
+    assert game.steps.missing['/away/rod_targets'] == [400]  # no timeout recorded for it
+    result = run_foosball('bag', 'info', str(tmp_path / 'bag'), '--check')
+    assert result.returncode == 1
+    assert '/away/rod_targets lacks 1 of 720 answers: 400' in result.stderr
+    assert '/home/rod_targets: 2 steps taken on a lockstep timeout (recorded on /diagnostics): ' \
+        '50, 300' in result.stderr
+    assert "sim_node's /diagnostics in the bag records no timeout for these steps" in \
+        result.stderr
+
+    messages.append(timeout_diagnostics(store, 400, 'away', state_ns(400) + 900))
+    write_bag(tmp_path / 'excused', sorted(messages, key=lambda m: m[3]), {'mode': 'lockstep'})
+    result = run_foosball('metrics', str(tmp_path / 'excused'))
+    assert result.returncode == 0, result.stderr
+    check = run_foosball('bag', 'info', str(tmp_path / 'excused'), '--check')
+    assert check.returncode == 0, check.stderr
+    assert '/away/rod_targets: 2 steps taken on a lockstep timeout (recorded on /diagnostics): ' \
+        '300, 400' in check.stdout

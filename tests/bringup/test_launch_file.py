@@ -22,6 +22,13 @@ from foosball_bringup.launch_file import (
 SIM_PARAMS = REPO_ROOT / 'config' / 'params' / 'sim.yaml'
 
 
+# sim_node's wait_for in sim_match: both agents on their inputs and targets (docs/nodes.md).
+WAIT_FOR_AGENTS = ("wait_for:='home_agent subscribes /ball /rods/state /game/state; "
+                   'home_agent publishes /home/rod_targets; '
+                   'away_agent subscribes /ball /rods/state /game/state; '
+                   "away_agent publishes /away/rod_targets'")
+
+
 def write(tmp_path: Path, text: str, name: str = 'test.launch.yaml') -> Path:
     path = tmp_path / name
     path.write_text(textwrap.dedent(text))
@@ -45,9 +52,12 @@ def test_sim_match_plan():
     # launch types them: time_limit is a double even when given as 3.
     assert ros_args(sim) == ['-r', '__node:=sim_node', '--params-file', str(SIM_PARAMS),
                              '-p', 'mode:=lockstep', '-p', 'seed:=0', '-p', 'time_limit:=3.0',
-                             '-p', 'goal_limit:=0', '-p', 'shutdown_when_finished:=true']
+                             '-p', 'goal_limit:=0', '-p', 'shutdown_when_finished:=true',
+                             '-p', WAIT_FOR_AGENTS[:-1] + '; recorder subscribes /ball '
+                             "/rods/state /game/state /clock /home/rod_targets /away/rod_targets'"]
     assert ros_args(home) == ['-r', '__node:=home_agent', '-p', 'agent:=ea', '-p', 'team:=home',
-                              '-p', "agent_config:=''", '-p', 'seed:=0']
+                              '-p', 'wait_subscribers:=2', '-p', "agent_config:=''",
+                              '-p', 'seed:=0']
     assert '-p' in ros_args(away) and 'agent:=ib' in ros_args(away)
     assert sim.on_exit_shutdown and not any(p.on_exit_shutdown for p in (recorder, home, away))
     assert (recorder.delay, sim.delay, home.delay, away.delay) == (0.0, 0.0, 1.0, 1.0)
@@ -56,6 +66,7 @@ def test_sim_match_plan():
     no_bag = plan_launch(resolve_launch_file('sim_match.launch.yaml'),
                          {'record': 'false', 'start_delay': '0'})
     assert [p.label for p in no_bag.processes] == ['sim_node', 'home_agent', 'away_agent']
+    assert ros_args(no_bag.processes[0])[-2:] == ['-p', WAIT_FOR_AGENTS]  # no recorder
     assert all(p.delay == 0.0 for p in no_bag.processes)
 
 

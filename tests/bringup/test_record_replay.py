@@ -203,6 +203,28 @@ def test_the_bag_reads_back_with_rosbags_and_mcap(recording):
     assert 'foosball_interfaces/msg/GameState' in info.stdout and f'{COUNT} msgs' in info.stdout
 
 
+def test_the_recorded_bag_has_crcs_and_the_project_reader_checks_them(recording):
+    from mcap.records import Chunk, DataEnd, Footer
+    from mcap.stream_reader import StreamReader
+
+    bag = recording.bag
+    # The mcap library checks every chunk CRC and the data section CRC as it reads ...
+    records = list(StreamReader(str(bag / 'bag.mcap'), emit_chunks=True,
+                                validate_crcs=True).records)
+    chunks = [r for r in records if isinstance(r, Chunk)]
+    assert chunks and all(c.uncompressed_crc for c in chunks)
+    assert all(r.data_section_crc for r in records if isinstance(r, DataEnd))
+    assert all(r.summary_crc for r in records if isinstance(r, Footer))
+    # ... and so does the project's reader (and the summary's).
+    with Bag(bag) as reader:
+        assert reader.info.crcs and reader.info.chunks == len(chunks)
+        assert reader.verify() == len(chunks)
+    check = run_foosball('bag', 'info', str(bag), '--check')
+    assert check.returncode == 0, check.stderr
+    assert f'CRCs of {len(chunks)} chunks, the data section and the summary match' in \
+        check.stdout
+
+
 def test_replay_reproduces_the_recorded_messages(recording):
     test_node, bag, published = recording.node, recording.bag, recording.published
     received: dict[str, list[bytes]] = {t: [] for t in TOPICS}

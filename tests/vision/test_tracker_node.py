@@ -166,3 +166,42 @@ def test_a_burst_of_images_leaves_no_lag(test_node, ros_node):
     assert stamps == sorted(stamps)  # oldest first, each image once: no queue replayed
     assert len(set(stamps)) <= 190
     assert abs(balls[-1].x - (0.2 + 0.004 * 199)) < 0.002 and balls[-1].visible
+
+
+def test_images_slower_than_the_frame_rate_are_overruns_on_diagnostics(test_node, ros_node):
+    # frame_rate 1 MHz: no image is processed within 1 us, so every one is an overrun.
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    table = load_table()
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    msg = Image(height=360, width=640, encoding='bgr8', step=1920,
+                data=cam.capture(physics).tobytes())
+    loop: dict[str, str] = {}
+    levels: list[int] = []
+
+    def on_diagnostics(array: DiagnosticArray) -> None:
+        for status in array.status:
+            if status.name == 'tracker_node: loop':
+                loop.update({kv.key: kv.value for kv in status.values})
+                levels.append(status.level[0])
+
+    test_node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    publisher = test_node.create_publisher(Image, '/camera/image_raw', qos_profile_sensor_data)
+    tracker = ros_node('foosball_vision', 'tracker_node', frame_rate=1000000.0,
+                       diagnostics_period=0.2)
+    deadline = time.monotonic() + 60
+    while int(loop.get('overruns', 0)) == 0:  # best effort: images until one is reported
+        assert tracker.poll() is None, tracker.stdout.read()
+        assert time.monotonic() < deadline, 'no overrun on /diagnostics'
+        publisher.publish(msg)
+        rclpy.spin_once(test_node, timeout_sec=0.05)
+    assert levels[-1] == 1  # WARN, in the window of the overrun
+    assert float(loop['expected rate Hz']) == 1000000.0
+    tracker.terminate()
+    output = tracker.communicate(timeout=20)[0]
+    assert 'processing an image overran' in output, output

@@ -20,6 +20,10 @@ Parameters:
   again unchanged, the answer is repeated. false: act on every new /ball with the latest of
   the others (the real table, where /game/state may be missing: the step is then a counter
   and the scores 0).
+- wait_subscribers (int, 0): with sync_inputs, answer no state before this many subscribers
+  (sim_node, and the recorder when recording) are matched on /<team>/rod_targets, so that a
+  recording has the team's answer to every step from step 0; sim_node publishes an unanswered
+  state again, so waiting loses no step. The launch files set it.
 - stats_period (float, 5.0): seconds between logs of the decision times (p50/p99/max, count);
   0 turns them off.
 
@@ -62,6 +66,7 @@ class AgentNode(FoosballNode):
         self.declare_parameter('seed', 0, ParameterDescriptor(dynamic_typing=True))  # or '0'
         self.declare_parameter('table_config', '')
         self.declare_parameter('sync_inputs', True)
+        self.declare_parameter('wait_subscribers', 0, ParameterDescriptor(dynamic_typing=True))
         self.declare_parameter('stats_period', 5.0,
                                ParameterDescriptor(dynamic_typing=True))  # 5 or 5.0
 
@@ -73,6 +78,7 @@ class AgentNode(FoosballNode):
         config_path = self._param('agent_config') or None
         self.seed = int(self._param('seed'))
         self.sync_inputs = bool(self._param('sync_inputs'))
+        self.wait_subscribers = int(self._param('wait_subscribers'))
         stats_period = float(self._param('stats_period'))
 
         self.table = load_table(self._param('table_config') or None)
@@ -140,8 +146,21 @@ class AgentNode(FoosballNode):
             if repeat and self._last_answer is not None:
                 self.targets_pub.publish(self._last_answer)
             return
+        if self.wait_subscribers and not self._subscribers_matched():
+            return
         self._answered_stamp = stamp
         self._decide(int(self.builder.game.step))
+
+    def _subscribers_matched(self) -> bool:
+        """Whether wait_subscribers readers of our targets are matched (checked until they
+        are, then never again: a reader that leaves later must not stop the game)."""
+        matched = self.targets_pub.get_subscription_count()
+        if matched < self.wait_subscribers:
+            self._warn('subscribers', f'{matched} of {self.wait_subscribers} subscribers of '
+                                      f'{self.targets_pub.topic_name} matched: not answering yet')
+            return False
+        self.wait_subscribers = 0
+        return True
 
     def _answer_latest(self) -> None:
         """Answer every /ball with the latest rods and game state (or a step counter)."""

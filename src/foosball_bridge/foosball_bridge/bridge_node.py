@@ -53,6 +53,7 @@ from foosball_bridge.protocol import (
     channels_of,
 )
 from foosball_core.joints import JointController
+from foosball_core.loop_monitor import LoopMonitor
 from foosball_core.messages import (
     InvalidTargetsError,
     joint_names,
@@ -60,7 +61,7 @@ from foosball_core.messages import (
     out_of_range,
     rod_targets_from_msg,
 )
-from foosball_core.node_runner import FoosballNode, qos_profile, run_node
+from foosball_core.node_runner import FoosballNode, loop_status, qos_profile, run_node
 from foosball_core.table import ROD_COUNT, Team, load_table
 from foosball_core.topics import DIAGNOSTICS, RODS_STATE, rod_targets_topic
 from foosball_core.types import RodTargets
@@ -588,6 +589,7 @@ class BridgeNode(FoosballNode):
         # At equal rates one timer does both (each rclpy callback costs more than the work).
         publish_rate = self._param('publish_rate')
         self._publish_with_tick = publish_rate == settings.send_rate
+        self.loop = LoopMonitor(1.0 / settings.send_rate)  # the tick's period, overruns
         self.create_timer(1.0 / settings.send_rate, self._on_tick)
         if not self._publish_with_tick:
             self.create_timer(1.0 / publish_rate, self._on_publish)
@@ -624,7 +626,10 @@ class BridgeNode(FoosballNode):
 
     @_guarded
     def _on_tick(self) -> None:
-        self.controller.tick(self._now())
+        now = self._now()
+        if self.loop.tick(now):
+            self._warn('overrun', self.loop.overrun_text('the send loop'))
+        self.controller.tick(now)
         if self._publish_with_tick:
             self._on_publish()
 
@@ -645,6 +650,8 @@ class BridgeNode(FoosballNode):
                 level=LEVELS[level], name=f'bridge_node: {name}', message=message,
                 hardware_id=self.link.port,
                 values=[KeyValue(key=key, value=value) for key, value in values.items()]))
+        array.status.append(loop_status('bridge_node: loop', self.loop.report(self._now()),
+                                        self.link.port))
         self.diagnostics_pub.publish(array)
 
     def _on_home(self, request: Trigger.Request, response: Trigger.Response):

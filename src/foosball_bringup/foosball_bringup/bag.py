@@ -1,13 +1,16 @@
 """Recorded bags: rosbag2 directories with MCAP storage, read and checked (no rclpy).
 
-  foosball bag info DIR            topics, types, message counts, duration
-  foosball bag info DIR --check    also read and decode every message
+  foosball bag info DIR              topics, types, message counts, duration, chunks and CRCs
+  foosball bag info DIR --check      also verify every CRC, decode every message, and check
+                                     that each game has every step on every topic
   foosball bag info DIR --json
+  foosball bag recover DIR           rebuild a bag whose recorder died (also: bag reindex)
 
 A bag is what `ros2 bag record -s mcap` writes and `ros2 bag play` and Foxglove read: a
 directory with metadata.yaml and one .mcap file whose schemas embed the message definitions
 (the project's own foosball_interfaces types included). A damaged bag (no metadata.yaml, a
-truncated or corrupted .mcap) gives a BagError that names the problem.
+truncated .mcap, a chunk or index that does not match its CRC) gives a BagError that names
+the problem; a bag whose writer died is made readable again by `foosball bag recover`.
 """
 
 from __future__ import annotations
@@ -20,21 +23,26 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from foosball_bringup.bag_steps import STEP_TOPICS, GameSteps, StepCollector, check_games
+from foosball_bringup.bag_storage import (  # BAG_VERSION, MCAP_MAGIC: also known from here
+    BAG_VERSION,  # noqa: F401
+    MCAP_MAGIC,  # noqa: F401
+    BagError,
+    McapIndex,
+    format_size,
+    format_stamp,
+)
 from foosball_core import topics
-
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-BAG_VERSION = 9  # rosbag2 metadata version of ROS 2 Jazzy
 
 # The topics of the design brief by name, with type and the QoS their publishers offer
 # (foosball_core.topics, docs/nodes.md). The recorder subscribes to these at once, before any
 # publisher is discovered, so that a lockstep game is recorded from its first step.
 BRIEF_TOPICS = topics.BRIEF_TOPICS
+# What the recorder records by default: the brief's topics and /diagnostics (sim_node's lockstep
+# timeouts, the nodes' loop rates and overruns: what the per-step check needs to excuse a step).
+RECORDED_TOPICS = topics.TOPICS
 # Never recorded unless asked for by name.
 HIDDEN_TOPICS = ('/rosout', '/parameter_events')
-
-
-class BagError(Exception):
-    """A bag that cannot be read; the message names the bag and the problem."""
 
 
 # --- message types -------------------------------------------------------------------------
@@ -120,6 +128,8 @@ def bag_typestore(connections):
 
 # --- reading ---------------------------------------------------------------------------------
 
+RECOVER_HINT = '`foosball bag recover {}` rebuilds a readable bag from what was written'
+
 
 @dataclass
 class TopicInfo:
@@ -140,6 +150,8 @@ class BagInfo:
     message_count: int
     topics: list[TopicInfo]
     custom_data: dict[str, str]
+    chunks: int | None = None  # chunks in the .mcap index (None: no index)
+    crcs: bool = False  # written with CRCs (chunks, data section, summary)
 
     @property
     def duration(self) -> float:
@@ -154,6 +166,7 @@ class BagInfo:
             'topics': [{'name': t.name, 'type': t.msgtype, 'count': t.count}
                        for t in self.topics],
             'custom_data': self.custom_data,
+            'chunks': self.chunks, 'crcs': self.crcs,
         }
 
 
@@ -167,35 +180,25 @@ def bag_directory(path: str | Path) -> Path:
     if not (path / 'metadata.yaml').is_file():
         mcaps = sorted(path.glob('*.mcap'))
         hint = (f'; {mcaps[0].name} is there: the recording did not end cleanly (the '
-                'recorder was killed before it closed the bag)') if mcaps else \
-            ': not a rosbag2 bag directory'
+                f'recorder was killed before it closed the bag); '
+                + RECOVER_HINT.format(path)) if mcaps else ': not a rosbag2 bag directory'
         raise BagError(f'{path}: no metadata.yaml{hint}')
     return path
 
 
-def _check_mcap_file(path: Path) -> None:
-    """Header and footer magic: a file cut short (a recorder killed while writing, a copy
-    interrupted) has no footer."""
-    size = path.stat().st_size
-    with path.open('rb') as stream:
-        head = stream.read(len(MCAP_MAGIC))
-        if head != MCAP_MAGIC:
-            raise BagError(f'{path}: not an MCAP file (it does not start with the MCAP magic '
-                           'bytes)')
-        if size < 2 * len(MCAP_MAGIC) + 20:
-            raise BagError(f'{path}: truncated ({size} bytes: no MCAP footer)')
-        stream.seek(size - len(MCAP_MAGIC))
-        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise BagError(f'{path}: truncated: the file ends without the MCAP footer '
-                           f'({size} bytes; it was cut short while being written or copied)')
-
-
 class Bag:
-    """An open bag: `with Bag(dir) as bag: bag.info, bag.messages()`."""
+    """An open bag: `with Bag(dir) as bag: bag.info, bag.messages()`.
+
+    Opening checks each .mcap's footer, its summary's CRC and its chunk records against the
+    index; messages() checks each chunk's CRC before any of its messages is yielded; verify()
+    and check() read everything."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = bag_directory(path)
         self._reader = None
+        self._indexes: dict[str, McapIndex] = {}
+        self._collector: StepCollector | None = None
+        self.verified_chunks: int | None = None  # after verify(): chunks whose CRC matched
 
     def __enter__(self) -> Bag:
         self.open()
@@ -207,6 +210,8 @@ class Bag:
     def open(self) -> None:
         from rosbags.rosbag2 import Reader, ReaderError
 
+        from foosball_bringup.bag_storage import read_index
+
         metadata = self._metadata()
         info = metadata.get('rosbag2_bagfile_information') or {}
         for name in info.get('relative_file_paths') or []:
@@ -215,7 +220,12 @@ class Bag:
                 raise BagError(f'{self.path}: the bag file {name} listed in metadata.yaml is '
                                'missing')
             if file.suffix == '.mcap':
-                _check_mcap_file(file)
+                try:
+                    self._indexes[name] = read_index(file)
+                except BagError as error:
+                    if 'truncated' in str(error) or 'MCAP magic' in str(error):
+                        raise
+                    raise BagError(f'{error}; ' + RECOVER_HINT.format(self.path)) from None
         try:
             reader = Reader(self.path)
             reader.open()
@@ -259,6 +269,8 @@ class Bag:
                 getattr(connection.ext, 'offered_qos_profiles', []) or [])
         files = [(name, (self.path / name).stat().st_size)
                  for name in self._metadata_info.get('relative_file_paths') or []]
+        indexes = list(self._indexes.values())
+        chunked = [i for i in indexes if i.chunks is not None]
         return BagInfo(
             path=self.path,
             storage=str(self._metadata_info.get('storage_identifier', '')),
@@ -270,16 +282,24 @@ class Bag:
             topics=[TopicInfo(t, types[t], counts[t], qos[t]) for t in sorted(types)],
             custom_data={str(k): str(v) for k, v in
                          (self._metadata_info.get('custom_data') or {}).items()},
+            chunks=sum(len(i.chunks) for i in chunked) if chunked else None,
+            crcs=bool(indexes) and all(i.crcs for i in indexes),
         )
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple]:
         """(connection, timestamp ns, serialized bytes) in time order; BagError when the
-        storage turns out damaged while reading."""
+        storage turns out damaged while reading (a chunk whose CRC does not match is refused
+        before any of its messages is yielded)."""
         from rosbags.rosbag2 import ReaderError
 
         wanted = None if topics is None else set(topics)
         connections = [c for c in self._reader.connections
                        if wanted is None or c.topic in wanted]
+        indexes = list(self._indexes.values())
+        if len(indexes) == 1 and indexes[0].chunks is not None and \
+                len(self._metadata_info.get('relative_file_paths') or []) == 1:
+            yield from self._indexed_messages(indexes[0], connections)
+            return
         try:
             yield from self._reader.messages(connections=connections)
         except ReaderError as error:
@@ -288,31 +308,102 @@ class Bag:
             raise BagError(f'{self.path}: damaged storage: {type(error).__name__}: '
                            f'{error}') from None
 
+    def _indexed_messages(self, index: McapIndex, connections) -> Iterator[tuple]:
+        """The messages of the chunks, each chunk's CRC checked when it is read; in log time
+        order (file order among equal times), as rosbags yields them."""
+        import heapq
+
+        from foosball_bringup.bag_storage import chunk_messages
+
+        by_key = {(c.topic, c.msgtype): c for c in connections}
+        channels = {cid: by_key[key] for cid, key in index.channels.items() if key in by_key}
+        if not channels:
+            return
+        chunks = [entry for entry in index.chunks
+                  if not entry.channels or entry.channels & channels.keys()]
+
+        with index.path.open('rb') as stream:
+            def source(number, entry):
+                yield (entry.start_ns, number, -1, None, None)  # read the chunk when due
+                try:
+                    messages = chunk_messages(stream, index, entry)
+                except BagError as error:
+                    raise BagError(f'{self.path}: {error}') from None
+                picked = sorted(((m.log_time, number, i, channels[m.channel_id], m.data)
+                                 for i, m in enumerate(messages) if m.channel_id in channels),
+                                key=lambda item: (item[0], item[2]))
+                yield from picked
+
+            for log_time, _, order, connection, data in heapq.merge(
+                    *(source(n, e) for n, e in enumerate(chunks))):
+                if order >= 0:
+                    yield connection, log_time, data
+
+    def verify(self) -> int:
+        """Read every .mcap whole: every chunk's CRC and records, and the data section's CRC
+        (DataEnd). Returns the number of chunks checked."""
+        from foosball_bringup.bag_storage import verify_data
+
+        self.verified_chunks = sum(verify_data(index).chunks
+                                   for index in self._indexes.values())
+        return self.verified_chunks
+
     def check(self) -> dict[str, int]:
-        """Read and decode every message; counts per topic, checked against the metadata."""
+        """verify(), then read and decode every message; counts per topic, checked against the
+        metadata. What the per-step check needs is kept for steps()."""
+        self.verify()
         store = bag_typestore(self.connections)
         counts: dict[str, int] = {}
-        for connection, _, data in self.messages():
+        collector = StepCollector()
+        for connection, bag_ns, data in self.messages():
             try:
-                store.deserialize_cdr(bytes(data), connection.msgtype)
+                msg = store.deserialize_cdr(bytes(data), connection.msgtype)
             except Exception as error:
                 raise BagError(f'{self.path}: a message on {connection.topic} is corrupted '
                                f'(it does not decode as {connection.msgtype}: {error})') from None
+            if connection.topic in STEP_TOPICS:
+                collector.add(connection.topic, bag_ns, msg)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
         for topic in self.info.topics:
             if counts.get(topic.name, 0) != topic.count:
                 raise BagError(f'{self.path}: metadata lists {topic.count} messages on '
                                f'{topic.name}, the storage holds {counts.get(topic.name, 0)}')
+        self._collector = collector
         return counts
+
+    def steps(self, lockstep: bool | None = None) -> list[GameSteps]:
+        """The per-step check of every game in the bag (bag_steps); [] without /game/state.
+        `lockstep` None: as the bag's custom_data `mode` says."""
+        collector = self._collector
+        if collector is None:
+            store = bag_typestore(self.connections)
+            collector = StepCollector()
+            for connection, bag_ns, data in self.messages(STEP_TOPICS):
+                try:
+                    msg = store.deserialize_cdr(bytes(data), connection.msgtype)
+                except Exception as error:
+                    raise BagError(f'{self.path}: a message on {connection.topic} is '
+                                   f'corrupted: {error}') from None
+                collector.add(connection.topic, bag_ns, msg)
+            self._collector = collector
+        return check_games(collector, self.info.custom_data, lockstep)
 
 
 def format_info(info: BagInfo) -> str:
+    if info.chunks is None:
+        storage = 'no index'
+    else:
+        plural = '' if info.chunks == 1 else 's'
+        storage = f'{info.chunks} chunk{plural}, ' + (
+            'CRCs on chunks, data and summary' if info.crcs
+            else 'no CRCs (corruption is not detectable)')
     lines = [
-        f'Files:             {", ".join(f"{n} ({_size(b)})" for n, b in info.files)}',
+        f'Files:             {", ".join(f"{n} ({format_size(b)})" for n, b in info.files)}',
         f'Storage id:        {info.storage} (rosbag2 version {info.version})',
+        f'Storage:           {storage}',
         f'Duration:          {info.duration:.3f} s',
-        f'Start:             {_stamp(info.start_ns)}',
-        f'End:               {_stamp(info.end_ns)}',
+        f'Start:             {format_stamp(info.start_ns)}',
+        f'End:               {format_stamp(info.end_ns)}',
         f'Messages:          {info.message_count}',
     ]
     if info.custom_data:
@@ -327,21 +418,6 @@ def format_info(info: BagInfo) -> str:
     return '\n'.join(lines)
 
 
-def _size(count: int) -> str:
-    for unit in ('B', 'KiB', 'MiB', 'GiB'):
-        if count < 1024 or unit == 'GiB':
-            return f'{count:.1f} {unit}' if unit != 'B' else f'{count} B'
-        count /= 1024
-    return ''
-
-
-def _stamp(ns: int) -> str:
-    import datetime
-
-    moment = datetime.datetime.fromtimestamp(ns / 1e9, tz=datetime.UTC)
-    return f'{moment:%Y-%m-%d %H:%M:%S.%f} UTC ({ns / 1e9:.6f})'
-
-
 # --- CLI ---------------------------------------------------------------------------------------
 
 
@@ -350,23 +426,59 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     info = verbs.add_parser('info', help='topics, types, counts and duration of a bag')
     info.add_argument('bag', metavar='DIR', help='bag directory')
     info.add_argument('--check', action='store_true',
-                      help='read and decode every message (finds corrupted data)')
+                      help='verify every CRC, decode every message, and check that every '
+                           'game has every step on every topic (exit 1 if not)')
+    mode = info.add_mutually_exclusive_group()
+    mode.add_argument('--lockstep', dest='lockstep', action='store_true', default=None,
+                      help="with --check: also require every team's answer to every step "
+                           "(default: when the bag's custom_data says mode=lockstep)")
+    mode.add_argument('--no-lockstep', dest='lockstep', action='store_false',
+                      help='with --check: do not check the answers')
     info.add_argument('--json', action='store_true', help='print JSON')
+    recover = verbs.add_parser(
+        'recover', aliases=['reindex'],
+        help='rebuild the .mcap and metadata.yaml of a bag whose recorder died',
+        description='Rebuild a readable bag (an .mcap with summary and CRCs, and '
+                    'metadata.yaml) from what a writer that died left: every chunk whose CRC '
+                    'matches is kept, a torn or corrupted one is dropped and reported. The '
+                    'original file is kept as <name>.mcap.damaged.')
+    recover.add_argument('bag', metavar='DIR', help='bag directory (or its .mcap file)')
+    recover.add_argument('--json', action='store_true', help='print the report as JSON')
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.verb in ('recover', 'reindex'):
+        from foosball_bringup.bag_recover import run_recover
+
+        return run_recover(args)
+    steps: list[GameSteps] = []
     try:
         with Bag(args.bag) as bag:
             info = bag.info
             if args.check:
                 bag.check()
+                chunks = bag.verified_chunks
+                steps = bag.steps(args.lockstep)
     except BagError as error:
         print(f'foosball bag: {error}', file=sys.stderr)
         return 1
+    incomplete = [game for game in steps if not game.ok]
     if args.json:
-        print(json.dumps(info.as_dict(), indent=2))
+        data = info.as_dict()
+        if args.check:
+            data['check'] = {'chunks_verified': chunks, 'decoded': info.message_count,
+                             'games': [game.as_dict() for game in steps]}
+        print(json.dumps(data, indent=2))
     else:
         print(format_info(info))
         if args.check:
-            print(f'Check:             all {info.message_count} messages decode')
-    return 0
+            crcs = (f'CRCs of {chunks} chunks, the data section and the summary match'
+                    if info.crcs else 'no CRCs to check')
+            print(f'Check:             all {info.message_count} messages decode; {crcs}')
+            if not steps:
+                print('Steps:             no /game/state: no per-step check')
+            for game in steps:
+                print(f'Steps:             {game.summary()}')
+    for game in incomplete:
+        print(f'foosball bag: {info.path}: {game.summary()}', file=sys.stderr)
+    return 1 if incomplete else 0

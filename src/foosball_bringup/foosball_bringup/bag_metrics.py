@@ -1,7 +1,14 @@
 """The thesis' metrics (section 2.2.4) of the matches recorded in a bag, from the bag alone.
 
-  foosball metrics DIR            a table per game recorded in the bag
+  foosball metrics DIR                      a table per game recorded in the bag
   foosball metrics DIR --json
+  foosball metrics DIR --allow-incomplete   exit 0 even if a game lacks steps
+
+Each game is first checked step by step (foosball_bringup.bag_steps): every state topic
+(/game/state, /ball or /ball/truth, /rods/state, /clock) has every step from 0 to the last
+recorded, and in lockstep (the bag's custom_data mode=lockstep, or --lockstep) every team
+answered every step. A game that fails is printed with what it lacks, and the exit code is 1
+(the metrics of a game with holes are not the game's), unless --allow-incomplete.
 
 Each game is rebuilt as a foosball_sim.match.MatchRecord: score, time and goal limits and
 duration from /game/state, goal times from its score increments, the ball trace (position
@@ -23,11 +30,10 @@ import argparse
 import json
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 GAME_TOPIC = '/game/state'
 BALL_TOPICS = ('/ball/truth', '/ball')
-TARGET_TOPICS = ('/home/rod_targets', '/away/rod_targets')
 PHASE_STALL_RESET = 3
 PHASE_FINISHED = 4
 
@@ -45,12 +51,6 @@ class _State:
 
 
 @dataclass
-class _Game:
-    states: list[_State] = field(default_factory=list)
-    targets: tuple[dict, dict] = field(default_factory=lambda: ({}, {}))  # step -> bag ns
-
-
-@dataclass
 class RecordedGame:
     """A game rebuilt from a bag, with what the bag could not tell."""
 
@@ -61,19 +61,21 @@ class RecordedGame:
     missing_states: int  # steps between first and last without a recorded state
     missing_ball: int  # recorded steps without a ball message
     ball_topic: str
+    steps: object = None  # foosball_bringup.bag_steps.GameSteps: the per-step check
 
     @property
     def complete(self) -> bool:
-        return self.first_step == 0 and not self.missing_states and not self.missing_ball
+        """Every step from 0 on every state topic (and, in lockstep, every answer)."""
+        return self.first_step == 0 and not self.missing_states and not self.missing_ball \
+            and (self.steps is None or self.steps.ok)
 
 
-def _stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def recorded_games(path) -> list[RecordedGame]:
-    """Every game recorded in the bag at `path`; BagError when it holds none."""
+def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
+    """Every game recorded in the bag at `path`, each with its per-step check (bag_steps;
+    `lockstep` None: as the bag's custom_data mode says); BagError when it holds none, or
+    when the bag is damaged (its CRCs are verified first)."""
     from foosball_bringup.bag import Bag, BagError, bag_typestore
+    from foosball_bringup.bag_steps import STEP_TOPICS, StepCollector, check_games
 
     with Bag(path) as bag:
         info = bag.info
@@ -85,44 +87,38 @@ def recorded_games(path) -> list[RecordedGame]:
         if ball_topic is None:
             raise BagError(f'{bag.path}: no /ball or /ball/truth messages: the metrics need '
                            'the ball')
+        bag.verify()
         store = bag_typestore(bag.connections)
-        games: list[_Game] = []
-        seen: set[int] = set()
+        collector = StepCollector()
         balls: dict[int, tuple[float, float]] = {}
-        wanted = [GAME_TOPIC, ball_topic, *TARGET_TOPICS]
-        for connection, bag_ns, data in bag.messages(wanted):
+        for connection, bag_ns, data in bag.messages(STEP_TOPICS):
             try:
                 msg = store.deserialize_cdr(bytes(data), connection.msgtype)
             except Exception as error:
                 raise BagError(f'{bag.path}: a message on {connection.topic} is corrupted: '
                                f'{error}') from None
-            topic = connection.topic
-            if topic == GAME_TOPIC:
-                stamp = _stamp_ns(msg.header.stamp)
-                if stamp in seen:
-                    continue  # republished while waiting, or latched again
-                seen.add(stamp)
-                state = _State(int(msg.step), float(msg.elapsed),
-                               (int(msg.home_score), int(msg.away_score)), int(msg.phase),
-                               float(msg.time_limit), int(msg.goal_limit), stamp, bag_ns)
-                if not games or (games[-1].states and state.step < games[-1].states[-1].step):
-                    games.append(_Game())
-                games[-1].states.append(state)
-            elif topic == ball_topic:
+            collector.add(connection.topic, bag_ns, msg)
+            if connection.topic == ball_topic:
                 balls.setdefault(_stamp_ns(msg.header.stamp), (float(msg.x), float(msg.y)))
-            elif games:
-                team = TARGET_TOPICS.index(topic)
-                games[-1].targets[team].setdefault(int(msg.step), bag_ns)
         custom = info.custom_data
-    return [_rebuild(game, balls, custom, ball_topic) for game in games if game.states]
+    checks = check_games(collector, custom, lockstep)
+    return [_rebuild(game, check, balls, custom, ball_topic)
+            for game, check in zip(collector.games, checks, strict=True)]
 
 
-def _rebuild(game: _Game, balls: dict, custom: dict, ball_topic: str) -> RecordedGame:
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _rebuild(game, check, balls: dict, custom: dict, ball_topic: str) -> RecordedGame:
     import numpy as np
 
     from foosball_sim.match import MatchRecord
 
-    states = sorted(game.states, key=lambda s: s.step)
+    states = sorted((_State(s.step, float(s.msg.elapsed),
+                            (int(s.msg.home_score), int(s.msg.away_score)), int(s.msg.phase),
+                            float(s.msg.time_limit), int(s.msg.goal_limit), s.stamp_ns, s.bag_ns)
+                     for s in game.states), key=lambda s: s.step)
     first, final = states[0], states[-1]
     goal_times: tuple[list[float], list[float]] = ([], [])
     previous = first.score
@@ -141,7 +137,7 @@ def _rebuild(game: _Game, balls: dict, custom: dict, ball_topic: str) -> Recorde
             else:
                 trace.append(ball)
     by_step = {s.step: s.bag_ns for s in states}
-    home, away = game.targets
+    home, away = game.answers['home'], game.answers['away']
     # Step 0 is left out: its answer waits for the agents to start.
     answered = sorted(k for k in by_step if k > 0 and k in home and k in away)
     decision = np.array([[(home[k] - by_step[k]) * 1e-9 for k in answered],
@@ -163,7 +159,7 @@ def _rebuild(game: _Game, balls: dict, custom: dict, ball_topic: str) -> Recorde
     )
     return RecordedGame(record, first.step, final.step, final.phase == PHASE_FINISHED,
                         missing_states=final.step - first.step + 1 - len(states),
-                        missing_ball=missing_ball, ball_topic=ball_topic)
+                        missing_ball=missing_ball, ball_topic=ball_topic, steps=check)
 
 
 def game_metrics(game: RecordedGame, field_length: float) -> dict:
@@ -190,6 +186,7 @@ def game_metrics(game: RecordedGame, field_length: float) -> dict:
         'complete': game.complete,
         'missing_states': game.missing_states,
         'missing_ball': game.missing_ball,
+        'step_check': game.steps.as_dict() if game.steps is not None else None,
         'ball_topic': game.ball_topic,
         'stall_resets': record.stall_resets,
         'goal_times': {'home': record.goal_times[0], 'away': record.goal_times[1]},
@@ -222,10 +219,18 @@ def format_game(index: int, metrics: dict) -> str:
         notes.append(f'{metrics["missing_states"]} game states missing')
     if metrics['missing_ball']:
         notes.append(f'{metrics["missing_ball"]} ball positions missing')
+    check = metrics.get('step_check') or {}
+    for topic, steps in (check.get('missing') or {}).items():
+        if topic != '/game/state' or not metrics['missing_states']:
+            notes.append(f'{topic} lacks {check["missing_counts"][topic]}: {_head(steps)}')
+    if not notes and check and not check['answers_checked']:
+        complete = f' [complete; {check["notes"][-1]}]'
+    else:
+        complete = ' [complete]'
     lines = [f'game {index}: {names["home"]} (home) {home}:{away} {names["away"]} (away), '
              f'{metrics["duration"]:.2f} s, {metrics["steps"]} steps, {state}'
              + (f', seed {metrics["seed"]}' if metrics['seed'] is not None else '')
-             + (f' [{"; ".join(notes)}]' if notes else ' [complete]')]
+             + (f' [{"; ".join(notes)}]' if notes else complete)]
     columns = [f'home: {names["home"]}', f'away: {names["away"]}']
     width = max(len(c) for c in columns) + 2
     lines.append(f'  {"metric":<20}' + ''.join(f'{c:>{width}}' for c in columns))
@@ -238,11 +243,25 @@ def format_game(index: int, metrics: dict) -> str:
     return '\n'.join(lines)
 
 
+def _head(steps: str) -> str:
+    """The first ranges of a full list of missing steps."""
+    parts = steps.split(', ')
+    return ', '.join(parts[:3]) + (', ...' if len(parts) > 3 else '')
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', metavar='DIR', help='bag directory')
     parser.add_argument('--json', action='store_true', help='print JSON (a list of games)')
     parser.add_argument('--table', default=None,
                         help='table YAML for the field length (default: config/table.yaml)')
+    parser.add_argument('--allow-incomplete', action='store_true',
+                        help='exit 0 even when a game lacks steps (the gaps are still shown)')
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument('--lockstep', dest='lockstep', action='store_true', default=None,
+                      help="require every team's answer to every step (default: when the "
+                           "bag's custom_data says mode=lockstep)")
+    mode.add_argument('--no-lockstep', dest='lockstep', action='store_false',
+                      help='do not check the answers')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -250,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
     from foosball_core.table import load_table
 
     try:
-        games = recorded_games(args.bag)
+        games = recorded_games(args.bag, args.lockstep)
     except BagError as error:
         print(f'foosball metrics: {error}', file=sys.stderr)
         return 1
@@ -260,4 +279,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(results, indent=2))
     else:
         print('\n\n'.join(format_game(i + 1, m) for i, m in enumerate(results)))
-    return 0
+    incomplete = [game for game in games if not game.complete]
+    for game in incomplete:
+        what = game.steps.summary() if game.steps is not None else 'incomplete'
+        print(f'foosball metrics: {args.bag}: {what}', file=sys.stderr)
+    return 1 if incomplete and not args.allow_incomplete else 0

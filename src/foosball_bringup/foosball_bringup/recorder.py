@@ -1,13 +1,16 @@
 """Record topics into a rosbag2 bag (MCAP storage), as `ros2 bag record -s mcap` would.
 
-  foosball record                        the design brief's topics, into rosbag2_<date>-<time>
+  foosball record                        the brief's topics and /diagnostics, into
+                                         rosbag2_<date>-<time>
   foosball record -o bags/match1         into bags/match1
   foosball record /ball /game/state      only these topics
   foosball record -a                     every topic that appears
   foosball record --duration 10          stop by itself after 10 s
 
 Ctrl-C or SIGTERM ends the recording and closes the bag (metadata.yaml written); nothing
-received is lost. Check the result with `foosball bag info DIR`.
+received is lost. A recorder that is killed loses at most its last 0.5 s (chunks are closed and
+written every 0.5 s); `foosball bag recover DIR` makes such a bag readable again. Check the
+result with `foosball bag info DIR --check`.
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ import sys
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('topics', nargs='*', metavar='TOPIC',
-                        help="topics to record (default: the design brief's topics)")
+                        help="topics to record (default: the design brief's topics and "
+                             "/diagnostics)")
     parser.add_argument('-o', '--output', default='', metavar='DIR',
                         help='bag directory to create (default: rosbag2_YYYY_MM_DD-HH_MM_SS)')
     parser.add_argument('-a', '--all', action='store_true',

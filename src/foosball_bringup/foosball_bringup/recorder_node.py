@@ -5,15 +5,22 @@ Parameters:
   topics       topics to record (a list, or one string of names separated by spaces or
                commas); empty: the design brief's topics (/ball, /ball/truth, /rods/state,
                /home/rod_targets, /away/rod_targets, /game/state, /camera/image_raw,
-               /camera/camera_info, /clock)
+               /camera/camera_info, /clock) and /diagnostics (lockstep timeouts, overruns)
   all_topics   also record every other topic that appears (not /rosout, /parameter_events)
   custom_data  KEY=VALUE strings stored in metadata.yaml's custom_data (e.g. the agents)
 
 Messages are taken serialized (raw CDR) and written as they arrived, stamped with the time
-of arrival. The brief's topics are subscribed to at once with the QoS their publishers offer
+of arrival. The topic table's topics are subscribed to at once with the QoS their publishers offer
 (reliable, keep all: a lockstep game is recorded completely); other topics once they appear
-in the graph, with QoS matching their publishers. On Ctrl-C or SIGTERM the messages already
-delivered are written, then the bag is closed (metadata.yaml written).
+in the graph, with QoS matching their publishers. Each publisher matched (DDS-level) is logged
+(`matched 2 publishers on /home/rod_targets`), and so is the first message of each topic
+(`recording /ball [foosball_interfaces/msg/BallState]`).
+
+Crash safety (bag_storage): messages go into chunks closed every 0.5 s (of arrival time; a
+timer closes an idle one) or 1 MiB, each written whole and fsync'ed with its CRC, so a
+recorder killed with SIGKILL loses at most the last 0.5 s; `foosball bag recover DIR` then
+rebuilds the summary and metadata.yaml. On Ctrl-C or SIGTERM the messages already delivered
+are written, then the bag is closed (summary, metadata.yaml).
 """
 
 from __future__ import annotations
@@ -25,24 +32,26 @@ from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from foosball_bringup.bag import (
-    BAG_VERSION,
-    BRIEF_TOPICS,
     HIDDEN_TOPICS,
+    RECORDED_TOPICS,
     BagError,
     local_typestore,
     message_definition,
 )
+from foosball_bringup.bag_storage import bag_writer
 from foosball_core.node_runner import MessageTypeError, message_class, qos_profile
 from foosball_core.topics import Topic
 
 DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
 DRAIN_LIMIT = 1.0  # seconds at most to write what is queued once asked to stop
+FLUSH_PERIOD = 0.1  # seconds between looks at the open chunk (closed once CHUNK_PERIOD old)
 
 
 def default_output() -> str:
@@ -59,7 +68,7 @@ def topic_list(value) -> list[str]:
 
 
 def subscription_qos(topic: Topic) -> QoSProfile:
-    """QoS compatible with the publishers of a brief topic; of a reliable one, keep all."""
+    """QoS compatible with the publishers of a table topic; of a reliable one, keep all."""
     return qos_profile(topic, keep_all=topic.qos.reliable)
 
 
@@ -122,7 +131,7 @@ class RecorderNode(Node):
 
         self.output = Path(self.get_parameter('output').value or default_output())
         requested = topic_list(self.get_parameter('topics').value)
-        self.wanted = requested or list(BRIEF_TOPICS)
+        self.wanted = requested or list(RECORDED_TOPICS)
         self.all_topics = bool(self.get_parameter('all_topics').value)
         self._open = False
         self._types: dict[str, str] = {}
@@ -133,16 +142,16 @@ class RecorderNode(Node):
         # Subscribe first, before the slower set-up below: from here on, DDS keeps every
         # message of the reliable topics for us until we spin.
         for topic in self.wanted:
-            if topic in BRIEF_TOPICS:
-                brief = BRIEF_TOPICS[topic]
-                self._subscribe(topic, brief.type, subscription_qos(brief))
+            if topic in RECORDED_TOPICS:
+                known = RECORDED_TOPICS[topic]
+                self._subscribe(topic, known.type, subscription_qos(known))
         self.create_timer(DISCOVERY_PERIOD, self._discover)
+        self.create_timer(FLUSH_PERIOD, self._flush_due)
 
-        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+        from rosbags.rosbag2 import WriterError
 
         self.store = local_typestore()
-        self.writer = Writer(self.output, version=BAG_VERSION,
-                             storage_plugin=StoragePlugin.MCAP)
+        self.writer = bag_writer(self.output)
         for item in topic_list(self.get_parameter('custom_data').value):
             key, _, value = item.partition('=')
             self.writer.set_custom_data(key.strip(), value.strip())
@@ -155,11 +164,20 @@ class RecorderNode(Node):
                                + (' and every other topic' if self.all_topics else ''))
 
     def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
+        events = SubscriptionEventCallbacks(
+            matched=lambda info, topic=topic: self._on_matched(topic, info))
         self.create_subscription(message_class(msgtype), topic,
                                  lambda data, topic=topic: self._on_message(topic, data),
-                                 qos, raw=True)
+                                 qos, raw=True, event_callbacks=events)
         self._types[topic] = msgtype
         self._profiles[topic] = qos
+
+    def _on_matched(self, topic: str, info) -> None:
+        """Log each publisher matched (DDS-level): from then on its messages reach us."""
+        if info.current_count_change > 0:
+            count = info.current_count
+            self.get_logger().info(f'matched {count} publisher{"s" if count != 1 else ""} '
+                                   f'on {topic}')
 
     def _discover(self) -> None:
         """Subscribe to wanted topics (or, with all_topics, any topic) once they appear."""
@@ -201,7 +219,13 @@ class RecorderNode(Node):
         connection = self.writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=digest,
                                                 offered_qos_profiles=profiles)
         self._connections[topic] = connection
+        self.get_logger().info(f'recording {topic} [{msgtype}]')
         return connection
+
+    def _flush_due(self) -> None:
+        """Close the open chunk once it is CHUNK_PERIOD old, even while no message comes."""
+        if self._open:
+            self.writer.flush_due(time.time_ns())
 
     def close(self) -> None:
         """Finish the bag: index, summary, metadata.yaml. Safe to call twice."""

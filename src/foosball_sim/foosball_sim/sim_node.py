@@ -8,16 +8,23 @@ Clock modes (parameter `mode`):
 - lockstep: state of step k is published, and the game advances once every active team has
   answered step k, or after `lockstep_timeout` seconds (with a warning). Deterministic.
 - realtime: a 120 Hz wall-clock timer applies the latest targets, as on the hardware.
+
+Targets count only for the step they answer (lockstep: the step waited on; realtime: not from
+the future, not older than the team's newest); others are dropped, counted and warned about.
+With `wait_for`, no state is published before every declared participant is on the graph.
+/diagnostics carries the loop's rate and overruns and the dropped targets (docs/nodes.md).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
+from foosball_core.loop_monitor import LoopMonitor
 from foosball_core.messages import (
     InvalidTargetsError,
     ball_state_msg,
@@ -28,7 +35,17 @@ from foosball_core.messages import (
     rod_targets_from_msg,
     stamp_from_seconds,
 )
-from foosball_core.node_runner import FoosballNode, qos_profile, run_node, spin_until
+from foosball_core.node_runner import (
+    OK,
+    WARN,
+    FoosballNode,
+    NodeExitError,
+    diagnostic_status,
+    loop_status,
+    qos_profile,
+    run_node,
+    spin_until,
+)
 from foosball_core.table import Team, load_table
 from foosball_core.topics import (
     BALL,
@@ -48,6 +65,45 @@ from foosball_interfaces.srv import ResetGame
 from foosball_sim.game import Game
 
 REPUBLISH_PERIOD = 0.5  # lockstep: seconds before an unanswered state is published again
+PARTICIPANTS_PERIOD = 0.05  # seconds between looks at the graph while waiting for wait_for
+
+
+@dataclass(frozen=True)
+class Participant:
+    """One requirement of `wait_for`: node `node` subscribes to (or publishes) `topic`."""
+
+    node: str
+    publishes: bool
+    topic: str
+
+    def __str__(self) -> str:
+        return f'{self.node} {"publishing" if self.publishes else "subscribed to"} {self.topic}'
+
+    def is_on(self, info) -> bool:
+        """Whether a graph endpoint (rclpy TopicEndpointInfo) belongs to this node: by name,
+        or by fully qualified name when `node` has a '/'."""
+        if '/' not in self.node:
+            return info.node_name == self.node
+        namespace = info.node_namespace.rstrip('/')
+        return f'{namespace}/{info.node_name}' == '/' + self.node.lstrip('/')
+
+
+def parse_wait_for(entries) -> list[Participant]:
+    """The `wait_for` parameter: entries 'NODE subscribes TOPIC [TOPIC ...]' or 'NODE
+    publishes TOPIC [TOPIC ...]' (a list, or one string of entries separated by ';')."""
+    if isinstance(entries, str):
+        entries = entries.split(';')
+    participants = []
+    for entry in entries or []:
+        words = str(entry).split()
+        if not words:
+            continue
+        if len(words) < 3 or words[1] not in ('subscribes', 'publishes'):
+            raise ValueError(f'parameter wait_for: {entry!r} is not "NODE subscribes TOPIC ..."'
+                             ' or "NODE publishes TOPIC ..."')
+        participants += [Participant(words[0], words[1] == 'publishes', topic)
+                         for topic in words[2:]]
+    return participants
 
 
 class SimNode(FoosballNode):
@@ -68,6 +124,9 @@ class SimNode(FoosballNode):
         self.declare_parameter('camera_enabled', False)
         self.declare_parameter('camera_config', '')
         self.declare_parameter('shutdown_when_finished', False)
+        self.declare_parameter('wait_for', [], ParameterDescriptor(dynamic_typing=True))
+        self.declare_parameter('real_time_factor', 1.0, number)
+        self.declare_parameter('diagnostics_period', 1.0, number)
 
         self.table = load_table(self._param('table_config') or None)
         self.mode = self._param('mode')
@@ -80,12 +139,29 @@ class SimNode(FoosballNode):
         self.lockstep_timeout = float(self._param('lockstep_timeout'))
         self.startup_timeout = float(self._param('startup_timeout'))
         self.shutdown_when_finished = self._param('shutdown_when_finished')
+        self.real_time_factor = float(self._param('real_time_factor'))
+        if not self.real_time_factor > 0.0:
+            raise ValueError('parameter real_time_factor must be positive, not '
+                             f'{self.real_time_factor}')
+        self.participants = [
+            Participant(p.node, p.publishes, self.resolve_topic_name(p.topic))
+            for p in parse_wait_for(self._param('wait_for'))]
+        self._started = False  # the first state is published (every participant is there)
+        self._created_at = time.monotonic()
+        # Targets checked against the step: the ones dropped, per team and kind.
+        self.dropped = {team: {'past': 0, 'future': 0} for team in Team}
+        self.rejected = dict.fromkeys(Team, 0)
+        self.silent_steps = dict.fromkeys(Team, 0)  # lockstep: steps taken without the team
+        self._accepted_step = dict.fromkeys(Team, -1)  # realtime: newest step applied
+        self._reported_problems = 0
+        self._timeout: tuple[int, list[str]] | None = None  # the latest step taken silently
         self.finished_event = False  # set once the game ended and shutdown is requested
         self._names = joint_names(self.table)
         self._answered: set[Team] = set()
         self._steps_before = 0  # steps of previous games, so /clock never runs backwards
         self._state_published_at = time.monotonic()
         self._step_started_at = time.monotonic()
+        self._first_step_at = time.monotonic()  # when step 0 was taken (the step rate's start)
 
         self.camera = None
         self._camera_step = None
@@ -104,30 +180,107 @@ class SimNode(FoosballNode):
         self.rods_pub = self.create_publisher(JointState, RODS_STATE.name, qos_profile(RODS_STATE))
         self.game_pub = self.create_publisher(GameState, GAME_STATE.name, qos_profile(GAME_STATE))
         self.clock_pub = self.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK))
+        publishers = [self.ball_pub, self.rods_pub, self.game_pub, self.clock_pub]
+        if self.camera is not None:
+            publishers += [self.image_pub, self.info_pub]
+        subscriptions = []
         for team in Team:
             targets = rod_targets_topic(team)
-            self.create_subscription(
+            subscriptions.append(self.create_subscription(
                 RodTargetsMsg, targets.name,
-                lambda msg, team=team: self._on_targets(team, msg), qos_profile(targets))
+                lambda msg, team=team: self._on_targets(team, msg), qos_profile(targets)))
+        self._own_endpoints = self._endpoints_to_match(publishers, subscriptions)
         self.create_service(ResetGame, GAME_RESET.name, self._on_reset)
-        if self.mode == 'realtime':
-            self.create_timer(self.game.dt, self._advance)
-        else:
+        period = self.game.dt / self.real_time_factor if self.mode == 'realtime' else None
+        self.loop = LoopMonitor(period)
+        if self.mode == 'lockstep':
             self.create_timer(0.01, self._check_lockstep_timeout)
-        self._publish_state()
+        if float(self._param('diagnostics_period')) > 0.0:
+            self.create_timer(float(self._param('diagnostics_period')), self._on_diagnostics)
         self.get_logger().info(
             f'{self.mode} game, seed {self.game.seed}, {self.game.rules.time_limit:g} s or '
             f'{self.game.rules.goal_limit} goals, waiting for '
             f'{[t.label for t in self.active_teams]}; ball on {ball_topic.name}'
-            + (', camera on' if self.camera else ''))
+            + (', camera on' if self.camera else '')
+            + (f', {self.real_time_factor:g} x real time'
+               if self.mode == 'realtime' and self.real_time_factor != 1.0 else ''))
+        if self.participants:
+            self.get_logger().info(
+                'first state once these are on the graph (wait_for): '
+                + '; '.join(str(p) for p in self.participants))
+            self._wait_timer = self.create_timer(PARTICIPANTS_PERIOD, self._check_participants)
+        else:
+            self._start()
+
+    # --- the start: every declared participant on the graph --------------------------------
+
+    def _endpoints_to_match(self, publishers, subscriptions) -> list[tuple[object, int, str]]:
+        """(own publisher or subscription, how many wait_for endpoints it must be matched
+        with, its topic) for our topics that wait_for names: DDS-level proof that the first
+        state reaches the declared subscribers and that their targets reach us."""
+        own = []
+        endpoints = [(p, True) for p in publishers] + [(s, False) for s in subscriptions]
+        for endpoint, publishes in endpoints:
+            topic = endpoint.topic_name
+            nodes = {p.node for p in self.participants
+                     if p.topic == topic and p.publishes != publishes}
+            if nodes:
+                own.append((endpoint, len(nodes), topic))
+        return own
+
+    def missing_participants(self) -> list[str]:
+        """What of wait_for is not there yet, in words (empty: everything is)."""
+        missing = []
+        for participant in self.participants:
+            infos = (self.get_publishers_info_by_topic(participant.topic)
+                     if participant.publishes
+                     else self.get_subscriptions_info_by_topic(participant.topic))
+            if not any(participant.is_on(info) for info in infos):
+                missing.append(str(participant))
+        if not missing:
+            for endpoint, needed, topic in self._own_endpoints:
+                if hasattr(endpoint, 'get_subscription_count'):
+                    matched, what = endpoint.get_subscription_count(), 'subscribers'
+                else:
+                    matched, what = endpoint.get_publisher_count(), 'publishers'
+                if matched < needed:
+                    missing.append(f'{self.get_name()} matched with {needed} {what} on {topic} '
+                                   f'(so far {matched})')
+        return missing
+
+    def _check_participants(self) -> None:
+        missing = self.missing_participants()
+        if not missing:
+            self.destroy_timer(self._wait_timer)
+            self.get_logger().info(
+                f'every participant is on the graph after '
+                f'{time.monotonic() - self._created_at:.2f} s: starting the game')
+            self._start()
+        elif time.monotonic() - self._created_at >= self.startup_timeout:
+            self.get_logger().error(
+                f'startup_timeout: after {self.startup_timeout:g} s still missing (wait_for): '
+                + '; '.join(missing) + '. Exiting without starting the game.')
+            raise NodeExitError(1)
+
+    def _start(self) -> None:
+        """Publish the first state (step 0) and, in realtime, start the clock."""
+        self._started = True
+        self._step_started_at = time.monotonic()
+        if self.mode == 'realtime':
+            self.create_timer(self.loop.period, self._on_realtime_tick)
+        self._publish_state()
 
     # --- inputs ---------------------------------------------------------------------------
 
     def _on_targets(self, team: Team, msg: RodTargetsMsg) -> None:
-        """Validate and hold a team's targets; in lockstep, count its answer."""
+        """Check a team's targets against the step, validate and hold them; in lockstep,
+        count its answer."""
+        if not self._step_ok(team, int(msg.step)):
+            return
         try:
             targets = rod_targets_from_msg(msg, team)
         except InvalidTargetsError as problem:
+            self.rejected[team] += 1
             self._warn((team, problem.kind),
                        f'rejected {team.label} targets, holding the last valid ones: {problem}')
             return
@@ -135,23 +288,54 @@ class SimNode(FoosballNode):
         if problems:
             self._warn((team, 'clamped'), f'{team.label} targets clamped: {"; ".join(problems)}')
         self.game.set_targets(team, targets)
-        if self.mode == 'lockstep' and msg.step == self.game.step_count:
+        self._accepted_step[team] = int(msg.step)
+        if self.mode == 'lockstep':
             self._answered.add(team)
             if all(t in self._answered for t in self.active_teams):
                 self._advance()
 
+    def _step_ok(self, team: Team, step: int) -> bool:
+        """Whether targets stamped `step` may move the team's rods now: in lockstep only the
+        step waited on; in realtime none from the future (a step not published yet) and none
+        older than the team's newest applied targets. Others are dropped, counted and warned
+        about (throttled per team and kind)."""
+        current = self.game.step_count
+        newest = self._accepted_step[team]
+        if not self._started:
+            kind, why = 'future', 'the game has not started (wait_for)'
+        elif step > current:
+            kind, why = 'future', f'the game is at step {current}'
+        elif self.mode == 'lockstep' and step < current:
+            kind, why = 'past', f'the game waits for step {current}'
+        elif self.mode == 'realtime' and step < newest:
+            kind, why = 'past', (f'the game is at step {current} and {team.label} targets of '
+                                 f'step {newest} were applied already')
+        else:
+            return True
+        self.dropped[team][kind] += 1
+        self._warn((team, 'step', kind),
+                   f'dropped {team.label} targets for step {step} ({kind}): {why} '
+                   f'({self.dropped[team][kind]} {kind}-step {team.label} targets dropped '
+                   'so far)')
+        return False
+
     def _check_lockstep_timeout(self) -> None:
         """Step without the silent teams once they have had lockstep_timeout to answer;
         meanwhile republish the state now and then for agents that joined late."""
-        if self.game.finished:
+        if self.game.finished or not self._started:
             return
         now = time.monotonic()
         limit = self.startup_timeout if self.game.step_count == 0 else self.lockstep_timeout
         if now - self._step_started_at >= limit:
             silent = [t.label for t in self.active_teams if t not in self._answered]
+            for team in self.active_teams:
+                self.silent_steps[team] += team not in self._answered
             self._warn(('silent', *silent),
                        f'step {self.game.step_count}: no targets from {silent} within '
                        f'{limit:g} s, stepping with their last targets')
+            # At once, not only every diagnostics_period: which step went without whom.
+            self._timeout = (self.game.step_count, silent)
+            self._on_diagnostics()
             self._advance()
         elif now - self._state_published_at >= REPUBLISH_PERIOD:
             self._publish_state()
@@ -162,8 +346,10 @@ class SimNode(FoosballNode):
         if self.camera is not None:
             self.camera.reset(int(request.seed))
         self._answered.clear()
+        self._accepted_step = dict.fromkeys(Team, -1)
         self._step_started_at = time.monotonic()
-        self._publish_state()
+        if self._started:
+            self._publish_state()
         response.success = True
         response.message = f'game reset with seed {request.seed}'
         self.get_logger().info(response.message)
@@ -171,10 +357,23 @@ class SimNode(FoosballNode):
 
     # --- stepping -------------------------------------------------------------------------
 
+    def _on_realtime_tick(self) -> None:
+        """The realtime clock: measure the period (overruns are counted and warned about),
+        then step."""
+        if self.game.finished:
+            return
+        if self.loop.tick(time.monotonic()):
+            self._warn('overrun', self.loop.overrun_text('the realtime loop'))
+        self._advance()
+
     def _advance(self) -> None:
         """Step the game once and publish the new state."""
         if self.game.finished:
             return
+        if self.mode == 'lockstep':
+            self.loop.tick(time.monotonic())  # steps per second (no period)
+        if self.game.step_count == 0:
+            self._first_step_at = time.monotonic()  # startup excluded from the step rate
         result = self.game.step()
         self._answered.clear()
         self._step_started_at = time.monotonic()
@@ -185,10 +384,38 @@ class SimNode(FoosballNode):
         self._publish_state()
         if result.phase == Phase.FINISHED:
             home, away = self.game.score
+            wall = time.monotonic() - self._first_step_at
+            steps = self.game.step_count
             self.get_logger().info(f'game finished after {self.game.elapsed:.2f} s: '
-                                   f'{home}:{away}')
+                                   f'{home}:{away}; {steps} steps in {wall:.3f} s of wall time '
+                                   f'from step 0 ({steps / max(wall, 1e-9):.0f} steps/s)')
             if self.shutdown_when_finished:
                 self.finished_event = True
+
+    def _on_diagnostics(self) -> None:
+        """/diagnostics: the loop (rate; realtime: overruns) and the targets dropped for their
+        step, rejected and (lockstep) missing, per team."""
+        teams = self.active_teams if self.mode == 'lockstep' else list(Team)
+        values: dict[str, object] = {'mode': self.mode, 'step': self.game.step_count,
+                                     'started': self._started}
+        for team in Team:
+            values[f'{team.label} dropped past step'] = self.dropped[team]['past']
+            values[f'{team.label} dropped future step'] = self.dropped[team]['future']
+            values[f'{team.label} rejected'] = self.rejected[team]
+            if self.mode == 'lockstep':
+                values[f'{team.label} lockstep timeouts'] = self.silent_steps[team]
+        if self._timeout is not None:
+            values['last timeout step'] = self._timeout[0]
+            values['last timeout teams'] = ' '.join(self._timeout[1])
+        problems = sum(sum(self.dropped[t].values()) + self.rejected[t] for t in Team)
+        level = WARN if problems > self._reported_problems else OK
+        self._reported_problems = problems
+        message = ', '.join(f'{t.label} {sum(self.dropped[t].values())} dropped, '
+                            f'{self.rejected[t]} rejected' for t in teams)
+        name = self.get_name()
+        self._publish_diagnostics([
+            loop_status(f'{name}: loop', self.loop.report(time.monotonic())),
+            diagnostic_status(f'{name}: targets', level, message, values)])
 
     def _publish_state(self) -> None:
         """Publish the state of the current step: clock first, then ball, rods and game."""

@@ -8,7 +8,9 @@ capture stamp. Detection, calibration and filtering are foosball_vision.tracking
 BallTracker (no ROS); parameters in config/vision.yaml, docs/vision.md.
 
 Images arriving faster than they are processed are dropped, never queued: the subscription
-is best effort with a queue of one, so each callback gets the newest image.
+is best effort with a queue of one, so each callback gets the newest image. An image that takes
+longer than one frame period (1 / `frame_rate`) to process is an overrun: counted, warned about
+(throttled) and, with the achieved rate, published on /diagnostics every `diagnostics_period`.
 """
 
 from __future__ import annotations
@@ -19,8 +21,9 @@ import cv2
 import numpy as np
 from sensor_msgs.msg import Image
 
+from foosball_core.loop_monitor import LoopMonitor
 from foosball_core.messages import ball_state_msg
-from foosball_core.node_runner import FoosballNode, qos_profile, run_node
+from foosball_core.node_runner import FoosballNode, loop_status, qos_profile, run_node
 from foosball_core.table import load_table
 from foosball_core.topics import BALL, CAMERA_IMAGE
 from foosball_interfaces.msg import BallState
@@ -61,6 +64,8 @@ class TrackerNode(FoosballNode):
         self.declare_parameter('table_config', '')
         self.declare_parameter('opencv_threads', 1)
         self.declare_parameter('stats_period', 10.0)
+        self.declare_parameter('frame_rate', 120.0)  # Hz of the camera: the processing budget
+        self.declare_parameter('diagnostics_period', 1.0)  # s; 0: no /diagnostics
 
         cv2.setNumThreads(int(self._param('opencv_threads')))
         self.table = load_table(self._param('table_config') or None)
@@ -71,10 +76,16 @@ class TrackerNode(FoosballNode):
         self._visible = 0
         self._last_stamp: float | None = None
         self._gaps: list[float] = []  # seconds between consecutive stamps, since the report
+        frame_rate = float(self._param('frame_rate'))
+        if not frame_rate > 0.0:
+            raise ValueError(f'parameter frame_rate must be positive, not {frame_rate}')
+        self.loop = LoopMonitor(1.0 / frame_rate)  # one run per image, overrun: > 1 frame
 
         self.ball_pub = self.create_publisher(BallState, BALL.name, qos_profile(BALL))
         self.create_subscription(Image, CAMERA_IMAGE.name, self._on_image, IMAGE_QOS)
         self.create_timer(float(self._param('stats_period')), self._report)
+        if float(self._param('diagnostics_period')) > 0.0:
+            self.create_timer(float(self._param('diagnostics_period')), self._on_diagnostics)
         self.get_logger().info(
             f'tracking the ball in {CAMERA_IMAGE.name} with a {self.calibration.width} x '
             f'{self.calibration.height} calibration; publishing {BALL.name}')
@@ -94,7 +105,14 @@ class TrackerNode(FoosballNode):
                                              msg.header.stamp, result.visible,
                                              result.position_stddev))
         self._visible += result.visible
-        self._times.append(time.perf_counter() - started)
+        finished = time.perf_counter()
+        self._times.append(finished - started)
+        if self.loop.ran(finished, finished - started):
+            self._warn('overrun', self.loop.overrun_text('processing an image'))
+
+    def _on_diagnostics(self) -> None:
+        self._publish_diagnostics([loop_status(f'{self.get_name()}: loop',
+                                               self.loop.report(time.perf_counter()))])
 
     def _tracker_for(self, width: int, height: int) -> BallTracker:
         tracker = self.tracker
