@@ -61,6 +61,11 @@ class Output:
         self._thread.join(timeout=5)
         return code
 
+    def has(self, *words: str) -> bool:
+        """Whether every one of `words` has been printed."""
+        text = self.text
+        return all(word in text for word in words)
+
     def pids(self) -> dict[str, int]:
         return {name: int(pid) for pid, name in
                 re.findall(r'process started with pid \[(\d+)\]: (\S+)', self.text)}

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 import time
 
 import pytest
@@ -15,6 +14,7 @@ from bringup_support import run_foosball
 from conftest import spin_until
 from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from test_launch_ros import Output as Lines
 
 from foosball_bringup.bag import Bag
 from foosball_bringup.bag_metrics import recorded_games
@@ -25,33 +25,6 @@ pytestmark = pytest.mark.ros
 ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPolicy.RELIABLE)
 STATE_TOPICS = ('/ball', '/rods/state', '/game/state', '/clock')
 RATE = 120
-
-
-class Lines:
-    """A process's output, collected in a thread (its pipe never fills), to wait on."""
-
-    def __init__(self, process) -> None:
-        self.process = process
-        self.lines: list[str] = []
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
-
-    def _read(self) -> None:
-        for line in self.process.stdout:
-            self.lines.append(line)
-
-    @property
-    def text(self) -> str:
-        return ''.join(self.lines)
-
-    def has(self, *words: str) -> bool:
-        text = self.text
-        return all(word in text for word in words)
-
-    def finish(self, timeout: float) -> int:
-        code = self.process.wait(timeout=timeout)
-        self._thread.join(timeout=5)
-        return code
 
 
 def start_recorder(ros_node, test_node, bag) -> Lines:

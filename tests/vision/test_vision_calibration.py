@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from vision_support import camera, field_grid, lift_all_rods
 
+from foosball_bringup import calibrate
 from foosball_core.calibration import Calibration, field_corners
 from foosball_core.table import Table, load_table
 from foosball_sim.camera import orthographic_calibration
 from foosball_sim.physics import TablePhysics
-from foosball_vision import calibrate
 from foosball_vision.detector import (
     SYNTHETIC_EDGE_OFFSET_PX,
     FieldNotFoundError,
