@@ -153,7 +153,9 @@ def test_sigterm_ends_the_launch_cleanly_and_closes_the_bag(test_node, node_proc
     assert (bag / 'metadata.yaml').is_file()
     with Bag(bag) as recorded:
         counts = recorded.check()
-    assert counts['/game/state'] >= 60 and counts['/ball'] >= 60
+    assert counts['/game/state'] > 0 and counts['/ball'] > 0
+    # What was recorded is the game from step 0 without a gap (how far it got before the
+    # signal depends on the machine's load; that nothing in between is missing does not).
     (game,) = recorded_games(bag)
     assert game.first_step == 0 and not game.finished and not game.missing_states
     assert game.record.names == ('sb', 'ib')
