@@ -82,6 +82,8 @@ launch:
         - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var home_config)}
         - {name: seed, value: $(var seed)}
+        # The node clock is sim_node's /clock: RodTargets stamps share its time base.
+        - {name: use_sim_time, value: true}
 
     - node:
         pkg: foosball_agents
@@ -93,3 +95,5 @@ launch:
         - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var away_config)}
         - {name: seed, value: $(var seed)}
+        # The node clock is sim_node's /clock: RodTargets stamps share its time base.
+        - {name: use_sim_time, value: true}

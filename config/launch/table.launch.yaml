@@ -48,6 +48,9 @@ launch:
 - arg: {name: agent, default: ea, description: "the robot's agent: sb, ib, rs, ea, rhea, ..."}
 - arg: {name: agent_config, default: '', description: "agent's config YAML ('' = defaults)"}
 - arg: {name: seed, default: '0', description: "seed of the agent"}
+- arg: {name: agent_sim_time, default: 'false',
+        description: "the agent's use_sim_time: true where a simulator publishes /clock (the dry
+          run), so that its RodTargets stamps share the simulator's time base"}
 - arg: {name: opponent, default: human,
         description: "who plays the other side (only written into the bag's metadata)"}
 # Recording and middleware
@@ -125,3 +128,4 @@ launch:
     - {name: agent_config, value: $(var agent_config)}
     - {name: seed, value: $(var seed)}
     - {name: sync_inputs, value: false}
+    - {name: use_sim_time, value: $(var agent_sim_time)}

@@ -79,6 +79,7 @@ launch:
     - {name: bridge_rods_topic, value: /bridge/rods/state}
     - {name: opponent, value: $(var opponent_agent)}
     - {name: launch_name, value: table_dry_run}
+    - {name: agent_sim_time, value: 'true'}  # sim_node is the clock
 
 # The other side, on the simulator.
 - node:
@@ -90,6 +91,7 @@ launch:
     - {name: team, value: $(var other_team)}
     - {name: agent_config, value: $(var opponent_config)}
     - {name: seed, value: $(var seed)}
+    - {name: use_sim_time, value: true}  # sim_node's /clock, as the robot's agent
 
 # The table and its camera, in real time; the game starts once the others are up: sim_node's
 # clock starts once the tracker, both agents, the bridge and the recorder are on the graph

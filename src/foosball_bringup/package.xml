@@ -19,6 +19,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <!-- rosbag2 bags (MCAP): written with the mcap library's writer (CRCs, chunks closed by
        time) behind rosbags' rosbag2 writer, read with rosbags and checked with mcap
        (requirements.lock). -->

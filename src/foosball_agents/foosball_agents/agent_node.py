@@ -19,13 +19,20 @@ Parameters:
   stamp, as sim_node publishes them in lockstep (deterministic); when the state is published
   again unchanged, the answer is repeated. false: act on every new /ball with the latest of
   the others (the real table, where /game/state may be missing: the step is then a counter
-  and the scores 0).
+  and the scores 0). The answer's step is then the ball's: the step whose /game/state has
+  the ball's stamp (the tracker's /ball is a frame or so behind sim_node's state), so that
+  targets name the frame they answer (`foosball bench latency` follows a frame by it).
+  /ball is then taken with a queue of one: behind, the agent answers the newest frame.
 - wait_subscribers (int, 0): with sync_inputs, answer no state before this many subscribers
   (sim_node, and the recorder when recording) are matched on /<team>/rod_targets, so that a
   recording has the team's answer to every step from step 0; sim_node publishes an unanswered
   state again, so waiting loses no step. The launch files set it.
-- stats_period (float, 5.0): seconds between logs of the decision times (p50/p99/max, count);
-  0 turns them off.
+- stats_period (float, 5.0): seconds (wall clock, also under use_sim_time) between logs of
+  the decision times (p50/p99/max, count); 0 turns them off.
+- use_sim_time (bool, false; ROS's own): the node clock follows /clock. The launch files set
+  it where sim_node is the clock (sim_match, sim_pipeline, table_dry_run), so that the
+  RodTargets stamps (the node clock when the agent decided) share sim_node's time base; in
+  lockstep an answer is stamped with the simulated time of the state it answers, exactly.
 
 Safe defaults: while the ball is invisible, before /rods/state arrived, or when the policy
 raises or returns unusable targets, the node publishes hold targets (the current slides,
@@ -40,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
 from foosball_agents.registry import agent_config_path, load_agent_params, make_agent
@@ -99,14 +107,19 @@ class AgentNode(FoosballNode):
         targets = rod_targets_topic(self.team)
         self.targets_pub = self.create_publisher(RodTargetsMsg, targets.name,
                                                  qos_profile(targets))
-        self.create_subscription(BallState, BALL.name, self._on_ball, qos_profile(BALL))
+        # Reading the latest inputs, a ball that waited behind others is worthless: a queue of
+        # one, so a late agent answers the newest frame instead of working through old ones.
+        self.create_subscription(BallState, BALL.name, self._on_ball,
+                                 qos_profile(BALL, depth=None if self.sync_inputs else 1))
         self.create_subscription(JointState, RODS_STATE.name, self._on_rods,
                                  qos_profile(RODS_STATE))
         self.create_subscription(GameState, GAME_STATE.name, self._on_game,
                                  qos_profile(GAME_STATE))
         if stats_period > 0.0:
             self._stats_period = stats_period
-            self.create_timer(stats_period, self._log_stats)
+            # Decision times are wall-clock figures: a steady timer, whatever the node clock.
+            self.create_timer(stats_period, self._log_stats,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         config = self.policy.config if hasattr(self.policy, 'config') else self.params
         source = config_path or agent_config_path(self.agent)
@@ -163,12 +176,25 @@ class AgentNode(FoosballNode):
         return True
 
     def _answer_latest(self) -> None:
-        """Answer every /ball with the latest rods and game state (or a step counter)."""
+        """Answer every /ball with the latest rods and game state (or a step counter); the
+        answer's step is the ball's."""
         self._decisions += 1
         if self._game is None:
             self.builder.game = GameState(step=self._decisions, phase=GameState.PHASE_PLAYING)
             self.builder.game.header.stamp = self.builder.ball.header.stamp
-        self._decide(int(self.builder.game.step))
+            self._decide(self._decisions)
+        else:
+            self._decide(self._ball_step())
+
+    def _ball_step(self) -> int:
+        """The step of the latest /ball: the latest /game/state's step less the frames the
+        ball is behind it (a ball a frame ahead of a late /game/state counts too). Stamps more
+        than a second apart are not one clock: the game state's step then."""
+        game = self._game
+        lag = (_seconds(game.header.stamp) - _seconds(self.builder.ball.header.stamp))
+        if abs(lag) > 1.0:
+            return int(game.step)
+        return max(0, int(game.step) - round(lag * self.table.physics.rate))
 
     # --- deciding -------------------------------------------------------------------------
 
@@ -181,7 +207,6 @@ class AgentNode(FoosballNode):
                 self._warn('no rods', f'no {RODS_STATE.name} yet: holding the rods')
             else:
                 observation = self.builder.observation(self.targets)
-                step = observation.step
                 if not observation.ball_visible:
                     self._warn('invisible', 'ball not visible: holding the rods in BLOCK')
                 else:
@@ -240,6 +265,10 @@ class AgentNode(FoosballNode):
             f'{len(ms)} decisions in {self._stats_period:g} s: p50 {p50:.3f} ms, '
             f'p99 {p99:.3f} ms, max {ms.max():.3f} ms, {over} over the '
             f'{DECISION_BUDGET * 1e3:.1f} ms frame budget')
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def main(args=None) -> None:

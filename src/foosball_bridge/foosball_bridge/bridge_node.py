@@ -23,6 +23,7 @@ import functools
 import math
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -68,6 +69,7 @@ from foosball_core.types import RodTargets
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 OK, WARN, ERROR = 0, 1, 2
+MIN_TICK_INTERVAL = 0.001  # s: fresh targets bring the next tick forward, at most to this
 
 
 class TeamState(StrEnum):
@@ -95,6 +97,8 @@ class _Team:
     received: float | None = None  # when the last valid targets arrived
     targets: np.ndarray | None = None  # (8,) clamped joint targets
     hold: np.ndarray | None = None  # (8,) where the rods are held
+    unsent: object = None  # what the latest targets came with (set_targets' `origin`) until
+    # a SET_TARGETS frame carries them
 
 
 @dataclass
@@ -138,6 +142,9 @@ class BridgeController:
         self.measured_at = -math.inf
         self.nacks: dict[str, int] = {}
         self.rejected_targets = 0
+        # (request index, team, origin) of the SET_TARGETS frames that first carried a team's
+        # targets: when a command for an answer left (bridge_node's echo_commands)
+        self.sent: deque[tuple[int, Team, object]] = deque(maxlen=64)
         self._sent_enable: int | None = None  # mask of the last ENABLE; None: send again
         self._enable_index = 0  # link request index of that ENABLE
         self._homing = 0  # channels we asked to home and that have not finished
@@ -164,14 +171,18 @@ class BridgeController:
 
     # --- inputs ---------------------------------------------------------------------------
 
-    def set_targets(self, team: Team, targets: RodTargets, now: float) -> bool:
+    def set_targets(self, team: Team, targets: RodTargets, now: float,
+                    origin: object = None) -> bool:
         """Accept a team's validated targets (clamped to the hardware limits); False if the
-        team has no driven rods (the targets are ignored)."""
+        team has no driven rods (the targets are ignored). `origin` (the message, say) is
+        handed back in `sent` with the request index of the first SET_TARGETS frame that
+        carries these targets."""
         entry = self.teams.get(team)
         if entry is None:
             return False
         entry.targets = self.hw.clamp_targets(team, targets)
         entry.received = now
+        entry.unsent = origin
         return True
 
     def request_home(self, now: float) -> str:
@@ -198,7 +209,10 @@ class BridgeController:
 
     # --- the control tick -----------------------------------------------------------------
 
-    def tick(self, now: float) -> None:
+    def tick(self, now: float, dt: float | None = None) -> None:
+        """One control step: replies, team states, commands, the setpoints moved by one
+        period towards the targets (by `dt` seconds when shorter: a tick brought forward by
+        fresh targets keeps the speed and acceleration limits) and their SET_TARGETS frame."""
         if self._stopped:
             return
         for item in self.link.poll():
@@ -223,12 +237,18 @@ class BridgeController:
             if desired != self._sent_enable:
                 self._enable(desired, now)
             moving_channels = desired
-        self._step_setpoints(moving_channels)
+        self._step_setpoints(moving_channels, dt)
         if moving_channels:
             low, high = self._low, self._high
             setpoint = np.clip(self.position, low, high)
             rods = [r for r in self.hw.driven_rods if moving_channels >> r.channel & 1]
-            self.link.send(SetTargets(self.hw.joints_to_steps(setpoint, rods)))
+            index = self.link.send(SetTargets(self.hw.joints_to_steps(setpoint, rods)))
+            for team, entry in self.teams.items():
+                if (index is not None and entry.unsent is not None
+                        and entry.state == TeamState.ACTIVE
+                        and moving_channels & self.hw.team_mask(team)):
+                    self.sent.append((index, team, entry.unsent))
+                    entry.unsent = None
         if now >= self._next_heartbeat:
             self._next_heartbeat = now + 1.0 / self.settings.heartbeat_rate
             self.link.send(Heartbeat())
@@ -286,7 +306,7 @@ class BridgeController:
         self.velocity[joints] = 0.0
         self.target[joints] = self.position[joints]
 
-    def _step_setpoints(self, moving_channels: int) -> None:
+    def _step_setpoints(self, moving_channels: int, dt: float | None = None) -> None:
         """Advance the setpoints of the moving rods towards their targets (rate limits)."""
         moving = self._channels_mask(moving_channels)
         for team, entry in self.teams.items():
@@ -295,7 +315,8 @@ class BridgeController:
             elif entry.state == TeamState.HOLDING and entry.hold is not None:
                 self.target[team] = entry.hold
         held = self.position.copy()
-        self._controller.step(self.position, self.velocity, self.target)
+        self._controller.step(self.position, self.velocity, self.target,
+                              None if dt is None else min(dt, self.dt))
         self.position[~moving] = held[~moving]
         self.velocity[~moving] = 0.0
 
@@ -546,6 +567,8 @@ class BridgeNode(FoosballNode):
         self.declare_parameter('home_on_connect', True)
         self.declare_parameter('homing_timeout', 30.0)
         self.declare_parameter('use_measured_positions', True)
+        self.declare_parameter('echo_commands', False)
+        self.declare_parameter('send_on_targets', True)
 
         for name in ('send_rate', 'publish_rate', 'heartbeat_rate', 'diagnostics_period',
                      'target_timeout', 'hold_timeout', 'reply_timeout', 'reconnect_min',
@@ -586,11 +609,23 @@ class BridgeNode(FoosballNode):
                 RodTargetsMsg, targets.name,
                 lambda msg, team=team: self._on_targets(team, msg), qos_profile(targets))
         self.create_service(Trigger, '~/home', self._on_home)
+        # ~/commands: each RodTargets again once the first SET_TARGETS frame carrying it was
+        # written to the port, stamped with that moment (system clock): when the command for
+        # an answer left the bridge (`foosball bench latency`).
+        self.commands_pub = (self.create_publisher(RodTargetsMsg, '~/commands',
+                                                   qos_profile(RODS_STATE))
+                             if self._param('echo_commands') else None)
+        self._unechoed: deque[tuple[int, RodTargetsMsg, float]] = deque(maxlen=64)
         # At equal rates one timer does both (each rclpy callback costs more than the work).
         publish_rate = self._param('publish_rate')
         self._publish_with_tick = publish_rate == settings.send_rate
         self.loop = LoopMonitor(1.0 / settings.send_rate)  # the tick's period, overruns
-        self.create_timer(1.0 / settings.send_rate, self._on_tick)
+        self._tick_timer = self.create_timer(1.0 / settings.send_rate, self._on_tick)
+        # Fresh targets go out at once, not at the next tick (up to a period later): the tick is
+        # brought forward (its setpoint step shortened to the time since the previous one) and
+        # the stream goes on a period after it.
+        self.send_on_targets = bool(self._param('send_on_targets'))
+        self._last_tick = -math.inf
         if not self._publish_with_tick:
             self.create_timer(1.0 / publish_rate, self._on_publish)
         self.create_timer(self._param('diagnostics_period'), self._on_diagnostics)
@@ -622,16 +657,50 @@ class BridgeNode(FoosballNode):
         problems = out_of_range(self.table, targets)
         if problems:
             self._warn((team, 'clamped'), f'{team.label} targets clamped: {"; ".join(problems)}')
-        self.controller.set_targets(team, targets, self._now())
+        accepted = self.controller.set_targets(team, targets, self._now(),
+                                               msg if self.commands_pub is not None else None)
+        if accepted and self.send_on_targets:
+            now = self._now()
+            if now - self._last_tick >= MIN_TICK_INTERVAL:
+                self._tick_timer.reset()
+                self._tick(now, now - self._last_tick)
 
     @_guarded
     def _on_tick(self) -> None:
-        now = self._now()
+        self._tick(self._now())
+
+    def _tick(self, now: float, since: float | None = None) -> None:
+        """A control tick: by the timer, or brought forward by fresh targets (`since` the
+        previous tick, a step shorter than the period)."""
         if self.loop.tick(now):
             self._warn('overrun', self.loop.overrun_text('the send loop'))
-        self.controller.tick(now)
+        self._last_tick = now
+        self.controller.tick(now, since)
         if self._publish_with_tick:
             self._on_publish()
+        if self.commands_pub is not None:
+            self._echo_commands()
+
+    def _echo_commands(self) -> None:
+        """Publish on ~/commands the targets whose SET_TARGETS frame has been written."""
+        now = self._now()
+        while self.controller.sent:
+            index, _, msg = self.controller.sent.popleft()
+            self._unechoed.append((index, msg, now))
+        wall_offset = time.time() - time.monotonic()  # the link's clock is monotonic
+        while self._unechoed:
+            index, msg, queued = self._unechoed[0]
+            written = self.link.written_at(index)
+            if written is None and now - queued < 1.0:
+                return  # not written yet (frames go out in order): the next tick
+            self._unechoed.popleft()
+            if written is None:
+                continue  # never written (the link went down): no command left
+            echo = RodTargetsMsg(team=msg.team, step=msg.step, slide=msg.slide, spin=msg.spin)
+            seconds = written + wall_offset
+            echo.header.stamp.sec = int(seconds)
+            echo.header.stamp.nanosec = int((seconds - int(seconds)) * 1e9)
+            self.commands_pub.publish(echo)
 
     @_guarded
     def _on_publish(self) -> None:

@@ -118,6 +118,7 @@ class SerialLink:
         self._pending: dict[int, tuple[int, float, int]] = {}  # seq -> (type, sent at, index)
         self._waiters: dict[int, tuple[threading.Event, list]] = {}
         self._inbound: deque[Reply | LinkEvent] = deque()
+        self._written: deque[tuple[int, float]] = deque(maxlen=256)  # (index, written at)
         self._handle = None
         self._decoder = FrameDecoder()
         self._decoder_base = (0, 0)  # decoder counters of earlier connections
@@ -182,6 +183,17 @@ class SerialLink:
         with self._lock:
             self._waiters.pop(seq, None)
         return box[0] if box else None
+
+    def written_at(self, index: int) -> float | None:
+        """When the request `index` (send's return value) was written to the port (the link's
+        clock), or None if it was not (yet; only the latest 256 frames are remembered)."""
+        with self._lock:
+            for written, at in reversed(self._written):
+                if written == index:
+                    return at
+                if written < index:
+                    return None
+        return None
 
     def poll(self) -> list[Reply | LinkEvent]:
         """Replies and link events since the last call, in order of arrival."""
@@ -342,6 +354,7 @@ class SerialLink:
             self._handle.write(data)
             now = self._clock()
             with self._lock:
+                self._written.append((index, now))
                 self._stats.frames_sent += 1
                 self._pending[seq] = (msg_type, now, index)
                 if self._unanswered_since is None:

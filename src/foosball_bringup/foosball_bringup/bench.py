@@ -5,14 +5,19 @@
   foosball bench forward-model   the planners' forward model against the simulator
   foosball bench tracker         ball tracker time per frame and accuracy against truth
   foosball bench train           DQN training throughput and the projected 2M-step run time
+  foosball bench ros             the lockstep game over ROS vs in-process, steps per second
+  foosball bench latency         the real table's path (table_dry_run) in real time: frame to
+                                 rod command, /ball to rod targets, p50/p99/max
 
-Benchmarks report; they never fail because a machine is slow.
+Benchmarks report; they never fail because a machine is slow. All but `ros` and `latency` run
+on one core; those two run the launch files' processes, as launched, on every core.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,9 +74,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help='skip the 120-frame convolution variant (slow to measure)')
     train.set_defaults(bench=bench_train)
 
+    ros = targets.add_parser('ros', help='lockstep over ROS (sim_match) vs in-process')
+    ros.add_argument('games', nargs='*', default=['sb:ib', 'ea:ib'], metavar='HOME:AWAY',
+                     help='games to play, home agent:away agent (default: sb:ib ea:ib)')
+    ros.add_argument('--seconds', type=float, default=30.0,
+                     help='game length in simulated seconds (default: 30)')
+    ros.add_argument('--seed', type=int, default=0, help='game and agent seed (default: 0)')
+    ros.add_argument('--record', action='store_true',
+                     help='with the recorder, as sim_match runs by default (into a temporary '
+                          'bag)')
+    ros.add_argument('--timeout', type=float, default=600.0,
+                     help='seconds a game over ROS may take before it counts as failed '
+                          '(default: 600)')
+    ros.set_defaults(bench=bench_ros, one_core=False)
+
+    latency = targets.add_parser('latency',
+                                 help='table_dry_run in real time: frame to rod command')
+    latency.add_argument('agents', nargs='*', default=['ib', 'ea'], metavar='AGENT',
+                         help="the robot's agents to measure, one run each (default: ib ea)")
+    latency.add_argument('--opponent', default='ib',
+                         help='the other side, on the simulator (default: ib)')
+    latency.add_argument('--seconds', type=float, default=20.0,
+                         help='game seconds per run (default: 20)')
+    latency.add_argument('--seed', type=int, default=0, help='game and agent seed (default: 0)')
+    latency.add_argument('--team', choices=('home', 'away'), default='away',
+                         help="the robot's side (default: away)")
+    latency.add_argument('--timeout', type=float, default=300.0,
+                         help='seconds a run may take before it counts as failed (default: 300)')
+    latency.add_argument('--bridge-param', dest='bridge', action='append', default=[],
+                         metavar='KEY=VALUE',
+                         help="a bridge_node parameter for the runs, e.g. send_on_targets=false")
+    latency.set_defaults(bench=bench_latency, one_core=False)
+
 
 def run(args: argparse.Namespace) -> int:
-    pin_to_one_core()
+    if getattr(args, 'one_core', True):
+        pin_to_one_core()
     return args.bench(args)
 
 
@@ -169,3 +207,26 @@ def bench_train(args: argparse.Namespace) -> int:
         print(f'  measured: {label}', flush=True)
     print(report(results))
     return 0
+
+
+def bench_ros(args: argparse.Namespace) -> int:
+    from foosball_bringup.ros_bench import parse_pair, report
+
+    try:
+        pairs = [parse_pair(game) for game in args.games]
+    except ValueError as error:
+        print(f'foosball bench ros: {error}', file=sys.stderr)
+        return 2
+    return report(pairs, args.seed, args.seconds, args.record, args.timeout)
+
+
+def bench_latency(args: argparse.Namespace) -> int:
+    from foosball_bringup.latency_bench import parse_overrides, report
+
+    try:
+        bridge = parse_overrides(args.bridge)
+    except ValueError as error:
+        print(f'foosball bench latency: {error}', file=sys.stderr)
+        return 2
+    return report(args.agents, args.opponent, args.seconds, args.seed, args.team, args.timeout,
+                  bridge)

@@ -43,16 +43,19 @@ class JointController:
         self.rate = 1.0 / dt  # steps per second, as joint_step takes it
         self._flat_limits: dict[tuple, tuple[list[float], list[float]]] = {}
 
-    def step(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray) -> None:
+    def step(self, position: np.ndarray, velocity: np.ndarray, target: np.ndarray,
+             dt: float | None = None) -> None:
         """Advance position and velocity (in place) by one step towards target; the limits
-        broadcast against the joints' shape (e.g. per-rod limits for (teams, rods))."""
+        broadcast against the joints' shape (e.g. per-rod limits for (teams, rods)). `dt`
+        (seconds, default the controller's) makes this one step shorter."""
+        dt, rate = (self.dt, self.rate) if dt is None or dt <= 0.0 else (dt, 1.0 / dt)
         limits = self._flat_limits.get(position.shape)
         if limits is None:
             limits = tuple(np.broadcast_to(limit, position.shape).ravel().tolist()
                            for limit in (self.max_speed, self.max_acceleration))
             self._flat_limits[position.shape] = limits
         targets = np.broadcast_to(np.asarray(target, dtype=float), position.shape).ravel()
-        moved = [joint_step(p, v, t, s, a, self.dt, self.rate) for p, v, t, s, a in zip(
+        moved = [joint_step(p, v, t, s, a, dt, rate) for p, v, t, s, a in zip(
             position.ravel().tolist(), velocity.ravel().tolist(), targets.tolist(), *limits,
             strict=True)]
         position[...] = np.reshape([p for p, _ in moved], position.shape)

@@ -18,8 +18,10 @@ With `wait_for`, no state is published before every declared participant is on t
 from __future__ import annotations
 
 import time
+from array import array
 from dataclasses import dataclass
 
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -162,6 +164,7 @@ class SimNode(FoosballNode):
         self._state_published_at = time.monotonic()
         self._step_started_at = time.monotonic()
         self._first_step_at = time.monotonic()  # when step 0 was taken (the step rate's start)
+        self._state_msgs = None  # (Clock, BallState, JointState, GameState), refilled per step
 
         self.camera = None
         self._camera_step = None
@@ -418,19 +421,38 @@ class SimNode(FoosballNode):
             diagnostic_status(f'{name}: targets', level, message, values)])
 
     def _publish_state(self) -> None:
-        """Publish the state of the current step: clock first, then ball, rods and game."""
+        """Publish the state of the current step: clock first, then ball, rods and game.
+
+        The four messages are made once and refilled at every step (lockstep publishes
+        thousands a second); rclpy serialises a message when it is published, so refilling
+        it afterwards changes nothing sent."""
         game = self.game
         stamp = stamp_from_seconds((self._steps_before + game.step_count) * game.dt)
-        self.clock_pub.publish(Clock(clock=stamp))
-        x, y, vx, vy = game.physics.ball_state()
-        self.ball_pub.publish(ball_state_msg(x, y, vx, vy, stamp))
-        self.rods_pub.publish(joint_state_msg(self._names, game.physics.joint_position,
-                                              game.physics.joint_velocity, stamp))
+        if self._state_msgs is None:
+            self._state_msgs = (Clock(), ball_state_msg(0.0, 0.0, 0.0, 0.0, stamp),
+                                joint_state_msg(self._names, game.physics.joint_position,
+                                                game.physics.joint_velocity, stamp),
+                                game_state_msg(0, 0.0, (0, 0), game.phase,
+                                               game.rules.time_limit, game.rules.goal_limit,
+                                               stamp))
+        clock, ball, rods, state = self._state_msgs
+        clock.clock = stamp
+        self.clock_pub.publish(clock)
+        ball.header.stamp = stamp
+        ball.x, ball.y, ball.vx, ball.vy = game.physics.ball_state()
+        self.ball_pub.publish(ball)
+        rods.header.stamp = stamp
+        rods.position = _doubles(game.physics.joint_position)
+        rods.velocity = _doubles(game.physics.joint_velocity)
+        self.rods_pub.publish(rods)
         if self.camera is not None:
             self._publish_camera(game.step_count, stamp)
-        self.game_pub.publish(game_state_msg(
-            game.step_count, game.elapsed, game.score, game.phase, game.rules.time_limit,
-            game.rules.goal_limit, stamp))
+        state.header.stamp = stamp
+        state.step = game.step_count
+        state.elapsed = game.elapsed
+        state.home_score, state.away_score = int(game.score[0]), int(game.score[1])
+        state.phase = int(game.phase)
+        self.game_pub.publish(state)
         self._state_published_at = time.monotonic()
 
     def _publish_camera(self, step: int, stamp) -> None:
@@ -451,6 +473,13 @@ class SimNode(FoosballNode):
         self.image_pub.publish(image)
         self.info_pub.publish(info)
         self._camera_step, self._image, self._camera_info = (self._steps_before, step), image, info
+
+
+def _doubles(values) -> array:
+    """A float64 numpy array as the array('d') rclpy takes without converting each value."""
+    doubles = array('d')
+    doubles.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return doubles
 
 
 def main(args=None) -> None:
