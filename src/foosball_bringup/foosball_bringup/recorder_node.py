@@ -16,10 +16,10 @@ in the graph, with QoS matching their publishers. Each publisher matched (DDS-le
 (`matched 2 publishers on /home/rod_targets`), and so is the first message of each topic
 (`recording /ball [foosball_interfaces/msg/BallState]`).
 
-Crash safety (bag_storage): messages go into chunks closed every 0.5 s (of arrival time; a
+Crash safety (bag_storage): messages go into chunks closed every 0.25 s (of arrival time; a
 timer closes an idle one) or 1 MiB, each written whole and fsync'ed with its CRC, so a
-recorder killed with SIGKILL loses at most the last 0.5 s; `foosball bag recover DIR` then
-rebuilds the summary and metadata.yaml. On Ctrl-C or SIGTERM the messages already delivered
+recorder killed with SIGKILL loses the last 0.25 s at most, plus what it had not yet taken
+from DDS; `foosball bag recover DIR` then rebuilds the summary and metadata.yaml. On Ctrl-C or SIGTERM the messages already delivered
 are written, then the bag is closed (summary, metadata.yaml).
 """
 
@@ -51,6 +51,9 @@ from foosball_core.topics import Topic
 
 DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
 DRAIN_LIMIT = 1.0  # seconds at most to write what is queued once asked to stop
+# The recorder closes its chunks more often than the file format's default: what a SIGKILL
+# loses is the open chunk plus what DDS delivered but a loaded recorder had not yet taken.
+RECORDER_CHUNK_PERIOD_NS = 250_000_000
 FLUSH_PERIOD = 0.1  # seconds between looks at the open chunk (closed once CHUNK_PERIOD old)
 
 
@@ -151,7 +154,7 @@ class RecorderNode(Node):
         from rosbags.rosbag2 import WriterError
 
         self.store = local_typestore()
-        self.writer = bag_writer(self.output)
+        self.writer = bag_writer(self.output, chunk_period_ns=RECORDER_CHUNK_PERIOD_NS)
         for item in topic_list(self.get_parameter('custom_data').value):
             key, _, value = item.partition('=')
             self.writer.set_custom_data(key.strip(), value.strip())
