@@ -19,8 +19,9 @@ in the graph, with QoS matching their publishers. Each publisher matched (DDS-le
 Crash safety (bag_storage): messages go into chunks closed every 0.25 s (of arrival time; a
 timer closes an idle one) or 1 MiB, each written whole and fsync'ed with its CRC, so a
 recorder killed with SIGKILL loses the last 0.25 s at most, plus what it had not yet taken
-from DDS; `foosball bag recover DIR` then rebuilds the summary and metadata.yaml. On Ctrl-C or SIGTERM the messages already delivered
-are written, then the bag is closed (summary, metadata.yaml).
+from DDS; `foosball bag recover DIR` then rebuilds the summary and metadata.yaml. On Ctrl-C
+or SIGTERM the messages already delivered are written, then the bag is closed (summary,
+metadata.yaml).
 """
 
 from __future__ import annotations
