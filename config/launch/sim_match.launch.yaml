@@ -27,11 +27,11 @@ launch:
           recorder either way: wait_for)'}
 
 # What sim_node waits for before it publishes step 0 (wait_for, docs/nodes.md): both agents
-# subscribed to their inputs and publishing their targets, and the recorder subscribed to every
+# subscribed to their input (/table/state: a step in one message) and publishing their targets, and the recorder subscribed to every
 # topic of the game, so that the bag has every step from step 0.
-- let: {name: wait_for, value: 'home_agent subscribes /ball /rods/state /game/state;
+- let: {name: wait_for, value: 'home_agent subscribes /table/state;
           home_agent publishes /home/rod_targets;
-          away_agent subscribes /ball /rods/state /game/state;
+          away_agent subscribes /table/state;
           away_agent publishes /away/rod_targets'}
 # Each agent answers no state before its targets reach sim_node and, when recording, the
 # recorder (agent_node wait_subscribers): the bag then holds every answer from step 0.
@@ -82,8 +82,8 @@ launch:
         - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var home_config)}
         - {name: seed, value: $(var seed)}
-        # The node clock is sim_node's /clock: RodTargets stamps share its time base.
-        - {name: use_sim_time, value: true}
+        # A step in one message; in lockstep the answer carries its state's simulated time.
+        - {name: table_state, value: true}
 
     - node:
         pkg: foosball_agents
@@ -95,5 +95,5 @@ launch:
         - {name: wait_subscribers, value: $(var target_readers)}
         - {name: agent_config, value: $(var away_config)}
         - {name: seed, value: $(var seed)}
-        # The node clock is sim_node's /clock: RodTargets stamps share its time base.
-        - {name: use_sim_time, value: true}
+        # A step in one message; in lockstep the answer carries its state's simulated time.
+        - {name: table_state, value: true}

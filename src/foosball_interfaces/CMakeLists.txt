@@ -9,6 +9,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BallState.msg"
   "msg/RodTargets.msg"
   "msg/GameState.msg"
+  "msg/TableState.msg"
   "srv/ResetGame.srv"
   DEPENDENCIES std_msgs
 )

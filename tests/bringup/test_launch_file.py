@@ -23,9 +23,9 @@ SIM_PARAMS = REPO_ROOT / 'config' / 'params' / 'sim.yaml'
 
 
 # sim_node's wait_for in sim_match: both agents on their inputs and targets (docs/nodes.md).
-WAIT_FOR_AGENTS = ("wait_for:='home_agent subscribes /ball /rods/state /game/state; "
+WAIT_FOR_AGENTS = ("wait_for:='home_agent subscribes /table/state; "
                    'home_agent publishes /home/rod_targets; '
-                   'away_agent subscribes /ball /rods/state /game/state; '
+                   'away_agent subscribes /table/state; '
                    "away_agent publishes /away/rod_targets'")
 
 
@@ -57,7 +57,7 @@ def test_sim_match_plan():
                              "/rods/state /game/state /clock /home/rod_targets /away/rod_targets'"]
     assert ros_args(home) == ['-r', '__node:=home_agent', '-p', 'agent:=ea', '-p', 'team:=home',
                               '-p', 'wait_subscribers:=2', '-p', "agent_config:=''",
-                              '-p', 'seed:=0']
+                              '-p', 'seed:=0', '-p', 'table_state:=true']
     assert '-p' in ros_args(away) and 'agent:=ib' in ros_args(away)
     assert sim.on_exit_shutdown and not any(p.on_exit_shutdown for p in (recorder, home, away))
     assert (recorder.delay, sim.delay, home.delay, away.delay) == (0.0, 0.0, 1.0, 1.0)

@@ -27,12 +27,18 @@ Parameters:
   (sim_node, and the recorder when recording) are matched on /<team>/rod_targets, so that a
   recording has the team's answer to every step from step 0; sim_node publishes an unanswered
   state again, so waiting loses no step. The launch files set it.
+- table_state (bool, false): with sync_inputs, read a step from sim_node's /table/state (ball,
+  game state and joints in one message) instead of /ball, /rods/state and /game/state: one
+  message per step instead of three. sim_match sets it; with a camera (sim_pipeline) the ball
+  is the tracker's, so the three topics.
 - stats_period (float, 5.0): seconds (wall clock, also under use_sim_time) between logs of
   the decision times (p50/p99/max, count); 0 turns them off.
-- use_sim_time (bool, false; ROS's own): the node clock follows /clock. The launch files set
-  it where sim_node is the clock (sim_match, sim_pipeline, table_dry_run), so that the
-  RodTargets stamps (the node clock when the agent decided) share sim_node's time base; in
-  lockstep an answer is stamped with the simulated time of the state it answers, exactly.
+- use_sim_time (bool, false; ROS's own): the node clock follows /clock. In lockstep
+  (sync_inputs) an answer is stamped with the simulated time of the state it answers,
+  exactly, whatever the clock; reading the latest inputs it is stamped with the node clock
+  when the agent decided. The launch files set use_sim_time where sim_node is the clock and
+  the agents read the latest inputs or the tracker's ball (sim_pipeline, table_dry_run), so
+  that every stamp in a bag of the game has sim_node's time base.
 
 Safe defaults: while the ball is invisible, before /rods/state arrived, or when the policy
 raises or returns unusable targets, the node publishes hold targets (the current slides,
@@ -43,6 +49,7 @@ Give each instance its own node name (-r __node:=home_agent) when two run at onc
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -51,12 +58,12 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
 from foosball_agents.registry import agent_config_path, load_agent_params, make_agent
-from foosball_core.messages import ObservationBuilder, rod_targets_msg
+from foosball_core.messages import ObservationBuilder, joint_names, rod_targets_msg
 from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import ROD_COUNT, Team, load_table
-from foosball_core.topics import BALL, GAME_STATE, RODS_STATE, rod_targets_topic
+from foosball_core.topics import BALL, GAME_STATE, RODS_STATE, TABLE_STATE, rod_targets_topic
 from foosball_core.types import Observation, RodTargets
-from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import BallState, GameState, TableState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 DECISION_BUDGET = 1.0 / 120.0  # one camera frame (design brief)
@@ -75,6 +82,7 @@ class AgentNode(FoosballNode):
         self.declare_parameter('table_config', '')
         self.declare_parameter('sync_inputs', True)
         self.declare_parameter('wait_subscribers', 0, ParameterDescriptor(dynamic_typing=True))
+        self.declare_parameter('table_state', False)
         self.declare_parameter('stats_period', 5.0,
                                ParameterDescriptor(dynamic_typing=True))  # 5 or 5.0
 
@@ -87,6 +95,7 @@ class AgentNode(FoosballNode):
         self.seed = int(self._param('seed'))
         self.sync_inputs = bool(self._param('sync_inputs'))
         self.wait_subscribers = int(self._param('wait_subscribers'))
+        self.table_state = self.sync_inputs and bool(self._param('table_state'))
         stats_period = float(self._param('stats_period'))
 
         self.table = load_table(self._param('table_config') or None)
@@ -109,12 +118,17 @@ class AgentNode(FoosballNode):
                                                  qos_profile(targets))
         # Reading the latest inputs, a ball that waited behind others is worthless: a queue of
         # one, so a late agent answers the newest frame instead of working through old ones.
-        self.create_subscription(BallState, BALL.name, self._on_ball,
-                                 qos_profile(BALL, depth=None if self.sync_inputs else 1))
-        self.create_subscription(JointState, RODS_STATE.name, self._on_rods,
-                                 qos_profile(RODS_STATE))
-        self.create_subscription(GameState, GAME_STATE.name, self._on_game,
-                                 qos_profile(GAME_STATE))
+        if self.table_state:  # a lockstep step in one message
+            self._joint_names = joint_names(self.table)
+            self.create_subscription(TableState, TABLE_STATE.name, self._on_table_state,
+                                     qos_profile(TABLE_STATE))
+        else:
+            self.create_subscription(BallState, BALL.name, self._on_ball,
+                                     qos_profile(BALL, depth=None if self.sync_inputs else 1))
+            self.create_subscription(JointState, RODS_STATE.name, self._on_rods,
+                                     qos_profile(RODS_STATE))
+            self.create_subscription(GameState, GAME_STATE.name, self._on_game,
+                                     qos_profile(GAME_STATE))
         if stats_period > 0.0:
             self._stats_period = stats_period
             # Decision times are wall-clock figures: a steady timer, whatever the node clock.
@@ -149,6 +163,14 @@ class AgentNode(FoosballNode):
         if self.sync_inputs:
             self._answer_synchronized(repeat=True)
 
+    def _on_table_state(self, msg: TableState) -> None:
+        self.builder.ball = msg.ball
+        self.builder.joints = _Joints(msg.game.header, self._joint_names, msg.position,
+                                      msg.velocity)
+        self._game = msg.game
+        self.builder.game = msg.game
+        self._answer_synchronized(repeat=True)
+
     def _answer_synchronized(self, repeat: bool) -> None:
         """Answer each state once all three inputs carry its stamp; a state published again
         (sim_node does so while it waits) gets the same answer again."""
@@ -162,7 +184,7 @@ class AgentNode(FoosballNode):
         if self.wait_subscribers and not self._subscribers_matched():
             return
         self._answered_stamp = stamp
-        self._decide(int(self.builder.game.step))
+        self._decide(int(self.builder.game.step), stamp)
 
     def _subscribers_matched(self) -> bool:
         """Whether wait_subscribers readers of our targets are matched (checked until they
@@ -198,8 +220,9 @@ class AgentNode(FoosballNode):
 
     # --- deciding -------------------------------------------------------------------------
 
-    def _decide(self, step: int) -> None:
-        """Targets for the current inputs, hold targets whenever they cannot be had."""
+    def _decide(self, step: int, stamp=None) -> None:
+        """Targets for the current inputs, hold targets whenever they cannot be had; stamped
+        `stamp` (lockstep: the answered state's simulated time), else the node clock."""
         targets = None
         observation = None
         try:
@@ -217,8 +240,9 @@ class AgentNode(FoosballNode):
         if targets is None:
             targets = self._hold(observation)
         self.targets = targets
-        self._last_answer = rod_targets_msg(self.team, step, targets,
-                                            self.get_clock().now().to_msg())
+        if stamp is None:
+            stamp = self.get_clock().now().to_msg()
+        self._last_answer = rod_targets_msg(self.team, step, targets, stamp)
         self.targets_pub.publish(self._last_answer)
 
     def _act(self, observation: Observation) -> RodTargets | None:
@@ -265,6 +289,16 @@ class AgentNode(FoosballNode):
             f'{len(ms)} decisions in {self._stats_period:g} s: p50 {p50:.3f} ms, '
             f'p99 {p99:.3f} ms, max {ms.max():.3f} ms, {over} over the '
             f'{DECISION_BUDGET * 1e3:.1f} ms frame budget')
+
+
+@dataclass
+class _Joints:
+    """What ObservationBuilder reads of a sensor_msgs/JointState, from a /table/state."""
+
+    header: object
+    name: list[str]
+    position: object
+    velocity: object
 
 
 def _seconds(stamp) -> float:

@@ -47,11 +47,13 @@ from foosball_bringup.bag import (
     message_definition,
 )
 from foosball_bringup.bag_storage import bag_writer
-from foosball_core.node_runner import MessageTypeError, message_class, qos_profile
+from foosball_core.node_runner import LeanExecutor, MessageTypeError, message_class, qos_profile
 from foosball_core.topics import Topic
 
 DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
-DRAIN_LIMIT = 1.0  # seconds at most to write what is queued once asked to stop
+# Seconds at most to write what is queued once asked to stop: within the launcher's SIGINT
+# timeout (5 s), so that a recorder that lagged under load still writes the game's end.
+DRAIN_LIMIT = 4.0
 # The recorder closes its chunks more often than the file format's default: what a SIGKILL
 # loses is the open chunk plus what DDS delivered but a loaded recorder had not yet taken.
 RECORDER_CHUNK_PERIOD_NS = 250_000_000
@@ -260,16 +262,28 @@ class StopRequest:
 
 
 def record(node: RecorderNode, stop: StopRequest, duration: float | None = None) -> None:
-    """Spin until a stop request (or `duration` seconds), then write what is still queued."""
-    end = None if duration is None else time.monotonic() + duration
-    while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
-        rclpy.spin_once(node, timeout_sec=0.1)
-    deadline = time.monotonic() + DRAIN_LIMIT
-    idle = 0
-    while rclpy.ok() and idle < 2 and time.monotonic() < deadline:
-        before = node.total
-        rclpy.spin_once(node, timeout_sec=0.05)
-        idle = idle + 1 if node.total == before else 0
+    """Spin until a stop request (or `duration` seconds), then write what is still queued.
+
+    A LeanExecutor takes the messages: a lockstep game publishes thousands a second, more than
+    rclpy's stock executor hands over on a busy core."""
+    executor = LeanExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        end = None if duration is None else time.monotonic() + duration
+        while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
+            executor.spin_once(timeout_sec=0.1)
+        deadline = time.monotonic() + DRAIN_LIMIT
+        idle = 0
+        while rclpy.ok() and idle < 2 and time.monotonic() < deadline:
+            before = node.total
+            executor.spin_once(timeout_sec=0.05)
+            idle = idle + 1 if node.total == before else 0
+        if idle < 2:
+            node.get_logger().warning(
+                f'stopped writing after {DRAIN_LIMIT:g} s with messages still arriving: the '
+                'bag may lack the last ones')
+    finally:
+        executor.remove_node(node)
 
 
 def ignore_signals() -> None:

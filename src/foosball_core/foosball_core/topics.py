@@ -64,6 +64,8 @@ HOME_ROD_TARGETS = Topic('/home/rod_targets', 'foosball_interfaces/msg/RodTarget
 AWAY_ROD_TARGETS = Topic('/away/rod_targets', 'foosball_interfaces/msg/RodTargets',
                          TARGETS_QOS)
 GAME_STATE = Topic('/game/state', 'foosball_interfaces/msg/GameState', LATCHED_QOS)
+# Lockstep only: a step's ball, game state and joints in one message, for the agents.
+TABLE_STATE = Topic('/table/state', 'foosball_interfaces/msg/TableState', STATE_QOS)
 CAMERA_IMAGE = Topic('/camera/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS)
 CAMERA_INFO = Topic('/camera/camera_info', 'sensor_msgs/msg/CameraInfo', SENSOR_QOS)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
@@ -76,7 +78,8 @@ BRIEF_TOPICS: Mapping[str, Topic] = MappingProxyType({topic.name: topic for topi
     BALL, BALL_TRUTH, RODS_STATE, HOME_ROD_TARGETS, AWAY_ROD_TARGETS, GAME_STATE,
     CAMERA_IMAGE, CAMERA_INFO, CLOCK)})
 # Every topic a foosball node publishes or subscribes to, by name.
-TOPICS: Mapping[str, Topic] = MappingProxyType({**BRIEF_TOPICS, DIAGNOSTICS.name: DIAGNOSTICS})
+TOPICS: Mapping[str, Topic] = MappingProxyType({**BRIEF_TOPICS, DIAGNOSTICS.name: DIAGNOSTICS,
+                                                TABLE_STATE.name: TABLE_STATE})
 
 _ROD_TARGETS = {'home': HOME_ROD_TARGETS, 'away': AWAY_ROD_TARGETS}
 

@@ -58,10 +58,11 @@ from foosball_core.topics import (
     GAME_RESET,
     GAME_STATE,
     RODS_STATE,
+    TABLE_STATE,
     rod_targets_topic,
 )
 from foosball_core.types import Phase
-from foosball_interfaces.msg import BallState, GameState
+from foosball_interfaces.msg import BallState, GameState, TableState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_interfaces.srv import ResetGame
 from foosball_sim.game import Game
@@ -183,7 +184,16 @@ class SimNode(FoosballNode):
         self.rods_pub = self.create_publisher(JointState, RODS_STATE.name, qos_profile(RODS_STATE))
         self.game_pub = self.create_publisher(GameState, GAME_STATE.name, qos_profile(GAME_STATE))
         self.clock_pub = self.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK))
+        # Lockstep agents read a step in one message (/table/state) rather than three; with
+        # the camera on they read the tracker's /ball, so there is none.
+        self.table_state_pub = None
+        if self.mode == 'lockstep' and self.camera is None:
+            self.table_state_pub = self.create_publisher(TableState, TABLE_STATE.name,
+                                                         qos_profile(TABLE_STATE))
+            self._table_state = TableState()
         publishers = [self.ball_pub, self.rods_pub, self.game_pub, self.clock_pub]
+        if self.table_state_pub is not None:
+            publishers.append(self.table_state_pub)
         if self.camera is not None:
             publishers += [self.image_pub, self.info_pub]
         subscriptions = []
@@ -423,7 +433,9 @@ class SimNode(FoosballNode):
     def _publish_state(self) -> None:
         """Publish the state of the current step: clock first, then ball, rods and game.
 
-        The four messages are made once and refilled at every step (lockstep publishes
+        In lockstep without the camera, the step's /table/state (the same values in one
+        message, for the agents) goes out right after the clock. The messages are made once
+        and refilled at every step (lockstep publishes
         thousands a second); rclpy serialises a message when it is published, so refilling
         it afterwards changes nothing sent."""
         game = self.game
@@ -437,21 +449,25 @@ class SimNode(FoosballNode):
                                                stamp))
         clock, ball, rods, state = self._state_msgs
         clock.clock = stamp
-        self.clock_pub.publish(clock)
         ball.header.stamp = stamp
         ball.x, ball.y, ball.vx, ball.vy = game.physics.ball_state()
-        self.ball_pub.publish(ball)
         rods.header.stamp = stamp
         rods.position = _doubles(game.physics.joint_position)
         rods.velocity = _doubles(game.physics.joint_velocity)
-        self.rods_pub.publish(rods)
-        if self.camera is not None:
-            self._publish_camera(game.step_count, stamp)
         state.header.stamp = stamp
         state.step = game.step_count
         state.elapsed = game.elapsed
         state.home_score, state.away_score = int(game.score[0]), int(game.score[1])
         state.phase = int(game.phase)
+        self.clock_pub.publish(clock)
+        if self.table_state_pub is not None:
+            self._table_state.ball, self._table_state.game = ball, state
+            self._table_state.position, self._table_state.velocity = rods.position, rods.velocity
+            self.table_state_pub.publish(self._table_state)
+        self.ball_pub.publish(ball)
+        self.rods_pub.publish(rods)
+        if self.camera is not None:
+            self._publish_camera(game.step_count, stamp)
         self.game_pub.publish(state)
         self._state_published_at = time.monotonic()
 
