@@ -69,7 +69,9 @@ from foosball_core.types import RodTargets
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 OK, WARN, ERROR = 0, 1, 2
-MIN_TICK_INTERVAL = 0.001  # s: fresh targets bring the next tick forward, at most to this
+# s: fresh targets bring the next tick forward unless the previous targets did so less than this
+# long ago (a burst of targets sends one frame, not one each)
+MIN_TICK_INTERVAL = 0.001
 
 
 class TeamState(StrEnum):
@@ -626,6 +628,7 @@ class BridgeNode(FoosballNode):
         # the stream goes on a period after it.
         self.send_on_targets = bool(self._param('send_on_targets'))
         self._last_tick = -math.inf
+        self._last_targets_tick = -math.inf  # the last tick brought forward by targets
         if not self._publish_with_tick:
             self.create_timer(1.0 / publish_rate, self._on_publish)
         self.create_timer(self._param('diagnostics_period'), self._on_diagnostics)
@@ -660,8 +663,12 @@ class BridgeNode(FoosballNode):
         accepted = self.controller.set_targets(team, targets, self._now(),
                                                msg if self.commands_pub is not None else None)
         if accepted and self.send_on_targets:
+            # Not only after the timer's tick: at equal rates the timer (reset a period after
+            # the previous targets) often fires just before the next targets arrive, which
+            # would then wait a whole period.
             now = self._now()
-            if now - self._last_tick >= MIN_TICK_INTERVAL:
+            if now - self._last_targets_tick >= MIN_TICK_INTERVAL:
+                self._last_targets_tick = now
                 self._tick_timer.reset()
                 self._tick(now, now - self._last_tick)
 

@@ -111,6 +111,9 @@ class SerialLink:
         self._opener = opener or open_serial
         self._clock = clock
         self._lock = threading.Lock()
+        # Held while frames are taken from the queue and written, by whichever thread writes:
+        # frames leave in the order they were queued.
+        self._write_lock = threading.Lock()
         self._stats = LinkStats()
         self._seq = 0
         self._index = 0  # requests queued so far (sequence numbers wrap, this does not)
@@ -160,13 +163,21 @@ class SerialLink:
             return replace(self._stats)
 
     def send(self, message: Message) -> int | None:
-        """Queue a message; its request index (increasing, see Reply.request_index), or None
-        when the link is not up (nothing is queued then: commands must not be sent late)."""
+        """Queue a message and write it at once from the caller's thread (a hop to the I/O
+        thread costs a millisecond or more on a busy machine); its request index (increasing,
+        see Reply.request_index), or None when the link is not up (nothing is queued then:
+        commands must not be sent late). A failed write is left to the I/O thread, which
+        drops the link."""
         with self._lock:
             if self._stats.state != LinkState.UP:
                 return None
             self._queue(message)
             index = self._index
+        try:
+            if self._handle is not None:
+                self._write_outbound()
+        except Exception:  # the port failed: the I/O thread finds out and reconnects
+            pass
         self._wake()
         return index
 
@@ -344,6 +355,10 @@ class SerialLink:
         return event
 
     def _write_outbound(self, handshake: bool = False) -> None:
+        with self._write_lock:
+            self._write_queued(handshake)
+
+    def _write_queued(self, handshake: bool) -> None:
         while True:
             with self._lock:
                 if not self._outbound:
@@ -351,7 +366,10 @@ class SerialLink:
                 seq, msg_type, data, index = self._outbound.popleft()
                 if handshake and msg_type != MsgType.HELLO:
                     continue
-            self._handle.write(data)
+            handle = self._handle
+            if handle is None:
+                return
+            handle.write(data)
             now = self._clock()
             with self._lock:
                 self._written.append((index, now))
