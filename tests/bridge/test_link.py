@@ -113,6 +113,17 @@ def test_the_link_greets_the_firmware_and_measures_the_round_trip(emulator, make
     assert 0 < stats.rtt_mean < 1.0
 
 
+def test_a_frame_is_written_in_order_before_send_returns(emulator, make_link):
+    """send() writes from the caller's thread: no wait for the I/O thread, frames in order."""
+    emu = emulator()
+    link = make_link(emu.link_path)
+    wait_for(lambda: link.stats().state == LinkState.UP)
+    indexes = [link.send(Heartbeat()) for _ in range(20)]
+    written = [link.written_at(index) for index in indexes]
+    assert None not in written, written
+    assert written == sorted(written)
+
+
 def test_a_missing_device_is_retried_with_growing_back_off(tmp_path, make_link):
     link = make_link(str(tmp_path / 'nothing'), backoff_min=0.02, backoff_max=0.16)
     time.sleep(0.6)
