@@ -40,7 +40,8 @@ def test_the_brief_topics_in_order_with_their_types():
         ('/camera/camera_info', 'sensor_msgs/msg/CameraInfo'),
         ('/clock', 'rosgraph_msgs/msg/Clock'),
     ]
-    assert set(topics.TOPICS) == {*topics.BRIEF_TOPICS, '/diagnostics', '/table/state'}
+    assert set(topics.TOPICS) == {*topics.BRIEF_TOPICS, '/diagnostics', '/table/state',
+                                  '/camera/image_raw/compressed'}
     with pytest.raises(TypeError):
         topics.BRIEF_TOPICS['/x'] = topics.BALL  # type: ignore[index]
 

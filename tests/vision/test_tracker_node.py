@@ -3,6 +3,8 @@ fed by camera_node playing recorded footage, it finds the ball where it was film
 
 from __future__ import annotations
 
+import itertools
+
 import cv2
 import numpy as np
 import pytest
@@ -99,6 +101,7 @@ def test_images_are_read_newest_first_and_any_encoding_is_converted():
     from rclpy.qos import QoSReliabilityPolicy as Reliability
     from sensor_msgs.msg import Image
 
+    from foosball_vision.images import MalformedImageError
     from foosball_vision.tracker_node import IMAGE_QOS, image_to_bgr
 
     assert IMAGE_QOS.depth == 1 and IMAGE_QOS.reliability == Reliability.BEST_EFFORT
@@ -112,8 +115,8 @@ def test_images_are_read_newest_first_and_any_encoding_is_converted():
     grey = np.array([[1, 2, 3], [4, 5, 6]], np.uint8)
     msg = Image(height=2, width=3, encoding='mono8', step=3, data=grey.tobytes())
     np.testing.assert_array_equal(image_to_bgr(msg), np.repeat(grey[:, :, None], 3, axis=2))
-    assert image_to_bgr(Image(height=1, width=1, encoding='yuv422', step=2,
-                              data=b'ab')) is None
+    with pytest.raises(MalformedImageError, match="encoding 'yuv422' is not supported"):
+        image_to_bgr(Image(height=1, width=1, encoding='yuv422', step=2, data=b'ab'))
 
 
 def test_a_burst_of_images_leaves_no_lag(test_node, ros_node):
@@ -205,3 +208,125 @@ def test_images_slower_than_the_frame_rate_are_overruns_on_diagnostics(test_node
     tracker.terminate()
     output = tracker.communicate(timeout=20)[0]
     assert 'processing an image overran' in output, output
+
+
+def test_malformed_images_and_stamps_out_of_order_are_dropped_and_tracking_goes_on(
+        test_node, ros_node):
+    """Every malformed case of the report, published at a running tracker_node: each frame is
+    dropped with a warning (counted on /diagnostics), the node keeps running, and the next
+    good frames are tracked."""
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    from foosball_core.messages import stamp_from_seconds
+
+    table = load_table()
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    physics.set_ball(0.5, 0.3)
+    pixels = cam.capture(physics).tobytes()
+    balls: list[BallState] = []
+    dropped: dict[str, int] = {}
+
+    def on_diagnostics(array: DiagnosticArray) -> None:
+        for status in array.status:
+            if status.name == 'tracker_node: frames':
+                dropped.update({kv.key: int(kv.value) for kv in status.values})
+
+    test_node.create_subscription(BallState, '/ball', balls.append, ALL)
+    test_node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    publisher = test_node.create_publisher(Image, '/camera/image_raw', qos_profile_sensor_data)
+    tracker = ros_node('foosball_vision', 'tracker_node', diagnostics_period=0.2)
+
+    def image(seconds: float, **fields) -> Image:
+        msg = Image(**{'height': 360, 'width': 640, 'encoding': 'bgr8', 'step': 1920,
+                       'data': pixels, **fields})
+        msg.header.stamp = stamp_from_seconds(seconds)
+        return msg
+
+    def publish_until(condition, make, what: str) -> None:
+        deadline = time.monotonic() + 30
+        while not condition():
+            assert tracker.poll() is None, f'tracker_node died ({what}):\n' + \
+                tracker.communicate()[0]
+            assert time.monotonic() < deadline, f'timed out: {what}'
+            publisher.publish(make())
+            rclpy.spin_once(test_node, timeout_sec=0.05)
+
+    stamp = [100.0]
+
+    def good() -> Image:
+        stamp[0] += 1 / 120
+        return image(stamp[0])
+
+    publish_until(lambda: any(b.visible for b in balls), good, 'the first good frame')
+    malformed = {
+        'short data': dict(data=pixels[:1000]),
+        'long data': dict(data=pixels + bytes(1920)),
+        'step too small': dict(step=1000),
+        '0 x 0': dict(height=0, width=0, step=0, data=b''),
+        'absurd size': dict(height=1_000_000, width=1_000_000, step=3_000_000),
+        'unsupported encoding': dict(encoding='yuv422'),
+    }
+    for case, fields in malformed.items():
+        count = len(balls)
+        for _ in range(20):  # best effort: a few will arrive
+            stamp[0] += 1 / 120
+            publisher.publish(image(stamp[0], **fields))
+            rclpy.spin_once(test_node, timeout_sec=0.01)
+        assert tracker.poll() is None, f'tracker_node died on {case}'
+        publish_until(lambda c=count: len(balls) > c and balls[-1].visible, good,
+                      f'a good frame after {case}')
+    # A stamp 0.1 s back, and one repeated: dropped, no estimate republished for them.
+    last = balls[-1]
+    for back in (0.1, 0.0):
+        publisher.publish(image(stamp[0] - back))
+        rclpy.spin_once(test_node, timeout_sec=0.05)
+    publish_until(lambda: balls[-1] is not last and stamp_key(balls[-1]) > stamp_key(last),
+                  good, 'a good frame after stamps out of order')
+    assert all(stamp_key(a) < stamp_key(b) for a, b in itertools.pairwise(balls))
+    publish_until(lambda: dropped.get('dropped malformed', 0) > 0
+                  and dropped.get('dropped stamp', 0) > 0, good, 'drops on /diagnostics')
+    assert abs(balls[-1].x - 0.5) < 0.003 and balls[-1].visible
+    tracker.terminate()
+    output = tracker.communicate(timeout=10)[0]
+    for reason in ('bytes of data for height x step', 'is less than width x channels',
+                   'size 0 x 0', "encoding 'yuv422' is not supported",
+                   'is not after the previous'):
+        assert reason in output, (reason, output[-3000:])
+
+
+def test_compressed_images_are_tracked(test_node, ros_node):
+    """image_transport: compressed: JPEG frames on /camera/image_raw/compressed, as camera
+    drivers publish them, are tracked like raw ones."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import CompressedImage
+
+    from foosball_core.messages import stamp_from_seconds
+
+    table = load_table()
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    physics.set_ball(0.61, 0.27)
+    ok, jpeg = cv2.imencode('.jpg', cam.capture(physics), [cv2.IMWRITE_JPEG_QUALITY, 80])
+    assert ok
+    balls: list[BallState] = []
+    test_node.create_subscription(BallState, '/ball', balls.append, ALL)
+    publisher = test_node.create_publisher(CompressedImage, '/camera/image_raw/compressed',
+                                           qos_profile_sensor_data)
+    tracker = ros_node('foosball_vision', 'tracker_node', image_transport='compressed')
+    k = 0
+    while sum(b.visible for b in balls) < 10:
+        assert tracker.poll() is None and k < 2000, 'no /ball from compressed images'
+        msg = CompressedImage(format='jpeg', data=jpeg.tobytes())
+        msg.header.stamp = stamp_from_seconds(50.0 + k / 120)
+        publisher.publish(msg)
+        k += 1
+        rclpy.spin_once(test_node, timeout_sec=0.02)
+    seen = [b for b in balls if b.visible]
+    assert max(np.hypot(b.x - 0.61, b.y - 0.27) for b in seen) < 0.003

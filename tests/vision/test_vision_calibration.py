@@ -174,3 +174,62 @@ def test_calibrate_and_bench_tracker_are_foosball_commands():
     bench.add_arguments(parser)
     args = parser.parse_args(['tracker', '--seconds', '2'])
     assert args.bench is bench.bench_tracker and args.seconds == 2.0
+
+
+# --- the calibration checks itself -------------------------------------------------------------
+
+
+def strip_frame(table, cam) -> np.ndarray:
+    """A frame in which the only felt-green region is the strip between the first two rods: a
+    quadrilateral that a corner finder takes for the field, though it is not."""
+    frame = cam.capture(TablePhysics(table))
+    strip = cam.calibration.table_to_pixel(np.array(
+        [(0.09, 0.02), (0.21, 0.02), (0.21, table.field.width - 0.02),
+         (0.09, table.field.width - 0.02)]))
+    keep = np.zeros(frame.shape[:2], np.uint8)
+    cv2.fillConvexPoly(keep, np.rint(strip).astype(np.int32), 255)
+    frame[keep == 0] = (90, 90, 90)
+    return frame
+
+
+def test_the_check_measures_the_reprojection_error_and_refuses_a_wrong_field(table):
+    from foosball_core.calibration import field_corners
+    from foosball_vision.calibration_check import check_calibration
+
+    cam = camera(table, noise=3.0)
+    frame = cam.capture(TablePhysics(table))
+    right = check_calibration(frame, cam.calibration, table)
+    assert right.ok, right.problems
+    assert len(right.rod_errors_px) == right.rods and right.reprojection_error_px < 0.6
+    size = (table.field.length, table.field.width)
+    shifted = Calibration.from_correspondences(
+        field_corners(table), cam.calibration.field_corners_px + 2.0, 640, 360, size)
+    assert 1.5 < check_calibration(frame, shifted, table).reprojection_error_px < 2.5
+    strip = cam.calibration.table_to_pixel(np.array(
+        [(0.09, 0.0), (0.21, 0.0), (0.21, table.field.width), (0.09, table.field.width)]))
+    wrong = Calibration.from_correspondences(field_corners(table), strip, 640, 360, size)
+    check = check_calibration(frame, wrong, table)
+    assert not check.ok and len(check.rod_errors_px) < check.rods / 2
+    assert any('times as long as wide' in problem for problem in check.problems)
+
+
+def test_automatic_calibration_refuses_a_field_that_is_not_the_table(table, tmp_path, capsys):
+    cam = camera(table, noise=3.0)
+    image = tmp_path / 'strip.png'
+    cv2.imwrite(str(image), strip_frame(table, cam))
+    output = tmp_path / 'calibration.yaml'
+    debug = tmp_path / 'debug.png'
+    assert run_calibrate(str(image), '-o', str(output), '--debug-image', str(debug)) == 2
+    error = capsys.readouterr().err
+    assert 'do not fit the table' in error and 'times as long as wide' in error, error
+    assert '--corners' in error and not output.exists()
+    assert cv2.imread(str(debug)) is not None  # the fitted field, to see what went wrong
+    assert run_calibrate(str(image), '-o', str(output), '--force') == 0
+    assert output.exists() and 'written anyway' in capsys.readouterr().out
+    # Where the field is visible, the automatic mode finds it and the check passes.
+    good = tmp_path / 'table.png'
+    cv2.imwrite(str(good), cam.capture(TablePhysics(table)))
+    assert run_calibrate(str(good), '--edge-offset', str(SYNTHETIC_EDGE_OFFSET_PX),
+                         '-o', str(output)) == 0
+    rods = len({float(x) for x in np.asarray(table.rod_x_table).ravel()})
+    assert f'rod lines found {rods} of {rods}' in capsys.readouterr().out

@@ -11,6 +11,11 @@ image, bottom-left, bottom-right, top-right, top-left.
   foosball calibrate frame.png --corners 31,350 610,347 607,14 35,12 -o my_calibration.yaml
   foosball calibrate --synthetic -o /tmp/synthetic_calibration.yaml
 
+Every calibration is checked against the table's geometry in the picture before it is
+written (foosball_vision.calibration_check): the fitted field's aspect and size, and the rod
+lines where the calibration puts them, whose distance is the reprojection error. A result that
+does not fit is refused (exit 2) with what was found; `--force` writes it anyway.
+
 The image may also be a video file (its first frame is used). `--synthetic` renders a frame
 of the simulator's camera (config/camera.yaml) instead, as a check of the detection: it
 prints how far the result is from the synthetic camera's own calibration.
@@ -42,7 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('-o', '--output',
                         help=f'calibration YAML to write (default: config/{DEFAULT_OUTPUT})')
     parser.add_argument('--debug-image', metavar='PNG',
-                        help='also write the image with the corners and field outline drawn')
+                        help='also write the image with the fitted field drawn: corners, '
+                             'outline, centre line and rod lines where the calibration puts '
+                             'them (written also when the check refuses the calibration)')
+    parser.add_argument('--force', action='store_true',
+                        help="write the calibration even when it does not fit the table's "
+                             'geometry in the image')
 
 
 def parse_corner(text: str) -> tuple[float, float]:
@@ -76,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
 
     from foosball_core.calibration import Calibration, field_corners
     from foosball_core.table import config_dir, load_table
+    from foosball_vision.calibration_check import check_calibration
     from foosball_vision.detector import (
         SYNTHETIC_EDGE_OFFSET_PX,
         FieldNotFoundError,
@@ -127,6 +138,20 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         return fail(str(error))
 
+    check = check_calibration(image, calibration, table)
+    if args.debug_image:
+        cv2.imwrite(args.debug_image, draw_fitted_field(image, calibration, table, corners))
+    print(f'check: {check.summary()}')
+    if not check.ok:
+        text = '; '.join(check.problems)
+        if not args.force:
+            hint = ('give the corners with --corners U,V U,V U,V U,V (bottom-left, '
+                    'bottom-right, top-right, top-left of the field)' if not args.corners
+                    else 'check the order and values of --corners')
+            return fail(f'the {method} do not fit the table: {text}. Nothing written; {hint}, '
+                        'or --force to write it anyway')
+        print(f'warning: the {method} do not fit the table ({text}); written anyway (--force)')
+
     output = Path(args.output) if args.output else config_dir() / DEFAULT_OUTPUT
     header = (f'Camera-to-table calibration computed by `foosball calibrate` from {source}\n'
               f'({method}, {width} x {height}). Format: docs/camera.md. homography maps\n'
@@ -145,13 +170,28 @@ def run(args: argparse.Namespace) -> int:
                                axis=1)
         print(f"against the synthetic camera's own calibration: max {error.max() * 1000:.3f} "
               f'mm, mean {error.mean() * 1000:.3f} mm over the field')
-    if args.debug_image:
-        drawing = image.copy()
-        outline = np.rint(corners * 16).astype(np.int32)
-        cv2.polylines(drawing, [outline], True, (255, 0, 255), 1, cv2.LINE_AA, 4)
-        for u, v in corners:
-            cv2.circle(drawing, (round(u * 16), round(v * 16)), 6 * 16, (0, 255, 255), 1,
-                       cv2.LINE_AA, 4)
-        cv2.imwrite(args.debug_image, drawing)
     print(f'wrote {output}')
     return 0
+
+
+def draw_fitted_field(image, calibration, table, corners):
+    """The image with the field as the calibration sees it: the corners found, the outline,
+    the centre line and the rod lines (magenta), to be compared with the picture."""
+    import cv2
+    import numpy as np
+
+    drawing = image.copy()
+    length, width = table.field.length, table.field.width
+
+    def line(points, colour) -> None:
+        pixels = np.rint(calibration.table_to_pixel(np.asarray(points, float)) * 16)
+        cv2.polylines(drawing, [pixels.astype(np.int32)], False, colour, 1, cv2.LINE_AA, 4)
+
+    line([(0, 0), (length, 0), (length, width), (0, width), (0, 0)], (255, 0, 255))
+    line([(length / 2, 0), (length / 2, width)], (255, 0, 255))
+    for rod_x in sorted({float(x) for x in np.asarray(table.rod_x_table).ravel()}):
+        line([(rod_x, 0), (rod_x, width)], (255, 0, 255))
+    for u, v in np.asarray(corners, float):
+        cv2.circle(drawing, (round(u * 16), round(v * 16)), 6 * 16, (0, 255, 255), 1,
+                   cv2.LINE_AA, 4)
+    return drawing

@@ -68,6 +68,9 @@ GAME_STATE = Topic('/game/state', 'foosball_interfaces/msg/GameState', LATCHED_Q
 TABLE_STATE = Topic('/table/state', 'foosball_interfaces/msg/TableState', STATE_QOS)
 CAMERA_IMAGE = Topic('/camera/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS)
 CAMERA_INFO = Topic('/camera/camera_info', 'sensor_msgs/msg/CameraInfo', SENSOR_QOS)
+# What image_transport's compressed plugin publishes beside the raw image (camera drivers).
+CAMERA_COMPRESSED = Topic('/camera/image_raw/compressed', 'sensor_msgs/msg/CompressedImage',
+                          SENSOR_QOS)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DEFAULT_QOS)
 
@@ -79,7 +82,8 @@ BRIEF_TOPICS: Mapping[str, Topic] = MappingProxyType({topic.name: topic for topi
     CAMERA_IMAGE, CAMERA_INFO, CLOCK)})
 # Every topic a foosball node publishes or subscribes to, by name.
 TOPICS: Mapping[str, Topic] = MappingProxyType({**BRIEF_TOPICS, DIAGNOSTICS.name: DIAGNOSTICS,
-                                                TABLE_STATE.name: TABLE_STATE})
+                                                TABLE_STATE.name: TABLE_STATE,
+                                                CAMERA_COMPRESSED.name: CAMERA_COMPRESSED})
 
 _ROD_TARGETS = {'home': HOME_ROD_TARGETS, 'away': AWAY_ROD_TARGETS}
 

@@ -14,6 +14,11 @@ fixes the velocity. A ball hidden for a few frames (occluded by a player) is pre
 (for at most `coast_time`, then held still), with a position uncertainty that grows every
 frame; after `lost_time` without a measurement the track is dropped and the next
 measurement starts a new one.
+
+The covariance stays positive definite whatever the gaps between frames: a gap longer than
+`coast_time` forgets the velocity (zero, with the re-initialisation uncertainty) rather than
+extrapolating it, the capped position variance drops its correlation with the velocity, and
+every step ends by keeping |p01| below sqrt(p00 p11).
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from foosball_core.config import config_from_mapping
+
+MIN_VARIANCE = 1e-12  # m^2 and (m/s)^2: the floor that keeps the covariance positive definite
 
 
 @dataclass(frozen=True)
@@ -78,7 +85,7 @@ class BallFilter:
         self.x = self.y = self.vx = self.vy = 0.0
         self.p00 = self._max_p  # position variance per axis
         self.p01 = 0.0  # position-velocity covariance
-        self.p11 = 0.0  # velocity variance
+        self.p11 = self.config.reinit_velocity_stddev ** 2  # velocity variance: not known
         self.t: float | None = None  # time of the state
         self.last_fix: float | None = None  # time of the last accepted measurement
         self._last_z: tuple[float, float, float] | None = None  # (t, x, y)
@@ -110,13 +117,16 @@ class BallFilter:
         if t - self.last_fix > self.config.lost_time:
             self.initialised = False
             self.vx = self.vy = 0.0
-            self.p00, self.p01, self.p11 = self._max_p, 0.0, 0.0
+            self.p00, self.p01 = self._max_p, 0.0
+            self.p11 = self.config.reinit_velocity_stddev ** 2
             self.t = t
             return
         dt = t - self.t
         coasting = self.last_fix is not None and t - self.last_fix > self.config.coast_time
         if coasting:  # a long-hidden ball: stop extrapolating, keep the uncertainty growing
             self.vx = self.vy = 0.0
+            if dt > self.config.coast_time:  # one long gap: the velocity is not known
+                self.p01, self.p11 = 0.0, self.config.reinit_velocity_stddev ** 2
         self.x += self.vx * dt
         self.y += self.vy * dt
         p00, p01, p11 = self.p00, self.p01, self.p11
@@ -125,8 +135,9 @@ class BallFilter:
         self.p00 = p00 + 2 * dt * p01 + dt2 * p11 + a2 * dt2 * dt2 / 4
         self.p01 = p01 + dt * p11 + a2 * dt2 * dt / 2
         self.p11 = p11 + a2 * dt2
-        if self.p00 > self._max_p:
-            self.p00 = self._max_p
+        if self.p00 > self._max_p:  # capped: its correlation with the velocity goes too
+            self.p00, self.p01 = self._max_p, 0.0
+        self._keep_positive_definite()
         self.t = t
         if self.bounds is not None:
             self._keep_in_bounds()
@@ -157,6 +168,7 @@ class BallFilter:
         self.p00 = (1 - k0) * p00
         self.p01 = (1 - k0) * p01
         self.p11 -= k1 * p01
+        self._keep_positive_definite()
         self.last_fix = t
         self._last_z = (t, x, y)
 
@@ -187,6 +199,17 @@ class BallFilter:
             vx, vy = (x - last[1]) / dt, (y - last[2]) / dt
             if math.hypot(vx, vy) <= self.config.max_speed:
                 self.vx, self.vy = vx, vy
+
+    def _keep_positive_definite(self) -> None:
+        """Variances above MIN_VARIANCE and |p01| below sqrt(p00 p11): rounding after many
+        steps must not make a variance negative."""
+        if not self.p00 > MIN_VARIANCE:  # also NaN
+            self.p00 = MIN_VARIANCE
+        if not self.p11 > MIN_VARIANCE:
+            self.p11 = MIN_VARIANCE
+        limit = 0.999999 * math.sqrt(self.p00 * self.p11)
+        if not -limit <= self.p01 <= limit:
+            self.p01 = math.copysign(limit, self.p01) if self.p01 == self.p01 else 0.0
 
     def _keep_in_bounds(self) -> None:
         x_min, x_max, y_min, y_max = self.bounds

@@ -1,7 +1,9 @@
 """tracker_node: the ball's table-frame state from camera images, on /ball.
 
-Subscribes to /camera/image_raw (sensor_msgs/Image, bgr8 or rgb8; from camera_node or
-sim_node's synthetic camera) and publishes foosball_interfaces/BallState on /ball for every
+Subscribes to /camera/image_raw (sensor_msgs/Image, bgr8, rgb8 or mono8; from camera_node or
+sim_node's synthetic camera) or, with `image_transport: compressed`, to
+/camera/image_raw/compressed (sensor_msgs/CompressedImage, JPEG or PNG, as camera drivers
+publish it through image_transport) and publishes foosball_interfaces/BallState on /ball for every
 image: the filtered position and velocity, `visible` when the ball was seen in that image,
 and a position_stddev that grows while it is hidden. The header stamp is the image's
 capture stamp. Detection, calibration and filtering are foosball_vision.tracking's
@@ -11,6 +13,12 @@ Images arriving faster than they are processed are dropped, never queued: the su
 is best effort with a queue of one, so each callback gets the newest image. An image that takes
 longer than one frame period (1 / `frame_rate`) to process is an overrun: counted, warned about
 (throttled) and, with the achieved rate, published on /diagnostics every `diagnostics_period`.
+
+No message stops the node: a malformed image (data not height x step, step < width x
+channels, 0 x 0 or absurd sizes, an unsupported encoding, undecodable JPEG), a stamp not after
+the previous image's (more than RESTART_JUMP back starts the track over instead) or a tracker
+failure drops that frame with a throttled warning naming the problem; the next good frame is
+tracked. Dropped frames are counted on /diagnostics.
 """
 
 from __future__ import annotations
@@ -19,14 +27,23 @@ import time
 
 import cv2
 import numpy as np
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CompressedImage, Image
 
 from foosball_core.loop_monitor import LoopMonitor
 from foosball_core.messages import ball_state_msg
-from foosball_core.node_runner import FoosballNode, loop_status, qos_profile, run_node
+from foosball_core.node_runner import (
+    OK,
+    WARN,
+    FoosballNode,
+    diagnostic_status,
+    loop_status,
+    qos_profile,
+    run_node,
+)
 from foosball_core.table import load_table
-from foosball_core.topics import BALL, CAMERA_IMAGE
+from foosball_core.topics import BALL, CAMERA_COMPRESSED, CAMERA_IMAGE
 from foosball_interfaces.msg import BallState
+from foosball_vision.images import MalformedImageError, compressed_to_bgr, raw_to_bgr
 from foosball_vision.tracking import (
     BallTracker,
     load_calibration,
@@ -39,19 +56,10 @@ IMAGE_QOS = qos_profile(CAMERA_IMAGE, depth=1)
 RESTART_JUMP = 0.5  # seconds an image stamp may go back before the tracker starts over
 
 
-def image_to_bgr(msg: Image) -> np.ndarray | None:
-    """The image as an HxWx3 BGR array (a view of the message for bgr8), None when its
-    encoding is not bgr8, rgb8 or mono8."""
-    if msg.encoding not in ('bgr8', 'rgb8', 'mono8'):
-        return None
-    channels = 1 if msg.encoding == 'mono8' else 3
-    rows = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.step)
-    pixels = rows[:, :msg.width * channels].reshape(msg.height, msg.width, channels)
-    if msg.encoding == 'rgb8':
-        return cv2.cvtColor(pixels, cv2.COLOR_RGB2BGR)
-    if msg.encoding == 'mono8':
-        return cv2.cvtColor(pixels, cv2.COLOR_GRAY2BGR)
-    return pixels
+def image_to_bgr(msg: Image) -> np.ndarray:
+    """The image as an HxWx3 BGR array (a view of the message for bgr8); MalformedImageError
+    says why it cannot be had."""
+    return raw_to_bgr(msg.encoding, msg.height, msg.width, msg.step, msg.data)
 
 
 class TrackerNode(FoosballNode):
@@ -66,6 +74,7 @@ class TrackerNode(FoosballNode):
         self.declare_parameter('stats_period', 10.0)
         self.declare_parameter('frame_rate', 120.0)  # Hz of the camera: the processing budget
         self.declare_parameter('diagnostics_period', 1.0)  # s; 0: no /diagnostics
+        self.declare_parameter('image_transport', 'raw')  # or 'compressed'
 
         cv2.setNumThreads(int(self._param('opencv_threads')))
         self.table = load_table(self._param('table_config') or None)
@@ -76,33 +85,68 @@ class TrackerNode(FoosballNode):
         self._visible = 0
         self._last_stamp: float | None = None
         self._gaps: list[float] = []  # seconds between consecutive stamps, since the report
+        self.dropped: dict[str, int] = {}  # frames dropped, by problem
+        transport = self._param('image_transport')
+        if transport not in ('raw', 'compressed'):
+            raise ValueError("parameter image_transport must be 'raw' or 'compressed', not "
+                             f'{transport!r}')
         frame_rate = float(self._param('frame_rate'))
         if not frame_rate > 0.0:
             raise ValueError(f'parameter frame_rate must be positive, not {frame_rate}')
         self.loop = LoopMonitor(1.0 / frame_rate)  # one run per image, overrun: > 1 frame
 
         self.ball_pub = self.create_publisher(BallState, BALL.name, qos_profile(BALL))
-        self.create_subscription(Image, CAMERA_IMAGE.name, self._on_image, IMAGE_QOS)
+        if transport == 'raw':
+            self.image_topic = CAMERA_IMAGE.name
+            self.create_subscription(Image, CAMERA_IMAGE.name, self._on_image, IMAGE_QOS)
+        else:
+            self.image_topic = CAMERA_COMPRESSED.name
+            self.create_subscription(CompressedImage, CAMERA_COMPRESSED.name,
+                                     self._on_compressed, IMAGE_QOS)
         self.create_timer(float(self._param('stats_period')), self._report)
         if float(self._param('diagnostics_period')) > 0.0:
             self.create_timer(float(self._param('diagnostics_period')), self._on_diagnostics)
         self.get_logger().info(
-            f'tracking the ball in {CAMERA_IMAGE.name} with a {self.calibration.width} x '
+            f'tracking the ball in {self.image_topic} with a {self.calibration.width} x '
             f'{self.calibration.height} calibration; publishing {BALL.name}')
 
     def _on_image(self, msg: Image) -> None:
         started = time.perf_counter()
-        frame = image_to_bgr(msg)
-        if frame is None:
-            self._warn('encoding', f'cannot track in {msg.encoding!r} images '
-                                   '(bgr8, rgb8 or mono8 expected)')
+        try:
+            frame = image_to_bgr(msg)
+        except MalformedImageError as problem:
+            self._drop('malformed', f'malformed image on {self.image_topic}: {problem}')
             return
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self._track(frame, msg.header.stamp, started)
+
+    def _on_compressed(self, msg: CompressedImage) -> None:
+        started = time.perf_counter()  # the decoding counts in the frame's time
+        try:
+            frame = compressed_to_bgr(msg.format, msg.data)
+        except MalformedImageError as problem:
+            self._drop('malformed', f'malformed image on {self.image_topic}: {problem}')
+            return
+        self._track(frame, msg.header.stamp, started)
+
+    def _drop(self, problem: str, text: str) -> None:
+        """A frame that cannot be tracked: counted by problem, warned about (throttled per
+        distinct text) and dropped."""
+        self.dropped[problem] = self.dropped.get(problem, 0) + 1
+        self._warn((problem, text), f'{text}: frame dropped')
+
+    def _track(self, frame: np.ndarray, header_stamp, started: float) -> None:
+        stamp = header_stamp.sec + header_stamp.nanosec * 1e-9
         tracker = self._tracker_for(frame.shape[1], frame.shape[0])
-        self._count_gap(stamp, tracker)
-        result = tracker.process(frame, stamp)
+        if not self._check_stamp(stamp, tracker):
+            return
+        try:
+            result = tracker.process(frame, stamp)
+        except Exception as error:  # a frame must never stop the node
+            tracker.reset()
+            self._drop('tracker', f'the tracker failed on a frame ({error!r}); track reset')
+            return
         self.ball_pub.publish(ball_state_msg(result.x, result.y, result.vx, result.vy,
-                                             msg.header.stamp, result.visible,
+                                             header_stamp, result.visible,
                                              result.position_stddev))
         self._visible += result.visible
         finished = time.perf_counter()
@@ -111,8 +155,14 @@ class TrackerNode(FoosballNode):
             self._warn('overrun', self.loop.overrun_text('processing an image'))
 
     def _on_diagnostics(self) -> None:
-        self._publish_diagnostics([loop_status(f'{self.get_name()}: loop',
-                                               self.loop.report(time.perf_counter()))])
+        name = self.get_name()
+        dropped = sum(self.dropped.values())
+        self._publish_diagnostics([
+            loop_status(f'{name}: loop', self.loop.report(time.perf_counter())),
+            diagnostic_status(f'{name}: frames', WARN if dropped else OK,
+                              f'{dropped} frames dropped',
+                              {f'dropped {problem}': count
+                               for problem, count in sorted(self.dropped.items())})])
 
     def _tracker_for(self, width: int, height: int) -> BallTracker:
         tracker = self.tracker
@@ -126,20 +176,27 @@ class TrackerNode(FoosballNode):
             tracker = self.tracker = BallTracker(calibration, self.config, self.table)
         return tracker
 
-    def _count_gap(self, stamp: float, tracker: BallTracker) -> None:
+    def _check_stamp(self, stamp: float, tracker: BallTracker) -> bool:
+        """Whether the frame's stamp comes after the previous frame's. Far back (a camera or
+        simulator restarted): the track starts over. A little back or equal: dropped."""
         last = self._last_stamp
         if last is not None and stamp < last - RESTART_JUMP:
             self._warn('restart', f'image stamps went back {last - stamp:.2f} s: '
                                   'starting the track over')
             tracker.reset()
-        elif last is not None and stamp > last:
+        elif last is not None and stamp <= last:
+            self._drop('stamp', f'image stamp {stamp:.6f} is not after the previous one '
+                                f'({last:.6f})')
+            return False
+        elif last is not None:
             self._gaps.append(stamp - last)
         self._last_stamp = stamp
+        return True
 
     def _report(self) -> None:
         times = self._times
         if not times:
-            self.get_logger().info(f'no images yet on {CAMERA_IMAGE.name}')
+            self.get_logger().info(f'no images yet on {self.image_topic}')
             return
         ms = np.array(times) * 1000.0
         skipped = 0  # images missing between consecutive stamps, at the typical interval
