@@ -16,6 +16,14 @@ written (foosball_vision.calibration_check): the fitted field's aspect and size,
 lines where the calibration puts them, whose distance is the reprojection error. A result that
 does not fit is refused (exit 2) with what was found; `--force` writes it anyway.
 
+A real lens bends the field's edges: `--intrinsics` computes the camera matrix and the lens
+distortion from checkerboard pictures (OpenCV's calibrateCamera, plumb_bob model) and writes
+them as a ROS camera_info YAML; `--camera-info FILE` then makes the field calibration on the
+undistorted picture and stores the lens in it, so that the tracker undistorts what it finds.
+
+  foosball calibrate --intrinsics board*.png --board 9x6 --square 0.025 -o camera_info.yaml
+  foosball calibrate frame.png --camera-info camera_info.yaml -o real_camera_calibration.yaml
+
 The image may also be a video file (its first frame is used). `--synthetic` renders a frame
 of the simulator's camera (config/camera.yaml) instead, as a check of the detection: it
 prints how far the result is from the synthetic camera's own calibration.
@@ -50,6 +58,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='also write the image with the fitted field drawn: corners, '
                              'outline, centre line and rod lines where the calibration puts '
                              'them (written also when the check refuses the calibration)')
+    parser.add_argument('--camera-info', metavar='YAML',
+                        help='the lens (camera_info YAML from --intrinsics): the field is found '
+                             'in the undistorted picture and the lens stored in the calibration')
+    parser.add_argument('--intrinsics', nargs='+', metavar='IMAGE',
+                        help='instead: compute the lens from checkerboard pictures and write '
+                             'a camera_info YAML (default output config/camera_info.yaml)')
+    parser.add_argument('--board', default='9x6', metavar='COLSxROWS',
+                        help="the checkerboard's inner corners (default 9x6)")
+    parser.add_argument('--square', type=float, default=0.025, metavar='M',
+                        help="the checkerboard's square size in metres (default 0.025)")
     parser.add_argument('--force', action='store_true',
                         help="write the calibration even when it does not fit the table's "
                              'geometry in the image')
@@ -98,6 +116,8 @@ def run(args: argparse.Namespace) -> int:
         print(f'foosball calibrate: {message}', file=sys.stderr)
         return 2
 
+    if args.intrinsics:
+        return run_intrinsics(args, fail)
     table = load_table(args.table)
     truth = None
     if args.synthetic:
@@ -120,10 +140,24 @@ def run(args: argparse.Namespace) -> int:
         source = args.image
         edge_offset = args.edge_offset or 0.0
     height, width = image.shape[:2]
+    lens = None
+    if args.camera_info:
+        from foosball_core.calibration import load_camera_info
 
+        try:
+            lens, info_width, info_height = load_camera_info(args.camera_info)
+        except (OSError, ValueError) as error:
+            return fail(str(error))
+        if (info_width, info_height) != (width, height):
+            lens = lens.scaled(width / info_width, height / info_height)
+        original = image
+        k = lens.camera_matrix
+        image = cv2.undistort(original, k, np.array(lens.coefficients), None, k)
     try:
         if args.corners:
             corners = np.array([parse_corner(text) for text in args.corners])
+            if lens is not None:  # given in the picture as it is: to the undistorted one
+                corners = lens.undistort(corners)
             if args.refine:
                 corners = refine_field_corners(image, corners, edge_offset)
             method = 'given corners' + (', refined' if args.refine else '')
@@ -138,7 +172,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         return fail(str(error))
 
-    check = check_calibration(image, calibration, table)
+    check = check_calibration(image, calibration, table)  # the ideal picture, ideal pixels
+    if lens is not None:
+        calibration = Calibration(calibration.homography, width, height, field_size, lens)
+        image, corners = original, lens.distort(corners)
     if args.debug_image:
         cv2.imwrite(args.debug_image, draw_fitted_field(image, calibration, table, corners))
     print(f'check: {check.summary()}')
@@ -170,6 +207,66 @@ def run(args: argparse.Namespace) -> int:
                                axis=1)
         print(f"against the synthetic camera's own calibration: max {error.max() * 1000:.3f} "
               f'mm, mean {error.mean() * 1000:.3f} mm over the field')
+    print(f'wrote {output}')
+    return 0
+
+
+def run_intrinsics(args: argparse.Namespace, fail) -> int:
+    """--intrinsics: the lens from checkerboard pictures, written as camera_info YAML."""
+    import cv2
+    import numpy as np
+
+    from foosball_core.calibration import LensDistortion, save_camera_info
+    from foosball_core.table import config_dir
+
+    try:
+        cols, rows = (int(n) for n in args.board.lower().split('x'))
+    except ValueError:
+        return fail(f'--board is COLSxROWS of inner corners (e.g. 9x6), not {args.board!r}')
+    if cols < 3 or rows < 3 or not args.square > 0:
+        return fail('--board needs at least 3x3 inner corners and --square a positive size')
+    board = np.zeros((rows * cols, 3), np.float32)
+    board[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * args.square
+    object_points, image_points, size, used = [], [], None, []
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+    for path in args.intrinsics:
+        image = read_image(path)
+        if image is None:
+            print(f'skipped {path}: not an image')
+            continue
+        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        if size is not None and grey.shape[::-1] != size:
+            print(f'skipped {path}: {grey.shape[1]} x {grey.shape[0]}, the others are '
+                  f'{size[0]} x {size[1]}')
+            continue
+        found, corners = cv2.findChessboardCorners(grey, (cols, rows))
+        if not found:
+            print(f'skipped {path}: no {cols}x{rows} checkerboard found')
+            continue
+        corners = cv2.cornerSubPix(grey, corners, (5, 5), (-1, -1), criteria)
+        size = grey.shape[::-1]
+        object_points.append(board)
+        image_points.append(corners)
+        used.append(path)
+    if len(used) < 3:
+        return fail(f'the checkerboard was found in {len(used)} of {len(args.intrinsics)} '
+                    'pictures; at least 3 (better 10 or more, tilted and in every part of '
+                    'the image) are needed')
+    rms, matrix, distortion, _, _ = cv2.calibrateCamera(object_points, image_points, size,
+                                                        None, None)
+    lens = LensDistortion(matrix, distortion.ravel()[:5])
+    output = Path(args.output) if args.output else config_dir() / 'camera_info.yaml'
+    save_camera_info(output, lens, size[0], size[1], header=(
+        f'Camera intrinsics computed by `foosball calibrate --intrinsics` from {len(used)}\n'
+        f'pictures of a {cols}x{rows} checkerboard ({args.square:g} m squares); RMS '
+        f'reprojection error {rms:.3f} px.\nFormat: ROS camera_info YAML (plumb_bob).'))
+    k1, k2, p1, p2, k3 = lens.coefficients
+    print(f'checkerboard found in {len(used)} of {len(args.intrinsics)} pictures '
+          f'({size[0]} x {size[1]})')
+    print(f'fx {matrix[0, 0]:.1f}  fy {matrix[1, 1]:.1f}  cx {matrix[0, 2]:.1f}  '
+          f'cy {matrix[1, 2]:.1f}  k1 {k1:.4f}  k2 {k2:.4f}  p1 {p1:.4f}  p2 {p2:.4f}  '
+          f'k3 {k3:.4f}')
+    print(f'RMS reprojection error {rms:.3f} px')
     print(f'wrote {output}')
     return 0
 

@@ -3,6 +3,11 @@
 The tracker on the real table and the simulator's synthetic camera share this type, so it
 lives in core with numpy alone (no OpenCV): the homography through point pairs is the
 normalised direct linear transform. docs/camera.md describes the YAML file.
+
+A real lens bends straight lines: with a LensDistortion (OpenCV's plumb_bob model, from a
+checkerboard: `foosball calibrate --intrinsics`, saved as a ROS camera_info YAML), the
+homography maps table metres to the pixels of the ideal (undistorted) image, and the lens maps
+those to the real image's pixels; table_to_pixel and pixel_to_table go all the way.
 """
 
 from __future__ import annotations
@@ -42,6 +47,150 @@ def apply_homography(matrix: np.ndarray, points: Any) -> np.ndarray:
     return mapped.reshape(array.shape)
 
 
+UNDISTORT_ITERATIONS = 20  # fixed-point steps of the inverse lens model (OpenCV uses 5)
+
+
+@dataclass(frozen=True, eq=False)
+class LensDistortion:
+    """A lens: camera matrix K (fx, fy, cx, cy in pixels) and the plumb_bob coefficients
+    (k1, k2, p1, p2, k3) relating ideal pinhole pixels to the real image's pixels."""
+
+    camera_matrix: np.ndarray
+    coefficients: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        matrix = np.array(self.camera_matrix, dtype=float)
+        if matrix.shape != (3, 3) or not np.isfinite(matrix).all() or matrix[0, 0] <= 0 \
+                or matrix[1, 1] <= 0:
+            raise ValueError('camera_matrix must be a finite 3x3 matrix with fx, fy > 0')
+        matrix.setflags(write=False)
+        coefficients = [float(c) for c in np.asarray(self.coefficients, float).ravel()]
+        if len(coefficients) not in (4, 5) or not np.isfinite(coefficients).all():
+            raise ValueError('distortion coefficients must be 4 or 5 finite numbers '
+                             f'(k1, k2, p1, p2[, k3]), got {self.coefficients!r}')
+        object.__setattr__(self, 'camera_matrix', matrix)
+        coefficients += [0.0] * (5 - len(coefficients))
+        object.__setattr__(self, 'coefficients', tuple(coefficients))
+
+    def _normalised(self, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = self.camera_matrix
+        y = (pixels[:, 1] - k[1, 2]) / k[1, 1]
+        x = (pixels[:, 0] - k[0, 2] - k[0, 1] * y) / k[0, 0]
+        return x, y
+
+    def _pixels(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        k = self.camera_matrix
+        return np.stack((k[0, 0] * x + k[0, 1] * y + k[0, 2], k[1, 1] * y + k[1, 2]), axis=-1)
+
+    def distort(self, pixels: Any) -> np.ndarray:
+        """Real-image pixels of ideal (undistorted) pixels; (2,) or (N, 2), same shape."""
+        array = np.asarray(pixels, dtype=float)
+        x, y = self._normalised(array.reshape(-1, 2))
+        k1, k2, p1, p2, k3 = self.coefficients
+        r2 = x * x + y * y
+        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return self._pixels(xd, yd).reshape(array.shape)
+
+    def undistort(self, pixels: Any) -> np.ndarray:
+        """Ideal pixels of real-image pixels (the inverse of distort, by iteration)."""
+        array = np.asarray(pixels, dtype=float)
+        xd, yd = self._normalised(array.reshape(-1, 2))
+        k1, k2, p1, p2, k3 = self.coefficients
+        x, y = xd.copy(), yd.copy()
+        for _ in range(UNDISTORT_ITERATIONS):
+            r2 = x * x + y * y
+            radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+            x, y = ((xd - 2 * p1 * x * y - p2 * (r2 + 2 * x * x)) / radial,
+                    (yd - p1 * (r2 + 2 * y * y) - 2 * p2 * x * y) / radial)
+        return self._pixels(x, y).reshape(array.shape)
+
+    def distort_point(self, u: float, v: float) -> tuple[float, float]:
+        """distort for one pixel, in plain floats (the tracker's per-frame path)."""
+        (fx, skew, cx), (_, fy, cy) = self._k
+        y = (v - cy) / fy
+        x = (u - cx - skew * y) / fx
+        k1, k2, p1, p2, k3 = self.coefficients
+        r2 = x * x + y * y
+        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return fx * xd + skew * yd + cx, fy * yd + cy
+
+    def undistort_point(self, u: float, v: float) -> tuple[float, float]:
+        """undistort for one pixel, in plain floats."""
+        (fx, skew, cx), (_, fy, cy) = self._k
+        yd = (v - cy) / fy
+        xd = (u - cx - skew * yd) / fx
+        k1, k2, p1, p2, k3 = self.coefficients
+        x, y = xd, yd
+        for _ in range(UNDISTORT_ITERATIONS):
+            r2 = x * x + y * y
+            radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+            x, y = ((xd - 2 * p1 * x * y - p2 * (r2 + 2 * x * x)) / radial,
+                    (yd - p1 * (r2 + 2 * y * y) - 2 * p2 * x * y) / radial)
+        return fx * x + skew * y + cx, fy * y + cy
+
+    @cached_property
+    def _k(self) -> list[list[float]]:
+        return self.camera_matrix[:2].tolist()
+
+    def scaled(self, sx: float, sy: float) -> LensDistortion:
+        """The same lens on an image scaled by (sx, sy)."""
+        return LensDistortion(np.diag((sx, sy, 1.0)) @ self.camera_matrix, self.coefficients)
+
+    # --- ROS camera_info YAML (camera_calibration_parsers' format) --------------------------
+
+    def camera_info(self, width: int, height: int, name: str = 'camera') -> dict[str, Any]:
+        """The camera_info YAML mapping of this lens for images of width x height."""
+        k = self.camera_matrix
+        projection = np.hstack((k, np.zeros((3, 1))))
+        return {
+            'image_width': int(width), 'image_height': int(height), 'camera_name': name,
+            'camera_matrix': {'rows': 3, 'cols': 3, 'data': k.ravel().tolist()},
+            'distortion_model': 'plumb_bob',
+            'distortion_coefficients': {'rows': 1, 'cols': 5, 'data': list(self.coefficients)},
+            'rectification_matrix': {'rows': 3, 'cols': 3,
+                                     'data': np.eye(3).ravel().tolist()},
+            'projection_matrix': {'rows': 3, 'cols': 4, 'data': projection.ravel().tolist()},
+        }
+
+    @classmethod
+    def from_camera_info(cls, data: Mapping[str, Any]) -> tuple[LensDistortion, int, int]:
+        """The lens and image size of a camera_info YAML mapping."""
+        model = data.get('distortion_model', 'plumb_bob')
+        if model not in ('plumb_bob', 'rational_polynomial'):
+            raise ValueError(f'distortion_model {model!r} is not supported (plumb_bob)')
+        matrix = np.asarray(data['camera_matrix']['data'], dtype=float).reshape(3, 3)
+        coefficients = list(data['distortion_coefficients']['data'])[:5]
+        return cls(matrix, coefficients), int(data['image_width']), int(data['image_height'])
+
+
+def load_camera_info(path: str | Path) -> tuple[LensDistortion, int, int]:
+    """A ROS camera_info YAML file: the lens and the image size it was calibrated at."""
+    path = Path(path)
+    try:
+        with open(path) as stream:
+            data = yaml.safe_load(stream)
+        if not isinstance(data, Mapping):
+            raise ValueError('expected a mapping')
+        return LensDistortion.from_camera_info(data)
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f'{path}: malformed camera_info: {error!r}') from error
+
+
+def save_camera_info(path: str | Path, lens: LensDistortion, width: int, height: int,
+                     name: str = 'camera', header: str | None = None) -> Path:
+    path = Path(path)
+    text = yaml.safe_dump(lens.camera_info(width, height, name), sort_keys=False,
+                          default_flow_style=None)
+    if header:
+        text = ''.join(f'# {line}'.rstrip() + '\n' for line in header.splitlines()) + text
+    path.write_text(text)
+    return path
+
+
 @dataclass(frozen=True, eq=False)
 class Calibration:
     """A camera's table-to-image mapping: a homography from table metres to pixels.
@@ -56,6 +205,7 @@ class Calibration:
     width: int
     height: int
     field_size: tuple[float, float] | None = None
+    lens: LensDistortion | None = None  # None: an ideal lens (the homography is the camera)
 
     def __post_init__(self) -> None:
         matrix = np.array(self.homography, dtype=float)
@@ -94,10 +244,13 @@ class Calibration:
 
     def table_to_pixel(self, points: Any) -> np.ndarray:
         """Pixels (u, v) of table-frame points (x, y) in metres; (2,) or (N, 2), same shape."""
-        return apply_homography(self.homography, points)
+        pixels = apply_homography(self.homography, points)
+        return pixels if self.lens is None else self.lens.distort(pixels)
 
     def pixel_to_table(self, pixels: Any) -> np.ndarray:
         """Table-frame points (x, y) in metres of pixels (u, v); (2,) or (N, 2), same shape."""
+        if self.lens is not None:
+            pixels = self.lens.undistort(pixels)
         return apply_homography(self._inverse, pixels)
 
     @property
@@ -117,9 +270,11 @@ class Calibration:
         width: int,
         height: int,
         field_size: tuple[float, float] | None = None,
+        lens: LensDistortion | None = None,
     ) -> Calibration:
         """The homography through four (or, least squares, more) table/pixel point pairs,
-        e.g. the field corners picked in an image."""
+        e.g. the field corners picked in an image (real-image pixels: with a lens, they are
+        undistorted first)."""
         src = np.asarray(table_points, dtype=np.float64).reshape(-1, 2)
         dst = np.asarray(pixel_points, dtype=np.float64).reshape(-1, 2)
         if len(src) < 4 or src.shape != dst.shape:
@@ -127,7 +282,9 @@ class Calibration:
                 f'need at least four matching point pairs, got {len(src)} table '
                 f'and {len(dst)} pixel points'
             )
-        return cls(find_homography(src, dst), width, height, field_size)
+        if lens is not None:
+            dst = lens.undistort(dst)
+        return cls(find_homography(src, dst), width, height, field_size, lens)
 
     def to_dict(self) -> dict[str, Any]:
         """The YAML layout: frame, image size, homography and (with field_size) field corners."""
@@ -140,6 +297,9 @@ class Calibration:
         if self.field_size is not None:
             data['field_size'] = list(self.field_size)
             data['field_corners_px'] = self.field_corners_px.tolist()
+        if self.lens is not None:
+            data['lens'] = {'camera_matrix': self.lens.camera_matrix.tolist(),
+                            'distortion_coefficients': list(self.lens.coefficients)}
         return data
 
     @classmethod
@@ -160,13 +320,17 @@ class Calibration:
             corners = np.asarray(corners, dtype=float)
             if corners.shape != (4, 2):
                 raise ValueError(f'field_corners_px must be 4 x 2, got {corners.shape}')
+        lens = None
+        if data.get('lens') is not None:
+            lens = LensDistortion(np.asarray(data['lens']['camera_matrix'], dtype=float),
+                                  data['lens']['distortion_coefficients'])
         if 'homography' in data:
             calibration = cls(
-                np.asarray(data['homography'], dtype=float), width, height, field_size
+                np.asarray(data['homography'], dtype=float), width, height, field_size, lens
             )
         elif corners is not None and field_size is not None:
             return cls.from_correspondences(
-                rectangle_corners(*field_size), corners, width, height, field_size
+                rectangle_corners(*field_size), corners, width, height, field_size, lens
             )
         else:
             raise ValueError('calibration needs a homography, or field_size and field_corners_px')

@@ -71,7 +71,9 @@ def scale_calibration(calibration: Calibration, width: int, height: int) -> Cali
         return calibration
     sx, sy = width / calibration.width, height / calibration.height
     scale = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
-    return Calibration(scale @ calibration.homography, width, height, calibration.field_size)
+    lens = None if calibration.lens is None else calibration.lens.scaled(sx, sy)
+    return Calibration(scale @ calibration.homography, width, height, calibration.field_size,
+                       lens)
 
 
 def pixels_per_metre(calibration: Calibration, point: tuple[float, float]) -> float:
@@ -135,6 +137,7 @@ class BallTracker:
         self._gate = self.config.filter.gate_sigma
         self._roi_base = 2.0 * self.ball_radius_px + self.config.detector.roi_margin_px
         self._roi_max = max(calibration.width, calibration.height) / 4
+        self._lens = calibration.lens  # None: the homography alone maps pixels
         self.last: TrackResult | None = None
 
     @property
@@ -153,10 +156,15 @@ class BallTracker:
     def to_pixel(self, x: float, y: float) -> tuple[float, float]:
         h = self._h
         w = h[2][0] * x + h[2][1] * y + h[2][2]
-        return ((h[0][0] * x + h[0][1] * y + h[0][2]) / w,
+        u, v = ((h[0][0] * x + h[0][1] * y + h[0][2]) / w,
                 (h[1][0] * x + h[1][1] * y + h[1][2]) / w)
+        if self._lens is not None:
+            u, v = self._lens.distort_point(u, v)
+        return u, v
 
     def to_table(self, u: float, v: float) -> tuple[float, float]:
+        if self._lens is not None:
+            u, v = self._lens.undistort_point(u, v)
         h = self._inv
         w = h[2][0] * u + h[2][1] * v + h[2][2]
         return ((h[0][0] * u + h[0][1] * v + h[0][2]) / w,
