@@ -38,3 +38,9 @@ filter:
   coast_time: 0.25               # s a hidden ball is predicted ahead; then held in place
   lost_time: 1.0                 # s without a detection before the track is dropped
   max_position_stddev: 1.0       # m: cap of the growing position_stddev of a hidden ball
+
+camera:
+  # When an image's pixels were taken. A moving ball is a streak over the exposure; the
+  # detector finds its middle, and /ball's position is carried to the image's stamp.
+  exposure: 0.0        # s the shutter is open (the synthetic camera's frames: instant)
+  stamp: middle        # which instant of the exposure the image stamp is: start, middle, end

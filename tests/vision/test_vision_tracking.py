@@ -15,6 +15,7 @@ from foosball_evaluation.tracker_benchmark import benchmark_tracker
 from foosball_sim.physics import TablePhysics
 from foosball_vision.tracking import (
     BallTracker,
+    CameraTiming,
     VisionConfig,
     load_vision_config,
     scale_calibration,
@@ -120,3 +121,27 @@ def test_config_changes_reach_the_pipeline(table):
     assert BallTracker(cam.calibration, config, table).process(
         cam.capture(physics), 0.0).visible is False  # the ball is now "too small"
     assert (config_dir() / 'vision.yaml').is_file()
+
+
+def test_positions_are_carried_from_the_exposure_middle_to_the_stamp(table):
+    """The pixels show the ball at the exposure's middle; with the camera's timing set
+    (stamps at the exposure start, 4 ms exposure) /ball's position is where the ball was at
+    the stamp, without it the position is late by half the exposure."""
+    cam = camera(table)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    speed, exposure = 2.0, 0.004
+
+    def errors(config: VisionConfig) -> np.ndarray:
+        tracker = BallTracker(cam.calibration, config, table)
+        out = []
+        for k in range(40):
+            stamp = k / 120
+            physics.set_ball(0.3 + speed * (stamp + exposure / 2), 0.34)  # at the middle
+            result = tracker.process(cam.capture(physics), stamp)
+            out.append(result.x - (0.3 + speed * stamp))  # the truth at the stamp
+        return np.abs(out[20:])
+
+    timed = dataclasses.replace(VisionConfig(), camera=CameraTiming(exposure, 'start'))
+    assert np.median(errors(timed)) < 0.0005
+    assert np.median(errors(VisionConfig())) > 0.8 * speed * exposure / 2

@@ -37,12 +37,43 @@ VISION_CONFIG_FILE = 'vision.yaml'
 # --- configuration --------------------------------------------------------------------------
 
 
+STAMP_INSTANTS = {'start': 0.5, 'middle': 0.0, 'end': -0.5}  # exposure from stamp to middle
+
+
+@dataclass(frozen=True)
+class CameraTiming:
+    """When an image's pixels were taken (`camera:` in config/vision.yaml): the exposure
+    time and which instant of it the image's stamp is (camera drivers differ)."""
+
+    exposure: float = 0.0  # s the shutter is open; a moving ball is a streak that long
+    stamp: str = 'middle'  # the stamp's instant: 'start', 'middle' or 'end' of the exposure
+
+    def __post_init__(self) -> None:
+        if isinstance(self.exposure, bool) or not isinstance(self.exposure, int | float) or \
+                not (math.isfinite(self.exposure) and 0 <= self.exposure < 1):
+            raise ValueError(f'camera exposure must be seconds in [0, 1), got {self.exposure!r}')
+        object.__setattr__(self, 'exposure', float(self.exposure))
+        if self.stamp not in STAMP_INSTANTS:
+            raise ValueError(f"camera stamp must be 'start', 'middle' or 'end', not "
+                             f'{self.stamp!r}')
+
+    @property
+    def middle_after_stamp(self) -> float:
+        """Seconds from the stamp to the exposure's middle, where a streak's centroid is."""
+        return STAMP_INSTANTS[self.stamp] * self.exposure
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'camera') -> CameraTiming:
+        return config_from_mapping(cls, raw or {}, where)
+
+
 @dataclass(frozen=True)
 class VisionConfig:
-    """config/vision.yaml: `detector:` and `filter:` sections."""
+    """config/vision.yaml: `detector:`, `filter:` and `camera:` sections."""
 
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
+    camera: CameraTiming = field(default_factory=CameraTiming)
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'vision') -> VisionConfig:
@@ -138,6 +169,8 @@ class BallTracker:
         self._roi_base = 2.0 * self.ball_radius_px + self.config.detector.roi_margin_px
         self._roi_max = max(calibration.width, calibration.height) / 4
         self._lens = calibration.lens  # None: the homography alone maps pixels
+        # The detection is the ball at the exposure's middle; results are at the stamp.
+        self._middle = self.config.camera.middle_after_stamp
         self.last: TrackResult | None = None
 
     @property
@@ -176,9 +209,10 @@ class BallTracker:
         if self.last is not None and stamp <= self.last.stamp:
             return self.last
         kalman = self.filter
-        kalman.predict(stamp)
+        taken = stamp + self._middle  # the instant the pixels show the ball at
+        kalman.predict(taken)
         found, search = None, 'none'
-        if kalman.initialised and kalman.t == stamp:
+        if kalman.initialised and kalman.t == taken:
             u, v = self.to_pixel(kalman.x, kalman.y)
             half = self._roi_base + self._gate * kalman.innovation_stddev * self.px_per_m
             if half <= self._roi_max and math.isfinite(u) and math.isfinite(v):
@@ -192,12 +226,14 @@ class BallTracker:
         detection = measured = None
         if found is not None:
             detection, measured = found
-            kalman.update(*measured, t=stamp)
+            kalman.update(*measured, t=taken)
         else:
             search = 'none'
             kalman.miss()
         if kalman.initialised:
-            result = TrackResult(stamp, kalman.x, kalman.y, kalman.vx, kalman.vy,
+            back = stamp - taken  # from the exposure's middle to the stamp's instant
+            result = TrackResult(stamp, kalman.x + kalman.vx * back, kalman.y + kalman.vy * back,
+                                 kalman.vx, kalman.vy,
                                  detection is not None, kalman.position_stddev, detection,
                                  measured, search, kalman.reinitialised)
         else:  # no track: nothing known beyond "on the table"
