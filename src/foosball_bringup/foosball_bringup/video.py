@@ -75,15 +75,15 @@ def render_bag_video(path, output: Path, fps: int = 60, width: int = 960,
 
     from foosball_bringup.bag import Bag
     from foosball_core.table import ROD_COUNT, Team, load_table
-    from foosball_sim.camera import CameraConfig, SyntheticCamera
+    from foosball_sim.drawing import MatchDrawing, score_caption
     from foosball_sim.physics import TablePhysics
 
     table = load_table(table_path)
     with Bag(path) as bag:
         custom = bag.info.custom_data
     home, away = custom.get('home_agent', 'home'), custom.get('away_agent', 'away')
-    height = round(width * 9 / 16)
-    camera = SyntheticCamera(table, CameraConfig(width=width, height=height, margin_px=40))
+    drawing = MatchDrawing(table, width)
+    height = drawing.camera.config.height
     physics = TablePhysics(table)
     every = max(1, round(table.physics.rate / fps))
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -98,14 +98,9 @@ def render_bag_video(path, output: Path, fps: int = 60, width: int = 960,
             for team in Team:
                 physics.set_joints(team, joints[team, :ROD_COUNT], joints[team, ROD_COUNT:])
             physics.set_ball(*ball)
-            frame = camera.render(physics)
-            caption = (f'{home} {game.home_score} : {game.away_score} {away}    '
-                       f'{game.elapsed:6.2f} s / {game.time_limit:g} s')
-            cv2.putText(frame, caption, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 4,
-                        cv2.LINE_AA)
-            cv2.putText(frame, caption, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8,
-                        (255, 255, 255), 2, cv2.LINE_AA)
-            writer.write(frame)
+            caption = score_caption(home, away, (game.home_score, game.away_score),
+                                    game.elapsed, game.time_limit)
+            writer.write(drawing.draw(physics, caption))
             frames += 1
     finally:
         writer.release()

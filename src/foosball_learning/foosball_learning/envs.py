@@ -76,6 +76,7 @@ from foosball_agents.handicap import Handicap
 from foosball_agents.registry import AGENT_NAMES, make_agent
 from foosball_core.table import ROD_COUNT, Table, Team, ball_to_team_frame
 from foosball_core.types import Observation, Policy, RodTargets
+from foosball_sim.drawing import MatchDrawing, score_caption
 from foosball_sim.game import Game
 from foosball_sim.physics import TablePhysics
 
@@ -259,6 +260,22 @@ class _Match:
                 'phase': int(game.phase), 'step': game.step_count}
 
 
+RENDER_MODES = ('rgb_array',)
+RENDER_WIDTH = 640  # pixels of a rendered frame (16:9)
+
+
+def _check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f'render_mode must be None or one of {RENDER_MODES}, not '
+                         f'{render_mode!r}')
+    return render_mode
+
+
+def _draw(drawing: MatchDrawing, game: Game, home: str, away: str) -> np.ndarray:
+    caption = score_caption(home, away, game.score, game.elapsed, game.rules.time_limit)
+    return np.ascontiguousarray(drawing.draw(game.physics, caption)[:, :, ::-1])
+
+
 def _observation_space(encoder: ObservationEncoder, frames: int) -> spaces.Box:
     return spaces.Box(np.tile(encoder.low, frames), np.tile(encoder.high, frames),
                       dtype=np.float32)
@@ -309,12 +326,15 @@ class FoosballEnv(gymnasium.Env):
     (Team value, -1 for none), phase (Phase value) and step (game steps).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {'render_modes': [], 'render_fps': 120}
+    metadata: ClassVar[dict[str, Any]] = {'render_modes': list(RENDER_MODES), 'render_fps': 120}
 
-    def __init__(self, config: EnvConfig | None = None, table: Table | None = None) -> None:
+    def __init__(self, config: EnvConfig | None = None, table: Table | None = None,
+                 render_mode: str | None = None) -> None:
         super().__init__()
         self.config = config or EnvConfig()
         self.table = table if table is not None else default_table()
+        self.render_mode = _check_render_mode(render_mode)
+        self._drawing = None
         self.team = self.config.learner
         self.encoder = ObservationEncoder(self.table)
         self.codec = ActionCodec(self.table, self.config.action_mode)
@@ -352,6 +372,14 @@ class FoosballEnv(gymnasium.Env):
         return (self._input.vector.copy(), match.reward(self.team), terminated, truncated,
                 match.info())
 
+    def render(self) -> np.ndarray | None:
+        """render_mode 'rgb_array': the table as `foosball video` draws it (H x W x 3 RGB)."""
+        if self.render_mode is None:
+            return None
+        names = {self.team: 'learner', self.team.opponent: self.config.opponent}
+        self._drawing = self._drawing or MatchDrawing(self.table, RENDER_WIDTH)
+        return _draw(self._drawing, self.game, names[Team.HOME], names[Team.AWAY])
+
 
 # --- PettingZoo: both teams learn -----------------------------------------------------------
 
@@ -366,12 +394,15 @@ class FoosballParallelEnv(ParallelEnv):
     """
 
     metadata: ClassVar[dict[str, Any]] = {
-        'name': 'foosball_v0', 'render_modes': [], 'render_fps': 120,
+        'name': 'foosball_v0', 'render_modes': list(RENDER_MODES), 'render_fps': 120,
         'is_parallelizable': True}
 
-    def __init__(self, config: EnvConfig | None = None, table: Table | None = None) -> None:
+    def __init__(self, config: EnvConfig | None = None, table: Table | None = None,
+                 render_mode: str | None = None) -> None:
         self.config = config or EnvConfig()
         self.table = table if table is not None else default_table()
+        self.render_mode = _check_render_mode(render_mode)
+        self._drawing = None
         self.encoder = ObservationEncoder(self.table)
         self.codec = ActionCodec(self.table, self.config.action_mode)
         self.possible_agents = [team.label for team in Team]
@@ -423,6 +454,16 @@ class FoosballParallelEnv(ParallelEnv):
         if terminated or truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
+
+    def render(self) -> np.ndarray | None:
+        """render_mode 'rgb_array': the table as `foosball video` draws it (H x W x 3 RGB)."""
+        if self.render_mode is None:
+            return None
+        self._drawing = self._drawing or MatchDrawing(self.table, RENDER_WIDTH)
+        return _draw(self._drawing, self.game, 'home', 'away')
+
+    def close(self) -> None:
+        self._drawing = None
 
 
 # --- vectorised ---------------------------------------------------------------------------
@@ -498,9 +539,11 @@ class _VectorTables:
             self._reset_one(index, table_seed, observations)
         return observations
 
-    def _step_tables(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step every table once with (streams, 4) choices; (observations, rewards,
-        terminations, ended) per stream, ended tables not reset yet."""
+    def _step_tables(self, actions, stepped: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step every table (or those `stepped`, (N,) bool) once with (streams, 4) choices;
+        (observations, rewards, terminations, ended) per stream, ended tables not reset yet.
+        A table not stepped keeps its state: reward 0, not ended, its current observation."""
         actions = np.asarray(actions)
         if actions.shape != (self.num_streams, ROD_COUNT):
             raise ValueError(f'actions must have shape ({self.num_streams}, {ROD_COUNT}), '
@@ -512,7 +555,15 @@ class _VectorTables:
         slides, spins = self.codec.decode(actions, current)
         rewards, terminations, ended = [], [], []
         row = 0
-        for match in matches:
+        for index, match in enumerate(matches):
+            if stepped is not None and not stepped[index]:
+                for team in learners:
+                    rewards.append(0.0)
+                    terminations.append(False)
+                    ended.append(False)
+                    match.fill_source(team, sources[row])
+                    row += 1
+                continue
             for offset, team in enumerate(learners):
                 match.game.set_targets(team, RodTargets(slides[row + offset],
                                                         spins[row + offset]))
@@ -529,7 +580,11 @@ class _VectorTables:
         else:
             observations = np.empty((self.num_streams, self._size), dtype=np.float32)
             for row, team in enumerate(self.teams):
-                observations[row] = matches[row // len(learners)].inputs[team].push(frames[row])
+                inputs = matches[row // len(learners)].inputs[team]
+                if stepped is None or stepped[row // len(learners)]:
+                    observations[row] = inputs.push(frames[row])
+                else:
+                    observations[row] = inputs.vector
         return (observations, np.array(rewards), np.array(terminations, dtype=np.bool_),
                 np.array(ended, dtype=np.bool_))
 
@@ -543,20 +598,31 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
     truncations (N,) bool, and infos as Gymnasium's vector envs batch them (score (N, 2),
     scorer, phase, step (N,), each with its `_key` mask).
 
-    Autoreset is same-step (metadata['autoreset_mode']): a table whose episode ended is reset
-    within the same step (drawing its next seed from its own generator) and returns the new
-    episode's first observation; the last observation of the ended episode is in
-    infos['final_obs'][i] and its info in infos['final_info'], present only in a step where
-    an episode ended. Results equal make_sync_vector_env(N, config) and N FoosballEnv reset
-    with the same seeds, bit for bit.
+    Autoreset (`autoreset_mode`, also in metadata): SAME_STEP (the default, what the project's
+    trainers use): a table whose episode ended is reset within the same step (drawing its next
+    seed from its own generator) and returns the new episode's first observation; the last
+    observation of the ended episode is in infos['final_obs'][i] and its info in
+    infos['final_info'], present only in a step where an episode ended. Results equal
+    make_sync_vector_env(N, config) and N FoosballEnv reset with the same seeds, bit for bit.
+    NEXT_STEP (Gymnasium's default, which its vector wrappers such as NormalizeObservation
+    and RecordEpisodeStatistics require): the step that ends an episode returns its last
+    observation; the table's next step ignores its action and returns the new episode's first
+    observation with reward 0, not terminated, not truncated.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
         'render_modes': [], 'render_fps': 120, 'autoreset_mode': AutoresetMode.SAME_STEP}
 
     def __init__(self, num_envs: int, config: EnvConfig | None = None,
-                 table: Table | None = None) -> None:
+                 table: Table | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP) -> None:
         super().__init__(num_envs, config, table, self_play=False)
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        if self.autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP):
+            raise ValueError(f'autoreset_mode must be SAME_STEP or NEXT_STEP, not '
+                             f'{self.autoreset_mode}')
+        self.metadata = {**self.metadata, 'autoreset_mode': self.autoreset_mode}
+        self._pending_reset = np.zeros(num_envs, dtype=np.bool_)  # NEXT_STEP: ended last step
         self.team = self.config.learner
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -573,6 +639,7 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
         handicap = _check_options(options)
         if handicap is not None:
             self.set_handicap(handicap)
+        self._pending_reset[:] = False
         return self._reset_tables(seeds), self._infos()
 
     def _infos(self) -> dict[str, Any]:
@@ -590,6 +657,8 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
         }
 
     def step(self, actions):
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            return self._step_next_reset(actions)
         observations, rewards, terminations, ended = self._step_tables(actions)
         final: dict[str, Any] = {}
         for index in np.flatnonzero(ended).tolist():
@@ -599,6 +668,17 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
         infos = self._infos()
         infos.update(final)
         return observations, rewards, terminations, ended & ~terminations, infos
+
+    def _step_next_reset(self, actions):
+        """NEXT_STEP: tables that ended last step are reset instead of stepped."""
+        resetting = self._pending_reset.copy()
+        first = np.empty((self.num_streams, self._size), dtype=np.float32)
+        for index in np.flatnonzero(resetting).tolist():
+            self._reset_one(index, None, first)
+        observations, rewards, terminations, ended = self._step_tables(actions, ~resetting)
+        observations[resetting] = first[resetting]
+        self._pending_reset = ended
+        return observations, rewards, terminations, ended & ~terminations, self._infos()
 
     def close_extras(self, **kwargs: Any) -> None:
         self._matches = []
