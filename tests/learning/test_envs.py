@@ -549,3 +549,74 @@ def test_async_vector_env_equals_the_sync_one():
             assert data_equivalence(processes.step(actions), loop.step(actions), exact=True)
     finally:
         processes.close()
+
+
+# --- the default reward teaches the game ---------------------------------------------------
+
+HOLD_AVOID = np.array([6, 6, 6, 6])  # relative: 3 * stay + AVOID on every rod
+
+
+def episode_return(reward: str, ball: tuple[float, float, float, float] | None,
+                   action: np.ndarray, seconds: float = 1.0) -> tuple[float, dict, bool]:
+    """The learner's (home) return from seed 3's kickoff, the ball put at `ball` first, the
+    learner holding `action`, against a late (handicapped) SB; (return, last info, goal)."""
+    env = FoosballEnv(EnvConfig(reward=reward, episode_seconds=seconds, handicap_frames=60))
+    env.reset(seed=3)
+    if ball is not None:
+        env.game.physics.set_ball(*ball)
+    total, terminated, truncated = 0.0, False, False
+    while not (terminated or truncated):
+        _, reward_value, terminated, truncated, info = env.step(action)
+        total += reward_value
+    return total, info, terminated
+
+
+def test_the_default_reward_ranks_conceding_below_defending_below_scoring():
+    width = TABLE.field.width
+    aside = width / 2 + 0.06  # in the goal mouth, past the goalkeepers standing at the centre
+    concede = (0.12, aside, -3.0, 0.0)
+    score = (TABLE.field.length - 0.12, aside, 3.0, 0.0)
+    returns = {}
+    for reward in ('shaped', 'distance'):
+        conceded, info, goal = episode_return(reward, concede, HOLD_AVOID)
+        assert goal and info['scorer'] == Team.AWAY
+        defended, info, goal = episode_return(reward, (0.3, width / 2, 0.0, 0.0), HOLD_BLOCK)
+        assert not goal and info['step'] == 120  # the time limit, no goal
+        scored, info, goal = episode_return(reward, score, HOLD_AVOID)
+        assert goal and info['scorer'] == Team.HOME
+        returns[reward] = (conceded, defended, scored)
+    conceded, defended, scored = returns['shaped']
+    assert conceded < defended < scored, returns['shaped']
+    # What the default was before: the thesis' distance pays for conceding at once.
+    conceded, defended, _ = returns['distance']
+    assert conceded > defended, returns['distance']
+
+
+@pytest.mark.parametrize('seconds', [0.25, 2.0])
+def test_the_shaping_sums_to_the_potential_difference_whatever_the_length(seconds):
+    """Random play: return - goal rewards == phi(last) - phi(kickoff), phi(goal) = 0."""
+    from foosball_learning.envs import SHAPING_SCALE
+
+    env = FoosballEnv(EnvConfig(episode_seconds=seconds))
+    length = TABLE.field.length
+    goal_x, goal_y = length, TABLE.field.width / 2
+
+    def phi() -> float:
+        x, y, _, _ = env.game.physics.ball_state()
+        return -SHAPING_SCALE * math.hypot(x - goal_x, y - goal_y) / length
+
+    episodes = 0
+    for seed, action in enumerate(random_actions(env.action_space, 6, seed=5)):
+        env.reset(seed=seed)
+        start, total, goals = phi(), 0.0, 0.0
+        terminated = truncated = False
+        while not (terminated or truncated):
+            _, reward, terminated, truncated, info = env.step(action)
+            total += reward
+        if terminated:
+            goals = 1.0 if info['scorer'] == Team.HOME else -1.0
+        end = 0.0 if terminated else phi()
+        assert total - goals == pytest.approx(end - start, abs=1e-9)
+        assert abs(total - goals) < 1.0  # no shaping outweighs a goal
+        episodes += 1
+    assert episodes == 6

@@ -91,7 +91,10 @@ __all__ = [
     'opponent_seed',
 ]
 
-REWARDS = ('distance', 'goals')
+REWARDS = ('shaped', 'distance', 'goals')
+# 'shaped': potential -SHAPING_SCALE * (ball's distance to the opponent's goal) / field length.
+# Below 1 / (the farthest distance / length), so that no shaping outweighs a goal.
+SHAPING_SCALE = 0.5
 NO_SCORER = -1  # info['scorer'] when nobody scored in the step
 _SEED_LIMIT = 2**31 - 1
 _OPPONENT_SEED_KEY = 0x0990  # mixed with the game seed for the opponent's seed
@@ -106,7 +109,14 @@ class EnvConfig:
         (None: config/agents/<name>.yaml defaults). Not used by FoosballParallelEnv.
     handicap_frames: the opponent sees observations this many steps old (thesis 4.1.12).
     action_mode: 'relative' (15 per rod) or 'absolute' (1 cm slide positions x 3 spins).
-    reward: 'distance' (eq. 4.5, negated) or 'goals' (eq. 4.6).
+    reward: 'shaped' (the default: +1 for a goal scored, -1 for one conceded, plus the
+        potential-based shaping phi(next) - phi(state), phi = -0.5 x the ball's distance to
+        the opponent's goal / field length, phi = 0 once a goal ends the episode), 'distance'
+        (thesis eq. 4.5, negated: every step's reward is negative, so it pays to end an
+        episode early, conceding too) or 'goals' (eq. 4.6, +-1 on goals only). The shaping
+        sums to phi(last) - phi(first) whatever the episode's length (Ng et al. 1999: it
+        leaves the best policy unchanged), and as |phi| < 1 conceding is always worse than
+        defending to the time limit, and scoring better.
     frames: frames stacked into one observation (thesis 4.1.10: 1, 4, 30, 60, 120).
     episode_seconds: truncation time (thesis Table 4.1: max episode length 30 s).
     """
@@ -116,7 +126,7 @@ class EnvConfig:
     opponent_params: Mapping[str, Any] | None = None
     handicap_frames: int = 0
     action_mode: str = 'relative'
-    reward: str = 'distance'
+    reward: str = 'shaped'
     frames: int = 1
     episode_seconds: float = 30.0
 
@@ -186,6 +196,9 @@ class _Match:
         self._source = encoder.source()
         self._goal = (table.field.length, table.field.width / 2)
         self._distance = config.reward == 'distance'
+        self._shaped = config.reward == 'shaped'
+        self._potential = dict.fromkeys(Team, 0.0)  # 'shaped': phi of the current state
+        self._shaping = dict.fromkeys(Team, 0.0)  # 'shaped': the last step's phi' - phi
         self.opponent: Policy | None = None
         self.game: Game | None = None
 
@@ -203,6 +216,21 @@ class _Match:
                              if self.handicap_frames else policy)
         for team in self.learners:
             self.inputs[team].start(self._encode(team))
+        if self._shaped:
+            self._potential = {team: self._phi(team) for team in Team}
+            self._shaping = dict.fromkeys(Team, 0.0)
+
+    def _goal_distance(self, team: Team) -> float:
+        """The ball's distance to the goal `team` attacks (the recorded ball: before a scored
+        ball is put back)."""
+        x, y = self.ball.state[0], self.ball.state[1]
+        if team == Team.AWAY:
+            x, y = self.table.field.length - x, self.table.field.width - y
+        dx, dy = x - self._goal[0], y - self._goal[1]
+        return math.sqrt(dx * dx + dy * dy)
+
+    def _phi(self, team: Team) -> float:
+        return -SHAPING_SCALE * self._goal_distance(team) / self.table.field.length
 
     def fill_source(self, team: Team, source: np.ndarray) -> None:
         """Write a team's frame inputs into an ObservationEncoder source row."""
@@ -237,22 +265,24 @@ class _Match:
         self.scorer = NO_SCORER if scorer is None else int(scorer)
         terminated = scorer is not None
         truncated = not terminated and (self.steps >= self.max_steps or game.finished)
+        if self._shaped:
+            for team in self.learners:  # a goal is terminal: phi 0
+                potential = 0.0 if terminated else self._phi(team)
+                self._shaping[team] = potential - self._potential[team]
+                self._potential[team] = potential
         if encode:
             for team in self.learners:
                 self.inputs[team].push(self._encode(team))
         return terminated, truncated
 
     def reward(self, team: Team) -> float:
-        """This step's reward from a team's view (eq. 4.5 negated, or eq. 4.6)."""
+        """The last step's reward from a team's view (EnvConfig.reward)."""
         if self._distance:
-            x, y = self.ball.state[0], self.ball.state[1]
-            if team == Team.AWAY:
-                x, y = self.table.field.length - x, self.table.field.width - y
-            dx, dy = x - self._goal[0], y - self._goal[1]
-            return -math.sqrt(dx * dx + dy * dy)
-        if self.scorer == NO_SCORER:
-            return 0.0
-        return 1.0 if self.scorer == team else -1.0
+            return -self._goal_distance(team)
+        goal = 0.0 if self.scorer == NO_SCORER else (1.0 if self.scorer == team else -1.0)
+        if not self._shaped:
+            return goal
+        return goal + self._shaping[team]
 
     def info(self) -> dict[str, Any]:
         game = self.game
