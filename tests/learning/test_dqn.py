@@ -217,6 +217,10 @@ def test_smoke_training_through_the_cli_gives_a_checkpoint_the_dqn_agent_plays(t
     assert [int(row['gradient_steps']) for row in rows] == [
         per_session * (index + 1) for index in range(len(rows))]
     assert all(float(row['loss']) >= 0 and row['mean_q'] for row in rows)
+    # The weighted loss (importance weights <= 1) never exceeds the plain TD error it weighs.
+    if config.loss == 'mse':
+        assert all(float(row['td_mse']) >= float(row['loss']) * (1 - 1e-6) for row in rows)
+    assert all(float(row['td_mse']) > 0 for row in rows)
     assert float(rows[0]['epsilon']) == 0.9 and float(rows[-1]['epsilon']) == 0.1
     evaluated = [row for row in rows if row['sb_ags']]
     assert evaluated and evaluated[-1] is rows[-1]  # periodic, and after the last session

@@ -411,9 +411,9 @@ class Learner:
         self.observations = result.observations
         return result, ended
 
-    def gradient_step(self, plan: Schedule) -> dict[int, tuple[float, float]]:
+    def gradient_step(self, plan: Schedule) -> dict[int, RodStats]:
         """One minibatch per learning rod from its own priorities, one update (eq. 4.2, the
-        weighted loss, Adam), the new priorities; per rod (loss, mean Q(s, a))."""
+        weighted loss, Adam), the new priorities; per rod its RodStats."""
         rods = range(ROD_COUNT) if plan.learning_rod is None else (plan.learning_rod,)
         batches = {rod: self.buffer.sample(rod, self.config.batch_size, plan.beta)
                    for rod in rods}
@@ -439,11 +439,23 @@ class Learner:
         restore_rng_states(self.rng, state['rng'])
 
 
+@dataclass(frozen=True)
+class RodStats:
+    """One rod's minibatch in a gradient step. `loss` is what is minimised: weighted by
+    prioritized replay's importance weights (eq. 4.4), whose mean is far below 1 early on, so
+    it shrinks partly because the weights do; `td_mse`, the plain mean of (Q - Y)^2, is how
+    well the networks fit their targets."""
+
+    loss: float  # importance-weighted TD loss
+    td_mse: float  # unweighted mean squared TD error
+    mean_q: float  # mean Q(s, a) of the batch
+
+
 def update(networks: QNetworks, target: QNetworks, optimizer: torch.optim.Optimizer,
            batches: dict[int, ReplayBatch], config: DQNConfig
-           ) -> tuple[dict[int, tuple[float, float]], dict[int, np.ndarray]]:
-    """One gradient step of the rods that have a batch. Returns per rod (loss, mean Q(s, a))
-    and the TD errors for the new priorities. The online networks value the next states in
+           ) -> tuple[dict[int, RodStats], dict[int, np.ndarray]]:
+    """One gradient step of the rods that have a batch. Returns per rod its RodStats and the
+    TD errors for the new priorities. The online networks value the next states in
     eval mode (batch norm's running statistics, as they act); the target network always."""
     networks.train()
     total = None
@@ -467,8 +479,9 @@ def update(networks: QNetworks, target: QNetworks, optimizer: torch.optim.Optimi
         q = online(states).gather(1, torch.from_numpy(batch.actions)[:, None]).squeeze(1)
         loss = td_loss(q, targets, torch.from_numpy(batch.weights), config.loss)
         total = loss if total is None else total + loss
-        stats[rod] = (float(loss.detach()), float(q.detach().mean()))
         errors[rod] = (q.detach() - targets).numpy()
+        stats[rod] = RodStats(float(loss.detach()), float(np.mean(errors[rod] ** 2)),
+                              float(q.detach().mean()))
     optimizer.zero_grad()
     total.backward()
     if config.max_grad_norm is not None:
@@ -497,6 +510,7 @@ class Progress:
     session_updates: int = 0
     session_loss: list[float] = field(default_factory=lambda: [0.0] * ROD_COUNT)
     session_q: float = 0.0
+    session_td: float = 0.0  # sum of the unweighted mean squared TD errors
     session_returns: list[float] = field(default_factory=list)
     session_lengths: list[int] = field(default_factory=list)
 
@@ -505,12 +519,14 @@ class Progress:
         self.session_games = self.session_updates = 0
         self.session_loss = [0.0] * ROD_COUNT
         self.session_q = 0.0
+        self.session_td = 0.0
         self.session_returns, self.session_lengths = [], []
 
 
 def log_columns(config: DQNConfig, table: Table) -> list[str]:
     rods = [f'loss_{rod.name}' for rod in table.rods]
-    return ['step', 'warmup_steps', 'gradient_steps', 'wall_seconds', 'loss', *rods, 'mean_q',
+    return ['step', 'warmup_steps', 'gradient_steps', 'wall_seconds', 'loss', *rods, 'td_mse',
+            'mean_q',
             'episode_return', 'episode_seconds', 'epsilon', 'handicap', 'bootstrap', 'beta',
             'learning_rod', *evaluation_columns(config.eval_opponents)]
 
@@ -583,6 +599,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
             'gradient_steps': state.gradient_steps,
             'wall_seconds': time.monotonic() - started,
             'loss': float(np.mean([rod_losses[rod] for rod in learning])),
+            'td_mse': state.session_td / updates,
             'mean_q': state.session_q / updates,
             'episode_return': (float(np.mean(state.session_returns))
                                if state.session_returns else None),
@@ -648,9 +665,10 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                                 raise _StopRequestedError
                     while state.session_updates < config.train_steps_per_session:
                         stats = learner.gradient_step(plan)
-                        for rod, (loss, _) in stats.items():
-                            state.session_loss[rod] += loss
-                        state.session_q += float(np.mean([q for _, q in stats.values()]))
+                        for rod, rod_stats in stats.items():
+                            state.session_loss[rod] += rod_stats.loss
+                        state.session_q += float(np.mean([r.mean_q for r in stats.values()]))
+                        state.session_td += float(np.mean([r.td_mse for r in stats.values()]))
                         state.session_updates += 1
                         state.gradient_steps += 1
                         if state.gradient_steps % config.target_update_interval == 0:
