@@ -24,6 +24,7 @@ EXAMPLES = {
   foosball tournament --entrants sb ib rs ea rhea --games 10 -o runs/figure_5_1
   foosball tournament --config config/experiments/figure_5_1.yaml
   foosball tournament --entrants ib 'fast=ea:look_ahead=0.05' 'slow=ea:look_ahead=0.25'
+  foosball tournament --entrants sb ib 'mine=dqn:checkpoint=runs/train/x/checkpoints/final.pt'
   foosball tournament --config config/experiments/figure_5_1.yaml --backend ray \\
       --address ray://head:10001""",
     'experiment': """examples:

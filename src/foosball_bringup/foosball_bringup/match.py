@@ -4,6 +4,8 @@ examples:
   foosball match ea ib                      one 120 s game, EA (home) vs IB (away)
   foosball match ib sb --games 20 --swap    20 games, sides swapped every other game
   foosball match 'ea:look_ahead=0.25' ib --time-limit 30 --seed 7
+  foosball match dqn:checkpoint=runs/train/x/checkpoints/final.pt ib --games 10 --swap
+                                            a trained network (default: models/learned.pt)
 
 Game k (from 0) has seed SEED + k; each agent's seed derives from the game's seed and its
 side (foosball_evaluation.game), so a tournament game of the same seed plays the same.
@@ -19,7 +21,8 @@ if TYPE_CHECKING:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('home', help='home entrant: AGENT or AGENT:key=value,...')
+    parser.add_argument('home', help='home entrant: AGENT or AGENT:key=value,... (a '
+                                     'checkpoint: dqn:checkpoint=PATH)')
     parser.add_argument('away', help='away entrant')
     parser.add_argument('--games', type=int, default=1, help='games to play (default: 1)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the first game (default: 0)')
