@@ -107,7 +107,8 @@ def test_gymnasiums_vector_wrappers_accept_the_vector_env():
 
 
 def test_supersuit_converts_the_parallel_env_to_a_vector_env():
-    supersuit = pytest.importorskip('supersuit')
+    import supersuit
+
     vector = supersuit.pettingzoo_env_to_vec_env_v1(foosball_v0.parallel_env(
         episode_seconds=0.2))
     observations, _ = vector.reset(seed=0)
@@ -116,3 +117,29 @@ def test_supersuit_converts_the_parallel_env_to_a_vector_env():
         actions = np.stack([vector.action_space.sample() for _ in range(vector.num_envs)])
         observations, rewards, _terminations, _truncations, _ = vector.step(actions)
     assert observations.shape == (2, 44) and rewards.shape == (2,)
+
+
+def test_stable_baselines3_checks_and_trains_on_the_env():
+    """SB3's own env checker, then a short PPO run end to end (a few thousand steps on the
+    vector env through SB3's VecEnv), and the trained policy plays an episode."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+    from stable_baselines3.common.env_util import make_vec_env
+
+    sb3_check_env(FoosballEnv(EnvConfig(episode_seconds=0.5)), warn=True)
+    vector = make_vec_env(lambda: gymnasium.make('Foosball-v0', episode_seconds=1.0),
+                          n_envs=2, seed=0)
+    model = PPO('MlpPolicy', vector, n_steps=256, batch_size=128, n_epochs=2, seed=0,
+                device='cpu', verbose=0)
+    model.learn(total_timesteps=2048)
+    assert model.num_timesteps >= 2048
+    env = FoosballEnv(EnvConfig(episode_seconds=1.0))
+    observation, _ = env.reset(seed=100)
+    terminated = truncated = False
+    steps = 0
+    while not (terminated or truncated):
+        action, _ = model.predict(observation, deterministic=True)
+        assert env.action_space.contains(action)
+        observation, _, terminated, truncated, _ = env.step(action)
+        steps += 1
+    assert 0 < steps <= 120
