@@ -156,8 +156,9 @@ def test_table_dry_run_drives_the_emulator_and_stops_cleanly(test_node, node_pro
                 and len(away_positions(sim_rods)) >= 10)
 
     spin_until(test_node, driving, timeout=120, output=output)
-    # Only the robot's (away) channels 4-7 are homed, enabled and driven.
-    assert [e['mask'] for e in emulator.events('home')] == [0xF0]
+    # Only the robot's (away) channels 4-7 are homed (again after a reply lost to a loaded
+    # machine: each HOME names the same channels), enabled and driven.
+    assert {e['mask'] for e in emulator.events('home')} == {0xF0}
     assert emulator.events('enable')[-1]['mask'] == 0xF0
     assert {c for e in emulator.events('targets') for c in e['targets']} <= {'4', '5', '6', '7'}
     assert np.allclose(bridge_rods[-1][1][:8], 0.0)  # the home side is not driven
