@@ -3,7 +3,8 @@
   foosball bench sim             simulator steps per second and real-time factor
   foosball bench agents          decision time p50/p99/max per agent (budget: 8.3 ms)
   foosball bench forward-model   the planners' forward model against the simulator
-  foosball bench tracker         ball tracker time per frame and accuracy against truth
+  foosball bench tracker         ball tracker time per frame and accuracy against truth, on
+                                 the simulator's camera and on independent footage
   foosball bench train           DQN training throughput and the projected 2M-step run time
   foosball bench ros             the lockstep game over ROS vs in-process, steps per second
   foosball bench latency         the real table's path (table_dry_run) in real time: frame to
@@ -51,12 +52,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     tracker = targets.add_parser('tracker',
                                  help='ball tracker: time per frame, accuracy against truth')
     tracker.add_argument('--seconds', type=float, default=30.0,
-                         help='simulated seconds of footage per image size (default: 30)')
+                         help='simulated seconds of footage per image size (and ball '
+                              'colour) (default: 30)')
     tracker.add_argument('--seed', type=int, default=0, help='game seed (default: 0)')
     tracker.add_argument('--noise', type=float, default=3.0,
-                         help='camera noise stddev, intensity units (default: 3)')
+                         help='sim footage: camera noise stddev, intensity units (default: 3)')
     tracker.add_argument('--occlusions', type=float, default=1.0,
-                         help='occlusions per second of footage (default: 1)')
+                         help='sim footage: occlusions per second of footage (default: 1)')
+    tracker.add_argument('--footage', choices=('sim', 'independent', 'both'), default='both',
+                         help="whose footage: the simulator's camera, the independent "
+                              'generator (foosball_evaluation.footage: white and orange ball) '
+                              'or both (default: both)')
+    tracker.add_argument('--corner-plane', choices=('ball', 'field'), default='ball',
+                         help='independent footage: calibrate from the field corners at '
+                              'ball-centre height or on the felt (default: ball)')
+    tracker.add_argument('--no-lens', dest='lens', action='store_false',
+                         help="independent footage: calibrate without the camera's lens (the "
+                              "corners' homography alone; default: with the lens, as "
+                              'foosball calibrate --camera-info gives it)')
     tracker.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
     tracker.set_defaults(bench=bench_tracker)
 
@@ -180,7 +193,8 @@ def bench_tracker(args: argparse.Namespace) -> int:
     from foosball_core.table import load_table
     from foosball_evaluation.tracker_benchmark import print_report
 
-    print_report(load_table(args.table), args.seconds, args.seed, args.noise, args.occlusions)
+    print_report(load_table(args.table), args.seconds, args.seed, args.noise, args.occlusions,
+                 args.footage, args.corner_plane, args.lens)
     return 0
 
 

@@ -16,6 +16,12 @@ alone (rendering is not timed), and its estimate is compared with the physics' t
   occluded), false detections over the frames where it is not (occluded, or in a goal);
 - position error while occluded (the filter's prediction).
 
+The same game is also filmed by the independent footage generator (foosball_evaluation.footage:
+perspective and a barrel lens, uneven light, shadows, rods and players over the ball, exposure
+blur, noise, JPEG), at both sizes with a white and an orange ball, and measured against its
+ground truth at the exposure middle, with the tracker calibrated from the four corner pixels
+as `foosball calibrate --corners` fits them (benchmark_footage).
+
 Benchmarks report; they never fail because a machine is slow.
 """
 
@@ -24,21 +30,29 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
-from foosball_core.table import Table, Team
+from foosball_core.table import Table, Team, config_dir
+from foosball_evaluation.footage import FootageConfig, GameMotion, render_footage, simulate_game
 from foosball_sim.camera import TEAM_BGR, CameraConfig, SyntheticCamera
 from foosball_sim.game import Game
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
-from foosball_vision.tracking import BallTracker, VisionConfig
+from foosball_vision.tracking import BallTracker, VisionConfig, load_vision_config
 
 FRAME_BUDGET_MS = 3.0  # target p99 per frame at 640 x 360
 SIZES = ((640, 360), (1280, 720))
 _STEADY_FRAMES = 6  # frames after a velocity jump that do not count as "steady"
 _JUMP = 0.3  # m/s change between frames taken as a contact
+FOOTAGE_KINDS = ('sim', 'independent', 'both')
+BALL_COLOURS = ('white', 'orange')
+CORNER_PLANES = ('ball', 'field')
+NEAR_ROD = 0.010  # m: "near a rod", along x from the ball centre
+# docs/vision.md's (and config/vision.yaml's) colour band for a white ball; the orange ball
+# keeps the tracker's configured band.
+WHITE_BALL_CONFIG = 'vision_white_ball.yaml'  # in config/: the tracker for a white ball
 
 
 @dataclass(frozen=True)
@@ -181,6 +195,128 @@ class _Occluder:
         return True
 
 
+# --- independent footage ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FootageBenchmark:
+    """One run on independent footage (errors in mm, m/s; times in ms). Visible: at least
+    half of the ball's disc in view and its centre on the field; hidden: none of it in view."""
+
+    width: int
+    height: int
+    ball_colour: str
+    corner_plane: str  # the corners the tracker was calibrated from: 'ball' or 'field'
+    frames: int
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    visible_frames: int
+    hidden_frames: int
+    detected_visible: int
+    false_detections: int
+    near_rod_frames: int  # visible frames with the ball within NEAR_ROD of a rod (along x)
+    detected_near_rod: int
+    position_error_mm: np.ndarray  # per visible, detected frame, at the exposure middle
+    detection_error_mm: np.ndarray  # raw blob (before the filter), same frames
+    pixel_error_px: np.ndarray  # the raw blob's centroid from the true ball pixel, same frames
+    velocity_error: np.ndarray  # m/s, same frames
+    calibration_error_mm: np.ndarray  # the true ball pixel through the calibration, visible
+    field_calibration_error_mm: np.ndarray  # the same through the felt corners' calibration
+
+    @property
+    def detection_rate(self) -> float:
+        return self.detected_visible / max(1, self.visible_frames)
+
+    @property
+    def near_rod_rate(self) -> float:
+        return self.detected_near_rod / max(1, self.near_rod_frames)
+
+    def percentile(self, name: str, q: float) -> float:
+        values = getattr(self, name)
+        return float(np.percentile(values, q)) if len(values) else math.nan
+
+
+def tracker_config_for(colour: str, config: VisionConfig | None = None) -> VisionConfig:
+    """The tracker's config for a ball colour: `config` if given, else config/vision.yaml's
+    for an orange ball and config/vision_white_ball.yaml's for a white one."""
+    if config is not None:
+        return config
+    if colour == 'white':
+        return load_vision_config(config_dir() / WHITE_BALL_CONFIG)
+    return load_vision_config()
+
+
+def benchmark_footage(table: Table, seconds: float = 20.0, seed: int = 0,
+                      sizes: Sequence[tuple[int, int]] = SIZES,
+                      colours: Sequence[str] = BALL_COLOURS, corner_plane: str = 'ball',
+                      config: VisionConfig | None = None,
+                      footage: FootageConfig | None = None,
+                      lens: bool = True) -> list[FootageBenchmark]:
+    """One benchmark per image size and ball colour on independent footage of one seeded
+    game (`footage` sets the other parameters of the generator). The tracker's calibration:
+    the 4 corners (`corner_plane`) and, with `lens`, the camera's lens (as a checkerboard
+    calibration gives it), else the corners' homography alone."""
+    if corner_plane not in CORNER_PLANES:
+        raise ValueError(f'corner_plane must be one of {CORNER_PLANES}, got {corner_plane!r}')
+    cv2.setNumThreads(1)
+    motion = simulate_game(table, seconds, seed)
+    base = footage if footage is not None else FootageConfig()
+    return [_run_footage(table, replace(base, width=width, height=height, ball_colour=colour),
+                         seconds, seed, motion, corner_plane, config, lens)
+            for width, height in sizes for colour in colours]
+
+
+def _run_footage(table: Table, footage_config: FootageConfig, seconds: float, seed: int,
+                 motion: GameMotion, corner_plane: str,
+                 config: VisionConfig | None, lens: bool) -> FootageBenchmark:
+    footage = render_footage(table, footage_config, seconds, seed, motion)
+    calibration = footage.calibration(corner_plane, lens)
+    tracker = BallTracker(calibration, tracker_config_for(footage_config.ball_colour, config),
+                          table)
+    times, truth, estimates = [], [], []
+    clock = time.perf_counter_ns
+    for frame, state in footage:
+        started = clock()
+        result = tracker.process(frame, state.time)
+        times.append(clock() - started)
+        truth.append((state.x, state.y, state.vx, state.vy, state.u, state.v, state.visible,
+                      state.visible_fraction == 0.0, state.rod_distance <= NEAR_ROD))
+        measured = result.measured or (math.nan, math.nan)
+        blob = (result.detection.u, result.detection.v) if result.detection else (math.nan,) * 2
+        estimates.append((result.x, result.y, result.vx, result.vy, result.visible, *measured,
+                          *blob))
+    times_ms = np.array(times) / 1e6
+    truth = np.array(truth, float)
+    estimates = np.array(estimates, float)
+    visible, hidden, near = (truth[:, k].astype(bool) for k in (6, 7, 8))
+    near &= visible
+    detected = estimates[:, 4].astype(bool)
+    both = visible & detected
+    position = np.hypot(*(estimates[:, :2] - truth[:, :2]).T) * 1000
+    raw = np.hypot(*(estimates[:, 5:7] - truth[:, :2]).T) * 1000
+    velocity = np.hypot(*(estimates[:, 2:4] - truth[:, 2:4]).T)
+    pixel = np.hypot(*(estimates[:, 7:9] - truth[:, 4:6]).T)
+
+    def calibration_error(plane_calibration) -> np.ndarray:
+        mapped = plane_calibration.pixel_to_table(truth[visible, 4:6])
+        return np.hypot(*(mapped - truth[visible, :2]).T) * 1000
+
+    return FootageBenchmark(
+        width=footage_config.width, height=footage_config.height,
+        ball_colour=footage_config.ball_colour, corner_plane=corner_plane,
+        frames=len(times_ms), p50_ms=float(np.percentile(times_ms, 50)),
+        p99_ms=float(np.percentile(times_ms, 99)), max_ms=float(times_ms.max()),
+        visible_frames=int(visible.sum()), hidden_frames=int(hidden.sum()),
+        detected_visible=int(both.sum()), false_detections=int((hidden & detected).sum()),
+        near_rod_frames=int(near.sum()), detected_near_rod=int((near & detected).sum()),
+        position_error_mm=position[both], detection_error_mm=raw[both],
+        pixel_error_px=pixel[both], velocity_error=velocity[both],
+        calibration_error_mm=calibration_error(calibration),
+        field_calibration_error_mm=calibration_error(footage.calibration('field', lens)),
+    )
+
+
 # --- report ---------------------------------------------------------------------------------
 
 TARGETS = {  # the issue's targets, checked on the 640 x 360 run
@@ -192,8 +328,25 @@ TARGETS = {  # the issue's targets, checked on the 640 x 360 run
 
 
 def print_report(table: Table, seconds: float = 30.0, seed: int = 0, noise_stddev: float = 3.0,
-                 occlusions_per_second: float = 1.0) -> list[TrackerBenchmark]:
-    """Run the benchmark at both sizes and print it (what `foosball bench tracker` shows)."""
+                 occlusions_per_second: float = 1.0, footage: str = 'both',
+                 corner_plane: str = 'ball',
+                 lens: bool = True) -> list[TrackerBenchmark | FootageBenchmark]:
+    """Run the benchmarks and print them (what `foosball bench tracker` shows): footage 'sim'
+    (the simulator's camera), 'independent' (foosball_evaluation.footage) or 'both'."""
+    if footage not in FOOTAGE_KINDS:
+        raise ValueError(f'footage must be one of {FOOTAGE_KINDS}, got {footage!r}')
+    results: list[TrackerBenchmark | FootageBenchmark] = []
+    if footage in ('sim', 'both'):
+        results += print_sim_report(table, seconds, seed, noise_stddev, occlusions_per_second)
+    if footage in ('independent', 'both'):
+        results += print_footage_report(table, seconds, seed, corner_plane, lens)
+    return results
+
+
+def print_sim_report(table: Table, seconds: float = 30.0, seed: int = 0,
+                     noise_stddev: float = 3.0,
+                     occlusions_per_second: float = 1.0) -> list[TrackerBenchmark]:
+    """The benchmark on the simulator's camera at both sizes, printed."""
     print(f'tracker: {seconds:g} s of a simulated game per image size (ScriptedPolicy vs '
           f'TrackingBlocker, seed {seed}), synthetic camera with noise {noise_stddev:g}, '
           f'motion blur, {occlusions_per_second:g} occlusions/s of 2-12 frames; one core, '
@@ -230,4 +383,72 @@ def print_report(table: Table, seconds: float = 30.0, seed: int = 0, noise_stdde
     verdicts = ', '.join(f'{name} {target}: {"met" if ok else "MISSED"}'
                          for (name, target), ok in zip(TARGETS.items(), checks, strict=True))
     print(f'targets at {small.width}x{small.height}: {verdicts}')
+    return results
+
+
+# Issue 15's targets on independent footage: (what, target, check of one run).
+FOOTAGE_TARGETS = (
+    ('detection of visible frames', '>= 98 %', lambda r: r.detection_rate >= 0.98),
+    ('within 10 mm of a rod', '>= 90 %', lambda r: r.near_rod_rate >= 0.90),
+    ('false detections while hidden', '0', lambda r: r.false_detections == 0),
+    ('median position error', '<= 2 mm at 640x360, <= 1 mm at 1280x720',
+     lambda r: r.percentile('position_error_mm', 50) <= (2.0 if r.width <= 640 else 1.0)),
+    ('p95 position error', '<= 6 mm', lambda r: r.percentile('position_error_mm', 95) <= 6.0),
+    ('median velocity error', '<= 0.05 m/s', lambda r: r.percentile('velocity_error', 50) <= 0.05),
+    ('p99 per frame at 640x360', '<= 3 ms', lambda r: r.width > 640 or r.p99_ms <= 3.0),
+)
+
+
+def print_footage_report(table: Table, seconds: float = 30.0, seed: int = 0,
+                         corner_plane: str = 'ball', lens: bool = True) -> list[FootageBenchmark]:
+    """The benchmark on independent footage, per size and ball colour, printed."""
+    cfg = FootageConfig()
+    plane = 'at ball-centre height' if corner_plane == 'ball' else 'on the felt'
+    white = tracker_config_for('white').detector
+    low, high = white.ball_hsv_low, white.ball_hsv_high
+    print(f'tracker on independent footage (foosball_evaluation.footage): {seconds:g} s of '
+          f'the same game (seed {seed}) per image size and ball colour; camera '
+          f'{cfg.camera_height:.2f} m up, tilted {math.degrees(cfg.tilt):.1f} deg, turned '
+          f'{math.degrees(cfg.yaw):.1f} deg, barrel lens k1 {cfg.k1:g} k2 {cfg.k2:g}; lamp hot '
+          f'spot, vignette, rod and player shadows, rods and players over the ball, '
+          f'{cfg.exposure * 1000:g} ms exposure blur, read + shot noise, JPEG '
+          f'{cfg.jpeg_quality}; tracker calibrated from the 4 field corners {plane} '
+          f'(as foosball calibrate --corners)'
+          + (" and the camera's lens (as --camera-info from a checkerboard calibration)"
+             if lens else ', without the lens')
+          + f'; white ball: config/{WHITE_BALL_CONFIG} (HSV {list(low)} to {list(high)}, '
+          f'area >= {white.min_area_ratio:g}); one core, OpenCV single-threaded')
+    results = benchmark_footage(table, seconds, seed, corner_plane=corner_plane, lens=lens)
+    print(f'{"image":<10}{"ball":<8}{"frames":>7}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}')
+    for r in results:
+        print(f'{f"{r.width}x{r.height}":<10}{r.ball_colour:<8}{r.frames:>7}{r.p50_ms:>9.3f}'
+              f'{r.p99_ms:>9.3f}{r.max_ms:>9.3f}')
+    print('accuracy against truth at the exposure middle (median / p95; position and velocity '
+          'over the frames where the ball is visible, >= 50 % of its disc in view, and '
+          'detected; hidden: none of it in view):')
+    for r in results:
+        def pair(name: str, digits: int, r=r) -> str:
+            return f'{r.percentile(name, 50):.{digits}f} / {r.percentile(name, 95):.{digits}f}'
+
+        label = f'{r.width}x{r.height} {r.ball_colour}'
+        worst = r.position_error_mm.max() if len(r.position_error_mm) else math.nan
+        indent = ' ' * (len(label) + 2)
+        other = 'felt' if r.corner_plane == 'ball' else 'ball-height'
+        other_name = ('field_calibration_error_mm' if r.corner_plane == 'ball'
+                      else 'calibration_error_mm')
+        print(f'{label}: detected {r.detected_visible} of {r.visible_frames} visible frames '
+              f'({r.detection_rate:.2%}), {r.detected_near_rod} of {r.near_rod_frames} within '
+              f'{NEAR_ROD * 1000:g} mm of a rod ({r.near_rod_rate:.2%}); {r.false_detections} '
+              f'false detections in {r.hidden_frames} hidden frames')
+        print(f'{indent}position {pair("position_error_mm", 2)} mm (max {worst:.1f}; raw '
+              f'detection {pair("detection_error_mm", 2)}), velocity {pair("velocity_error", 3)}'
+              f' m/s')
+        print(f'{indent}in the image, the raw detection is {pair("pixel_error_px", 2)} px from '
+              f'the true ball centre; the calibration alone (true ball pixel -> table) is off '
+              f'by {pair("calibration_error_mm", 2)} mm (with the {other} corners: '
+              f'{pair(other_name, 2)} mm)')
+    for r in results:
+        verdicts = ', '.join(f'{name} {target}: {"met" if check(r) else "MISSED"}'
+                             for name, target, check in FOOTAGE_TARGETS)
+        print(f'targets, {r.width}x{r.height} {r.ball_colour}: {verdicts}')
     return results
