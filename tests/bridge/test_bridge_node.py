@@ -163,7 +163,9 @@ def test_targets_arrive_as_steps_and_stale_targets_disable_the_motors(
         for process in running:
             assert process.poll() is None, process.stdout.read()
         spin_with_garbage()
-    assert [e['mask'] for e in emulator.events('home')] == [0xF0]
+    # Only the driven channels are homed (a HOME not acknowledged in time, on a loaded
+    # machine, is sent again: the same channels).
+    assert {e['mask'] for e in emulator.events('home')} == {0xF0}
     assert emulator.events('enable')[-1]['mask'] == 0xF0
     configured = {e['channel']: e['slide'] for e in emulator.events('configure')}
     assert sorted(configured) == [4, 5, 6, 7] and configured[4][:2] == [100, 13200]
@@ -217,7 +219,7 @@ def test_a_vanished_or_silent_device_is_reported_and_reconnected(
     # Set up again from scratch: limits, homing, enabling, then the targets flow again.
     wait(lambda: emulator.latest_targets(after=reopened) == expected_steps(), 20, graph,
          running)
-    assert len(emulator.events('home')) == 2
+    assert any(e['t'] > reopened for e in emulator.events('home'))  # homed again
     assert int(graph.link('disconnects')) == 1
 
     # Silent: the pty stays, nothing answers; the bridge notices, retries and resumes.
@@ -231,7 +233,7 @@ def test_a_vanished_or_silent_device_is_reported_and_reconnected(
     unmuted = emulator.events('unmute')[-1]['t']
     wait(lambda: emulator.latest_targets(after=unmuted) or any(
         e['t'] > unmuted for e in emulator.events('enable')), 20, graph, running)
-    assert len(emulator.events('home')) == 2  # still homed: no second homing
+    assert not any(e['t'] > unmuted for e in emulator.events('home'))  # still homed
     assert bridge.poll() is None
     bridge.send_signal(signal.SIGINT)
     output = bridge.communicate(timeout=20)[0]
