@@ -18,6 +18,8 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     'bench': ('foosball_bringup.bench', 'benchmarks: simulator, agents, tracker'),
     'calibrate': ('foosball_bringup.calibrate', 'camera-to-table calibration (field corners)'),
     'match': ('foosball_bringup.match', 'play seeded games in-process and print the metrics'),
+    'evaluate': ('foosball_bringup.gauntlet',
+                 'an agent or checkpoint against SB, IB, RS, EA, RHEA on held-out seeds'),
     'tournament': ('foosball_bringup.evaluate', 'round-robin tournament of agents (Fig. 5.1)'),
     'experiment': ('foosball_bringup.evaluate', 'one-hyperparameter experiment (thesis 3.2)',
                    'add_experiment_arguments', 'run_experiment'),
