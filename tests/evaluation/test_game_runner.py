@@ -76,3 +76,12 @@ def test_foosball_match_and_the_tournament_play_a_spec_alike(tmp_path):
     home = row_metrics(tournament_row, Team.HOME)
     assert [int(line[1]), int(line[2])] == tournament_row['score']
     assert line[3] == f'{home.dominance:.2f}'
+
+
+def test_drawn_seeds_never_land_on_the_held_out_games():
+    from foosball_evaluation.game import HELD_OUT_SEEDS, outside_held_out
+
+    assert outside_held_out(HELD_OUT_SEEDS.start - 1) == HELD_OUT_SEEDS.start - 1
+    moved = [outside_held_out(seed) for seed in HELD_OUT_SEEDS]
+    assert not set(moved) & set(HELD_OUT_SEEDS) and len(set(moved)) == len(HELD_OUT_SEEDS)
+    assert outside_held_out(12_345) == 12_345

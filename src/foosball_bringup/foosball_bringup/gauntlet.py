@@ -10,9 +10,11 @@ The candidate is an entrant (AGENT or AGENT:key=value,...) or a checkpoint file 
 the 'dqn' agent: dqn:checkpoint=PATH). Against each opponent (default SB, IB, RS, EA, RHEA)
 it plays GAMES games with sides swapped every other game (the candidate at home in the even
 games), game k on seed SEED + k. The default SEED, 900000, starts the held-out range
-900000-900999: no training, evaluation during training or selection uses it (training runs
-are seeded by their config, below 1,000, and evaluate during training on SEED + k from
-there), so the table is measured on games the candidate has never seen. Games run on a local
+900000-900999 (foosball_evaluation.game.HELD_OUT_SEEDS): no training, evaluation during
+training or selection plays it (training runs are seeded by their config, below 1,000; the
+DQN's evaluation games are SEED + k from there, DAgger's 10,000 + 1,000 x iteration + k; a
+collection game's drawn seed that would land in the range is moved past it), so the table is
+measured on games the candidate has never seen. Games run on a local
 process pool (`--workers`); with `-o DIR` every finished game is kept in DIR/games.jsonl and
 running the command again plays only the missing ones.
 """
@@ -22,8 +24,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from foosball_evaluation.game import HELD_OUT_SEEDS
+
 GAUNTLET = ('sb', 'ib', 'rs', 'ea', 'rhea')
-HELD_OUT_SEED = 900_000  # the first seed of the held-out range (1,000 seeds)
+HELD_OUT_SEED = HELD_OUT_SEEDS.start  # game 0's seed by default
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -98,6 +98,19 @@ class GameSpec:
         return f'{self.group}|{self.home.label}|{self.away.label}|{self.index}'
 
 
+# Game seeds kept for judging agents (`foosball evaluate`): no training, training evaluation or
+# selection plays them, so that a result on them is on games an agent has never seen.
+HELD_OUT_SEEDS = range(900_000, 901_000)
+
+
+def outside_held_out(seed: int) -> int:
+    """`seed`, or, should a drawn seed fall among HELD_OUT_SEEDS, the first seed past them
+    plus its offset: what training draws never lands on a held-out game."""
+    if seed in HELD_OUT_SEEDS:
+        return HELD_OUT_SEEDS.stop + (seed - HELD_OUT_SEEDS.start)
+    return seed
+
+
 def derive_seed(run_seed: int, *identity: object) -> int:
     """A 63-bit seed from the run seed and a game's identity, stable across processes."""
     text = json.dumps([run_seed, *identity], sort_keys=True, default=str)

@@ -53,6 +53,7 @@ from foosball_agents.registry import AGENT_NAMES, check_agent_params, make_agent
 from foosball_core.config import config_from_mapping, config_to_mapping
 from foosball_core.table import ROD_COUNT, Team, load_table
 from foosball_core.types import RodTargets
+from foosball_evaluation.game import outside_held_out
 from foosball_learning.training import (
     CSVLogger,
     RunDirectory,
@@ -374,8 +375,8 @@ def _collection_jobs(config: DAggerConfig, iteration: int, share: float,
     """The games of one iteration: sides and opponents alternate, seeds derive from the
     run's seed, the iteration and the game."""
     return [CollectionJob(
-        seed=int(np.random.SeedSequence((config.seed, iteration, game)).generate_state(1)[0]
-                 % _SEED_LIMIT),
+        seed=outside_held_out(int(np.random.SeedSequence(
+            (config.seed, iteration, game)).generate_state(1)[0] % _SEED_LIMIT)),
         learner=game % 2, opponent=config.opponents[game % len(config.opponents)],
         expert=config.expert, expert_params=dict(config.expert_params), expert_share=share,
         game_seconds=config.game_seconds,
