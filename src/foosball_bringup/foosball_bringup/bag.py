@@ -286,6 +286,18 @@ class Bag:
             crcs=bool(indexes) and all(i.crcs for i in indexes),
         )
 
+    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple]:
+        """(connection, timestamp ns, message) in time order, deserialized with the bag's own
+        type definitions; BagError naming the topic for a message that does not decode."""
+        store = bag_typestore(self.connections)
+        for connection, bag_ns, data in self.messages(topics):
+            try:
+                msg = store.deserialize_cdr(bytes(data), connection.msgtype)
+            except Exception as error:
+                raise BagError(f'{self.path}: a message on {connection.topic} is '
+                               f'corrupted: {error}') from None
+            yield connection, bag_ns, msg
+
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple]:
         """(connection, timestamp ns, serialized bytes) in time order; BagError when the
         storage turns out damaged while reading (a chunk whose CRC does not match is refused
@@ -376,14 +388,8 @@ class Bag:
         `lockstep` None: as the bag's custom_data `mode` says."""
         collector = self._collector
         if collector is None:
-            store = bag_typestore(self.connections)
             collector = StepCollector()
-            for connection, bag_ns, data in self.messages(STEP_TOPICS):
-                try:
-                    msg = store.deserialize_cdr(bytes(data), connection.msgtype)
-                except Exception as error:
-                    raise BagError(f'{self.path}: a message on {connection.topic} is '
-                                   f'corrupted: {error}') from None
+            for connection, bag_ns, msg in self.decoded(STEP_TOPICS):
                 collector.add(connection.topic, bag_ns, msg)
             self._collector = collector
         return check_games(collector, self.info.custom_data, lockstep)

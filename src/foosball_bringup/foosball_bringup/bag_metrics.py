@@ -74,7 +74,7 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
     """Every game recorded in the bag at `path`, each with its per-step check (bag_steps;
     `lockstep` None: as the bag's custom_data mode says); BagError when it holds none, or
     when the bag is damaged (its CRCs are verified first)."""
-    from foosball_bringup.bag import Bag, BagError, bag_typestore
+    from foosball_bringup.bag import Bag, BagError
     from foosball_bringup.bag_steps import STEP_TOPICS, StepCollector, check_games
 
     with Bag(path) as bag:
@@ -88,15 +88,9 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
             raise BagError(f'{bag.path}: no /ball or /ball/truth messages: the metrics need '
                            'the ball')
         bag.verify()
-        store = bag_typestore(bag.connections)
         collector = StepCollector()
         balls: dict[int, tuple[float, float]] = {}
-        for connection, bag_ns, data in bag.messages(STEP_TOPICS):
-            try:
-                msg = store.deserialize_cdr(bytes(data), connection.msgtype)
-            except Exception as error:
-                raise BagError(f'{bag.path}: a message on {connection.topic} is corrupted: '
-                               f'{error}') from None
+        for connection, bag_ns, msg in bag.decoded(STEP_TOPICS):
             collector.add(connection.topic, bag_ns, msg)
             if connection.topic == ball_topic:
                 balls.setdefault(_stamp_ns(msg.header.stamp), (float(msg.x), float(msg.y)))

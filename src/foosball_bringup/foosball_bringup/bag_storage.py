@@ -447,7 +447,7 @@ def scan(path: Path) -> Scan:
     """Walk the file record by record, keeping what verifies: chunks whose CRC matches,
     schemas, channels and metadata records. It stops at the first record that is cut short or
     unreadable (a torn end)."""
-    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.records import Message, Metadata
 
     size = path.stat().st_size
     result = Scan(path, size)
@@ -491,12 +491,8 @@ def scan(path: Path) -> Scan:
             try:
                 if opcode == OP_HEADER:
                     result.profile = _stream(body).read_prefixed_string()
-                elif opcode == OP_SCHEMA:
-                    schema = Schema.read(_stream(body))
-                    result.schemas.setdefault(schema.id, schema)
-                elif opcode == OP_CHANNEL:
-                    channel = Channel.read(_stream(body))
-                    result.channels.setdefault(channel.id, channel)
+                elif opcode in (OP_SCHEMA, OP_CHANNEL):
+                    _keep_definition(result, opcode, body)
                 elif opcode == OP_MESSAGE:
                     Message.read(_stream(body), length)
                     result.loose.append(offset)
@@ -572,7 +568,6 @@ def _count_messages(body: bytes) -> int:
 def _check_summary(stream, result: Scan, summary_start: int) -> None:
     """After DataEnd: is the summary there, with a good CRC? Its schemas and channels are
     taken where the data section lost theirs."""
-    from mcap.records import Channel, Schema
 
     footer_at = result.size - len(MCAP_MAGIC) - FOOTER_SIZE
     if footer_at < summary_start:
@@ -586,12 +581,8 @@ def _check_summary(stream, result: Scan, summary_start: int) -> None:
         return
     try:
         for opcode, body in _records(summary, 'summary'):
-            if opcode == OP_SCHEMA:
-                schema = Schema.read(_stream(body))
-                result.schemas.setdefault(schema.id, schema)
-            elif opcode == OP_CHANNEL:
-                channel = Channel.read(_stream(body))
-                result.channels.setdefault(channel.id, channel)
+            if opcode in (OP_SCHEMA, OP_CHANNEL):
+                _keep_definition(result, opcode, body)
     except Exception:
         return
     result.summary_ok = True
@@ -611,3 +602,15 @@ def scanned_messages(scan_result: Scan) -> Iterator:
                 yield from parse_chunk(body, f'the chunk at offset {offset}').messages
             else:
                 yield Message.read(_stream(body), length)
+
+
+def _keep_definition(result, opcode: int, body: bytes) -> None:
+    """A Schema or Channel record into a scan's result; the first of an id wins."""
+    from mcap.records import Channel, Schema
+
+    if opcode == OP_SCHEMA:
+        schema = Schema.read(_stream(body))
+        result.schemas.setdefault(schema.id, schema)
+    else:
+        channel = Channel.read(_stream(body))
+        result.channels.setdefault(channel.id, channel)

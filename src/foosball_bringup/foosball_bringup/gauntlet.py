@@ -63,12 +63,10 @@ def run(args: argparse.Namespace) -> int:
     import sys
     import tempfile
 
-    import numpy as np
-
     from foosball_agents.registry import AGENT_NAMES
     from foosball_core.table import Team, load_table
     from foosball_evaluation.execution import ResultStore, run_games
-    from foosball_evaluation.game import Entrant, row_metrics, series
+    from foosball_evaluation.game import Entrant, row_metrics, series, summarize
 
     if args.games < 1:
         print('foosball evaluate: --games must be at least 1', file=sys.stderr)
@@ -101,13 +99,10 @@ def run(args: argparse.Namespace) -> int:
     for label, group in specs.items():
         views = [row_metrics(rows[spec.key], Team.HOME if spec.home is candidate else Team.AWAY)
                  for spec in group]
-        results = [view.result for view in views]
-        wdl = f'{results.count("win")}-{results.count("draw")}-{results.count("loss")}'
-        print(f'{label:<12}{wdl:>11}{100 * results.count("win") / len(results):>8.1f}'
-              f'{np.mean([v.goals_for for v in views]):>8.2f}'
-              f'{np.mean([v.goals_against for v in views]):>9.2f}'
-              f'{np.mean([v.dominance for v in views]):>11.3f}'
-              f'{np.mean([v.average_goal_speed for v in views]):>8.1f}'
-              f'{max(v.decision_p99_ms for v in views):>9.2f}')
+        summary = summarize(views)
+        print(f'{label:<12}{summary.record:>11}{100 * summary.win_rate:>8.1f}'
+              f'{summary.goals_for:>8.2f}{summary.goals_against:>9.2f}'
+              f'{summary.dominance:>11.3f}{summary.average_goal_speed:>8.1f}'
+              f'{summary.decision_p99_max_ms:>9.2f}')
     print("(p99 ms: the candidate's decision time, the worst game's p99)")
     return 0

@@ -46,10 +46,9 @@ def game_specs(args: argparse.Namespace) -> list[GameSpec]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
 
     from foosball_core.table import Team
-    from foosball_evaluation.game import Entrant, play_game, row_metrics
+    from foosball_evaluation.game import Entrant, play_game, row_metrics, summarize
 
     specs = game_specs(args)
     first, second = Entrant.parse(args.home), Entrant.parse(args.away)
@@ -68,11 +67,8 @@ def run(args: argparse.Namespace) -> int:
     print(f'\n{"entrant":<24}{"W-D-L":>10}{"goals":>8}{"against":>9}{"dominance":>11}'
           f'{"AGS":>9}{"p99 ms":>9}')
     for label, games in totals.items():
-        results = [g.result for g in games]
-        wdl = f'{results.count("win")}-{results.count("draw")}-{results.count("loss")}'
-        print(f'{label:<24}{wdl:>10}{np.mean([g.goals_for for g in games]):>8.2f}'
-              f'{np.mean([g.goals_against for g in games]):>9.2f}'
-              f'{np.mean([g.dominance for g in games]):>11.3f}'
-              f'{np.mean([g.average_goal_speed for g in games]):>9.1f}'
-              f'{np.mean([g.decision_p99_ms for g in games]):>9.2f}')
+        summary = summarize(games)
+        print(f'{label:<24}{summary.record:>10}{summary.goals_for:>8.2f}'
+              f'{summary.goals_against:>9.2f}{summary.dominance:>11.3f}'
+              f'{summary.average_goal_speed:>9.1f}{summary.decision_p99_mean_ms:>9.2f}')
     return 0

@@ -44,18 +44,16 @@ def recorded_states(path):
     stamp order; steps lacking one of the three are skipped."""
     import numpy as np
 
-    from foosball_bringup.bag import Bag, BagError, bag_typestore
+    from foosball_bringup.bag import Bag, BagError
 
     balls, rods, games = {}, {}, {}
     with Bag(path) as bag:
-        store = bag_typestore(bag.connections)
         topics = {c.topic for c in bag.connections}
         ball_topic = next((t for t in BALL_TOPICS if t in topics), None)
         if ball_topic is None or RODS_TOPIC not in topics or GAME_TOPIC not in topics:
             raise BagError(f'{bag.path}: a video needs {GAME_TOPIC}, {RODS_TOPIC} and /ball '
                            f'(topics: {", ".join(sorted(topics))})')
-        for connection, _, data in bag.messages([ball_topic, RODS_TOPIC, GAME_TOPIC]):
-            msg = store.deserialize_cdr(bytes(data), connection.msgtype)
+        for connection, _, msg in bag.decoded([ball_topic, RODS_TOPIC, GAME_TOPIC]):
             stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             if connection.topic == ball_topic:
                 balls[stamp] = (msg.x, msg.y, msg.vx, msg.vy)

@@ -162,8 +162,8 @@ class LeanExecutor(SingleThreadedExecutor):
     lockstep game): the wait set is built once and again only when entities come or go, and a
     message is taken and handed to its callback directly. rclpy's stock executor rebuilds the
     wait set from every entity of the node and wraps each callback in a task and a coroutine,
-    on every spin_once: about 1 ms per message on a small machine, which set the lockstep's
-    pace (docs/results.md, "ROS lockstep").
+    on every spin_once, which set the lockstep's pace: about 160 steps/s with it, 570-870 with
+    this executor on a 2-core machine (docs/results.md, "The ROS lockstep").
 
     Same behaviour otherwise: after each wait every ready timer, subscription (one message
     each, as rclpy takes them), guard condition, client and service of its nodes is served,

@@ -184,3 +184,40 @@ def row_metrics(row: dict, team: Team) -> TeamMetrics:
     """One side's metrics of a played row, its decision times taken back from `timing`."""
     decisions = {name: row['timing'][f'{team.label}_{name}'] for name in DECISION_FIELDS}
     return TeamMetrics(**row[f'{team.label}_metrics'], **decisions)
+
+
+@dataclass(frozen=True)
+class SeriesSummary:
+    """One entrant's games of a series, summed up (what `foosball match` and `foosball
+    evaluate` print): results, mean goals, dominance and AGS, and its decision p99s."""
+
+    wins: int
+    draws: int
+    losses: int
+    goals_for: float
+    goals_against: float
+    dominance: float
+    average_goal_speed: float
+    decision_p99_mean_ms: float
+    decision_p99_max_ms: float
+
+    @property
+    def record(self) -> str:
+        return f'{self.wins}-{self.draws}-{self.losses}'
+
+    @property
+    def win_rate(self) -> float:
+        return self.wins / max(1, self.wins + self.draws + self.losses)
+
+
+def summarize(games: list[TeamMetrics]) -> SeriesSummary:
+    """The summary of one entrant's metrics over its games (at least one)."""
+    results = [game.result for game in games]
+    p99 = [game.decision_p99_ms for game in games]
+    return SeriesSummary(
+        results.count('win'), results.count('draw'), results.count('loss'),
+        float(np.mean([game.goals_for for game in games])),
+        float(np.mean([game.goals_against for game in games])),
+        float(np.mean([game.dominance for game in games])),
+        float(np.mean([game.average_goal_speed for game in games])),
+        float(np.mean(p99)), float(max(p99)))

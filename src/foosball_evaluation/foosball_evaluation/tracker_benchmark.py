@@ -56,8 +56,8 @@ WHITE_BALL_CONFIG = 'vision_white_ball.yaml'  # in config/: the tracker for a wh
 
 
 @dataclass(frozen=True)
-class TrackerBenchmark:
-    """What one run measured (errors in mm, m/s; times in ms)."""
+class RunFigures:
+    """What every tracker run measures (errors in mm, m/s; times in ms), on either footage."""
 
     width: int
     height: int
@@ -72,10 +72,6 @@ class TrackerBenchmark:
     position_error_mm: np.ndarray  # per visible, detected frame
     detection_error_mm: np.ndarray  # raw blob (before the filter), same frames
     velocity_error: np.ndarray  # m/s, same frames
-    steady_velocity_error: np.ndarray  # m/s, frames with no contact in the last 50 ms
-    occluded_error_mm: np.ndarray  # prediction error while occluded (short occlusions)
-    occlusions: int
-    full_search_ms: np.ndarray  # times of the frames that searched the whole image
 
     @property
     def detection_rate(self) -> float:
@@ -84,6 +80,16 @@ class TrackerBenchmark:
     def percentile(self, name: str, q: float) -> float:
         values = getattr(self, name)
         return float(np.percentile(values, q)) if len(values) else math.nan
+
+
+@dataclass(frozen=True)
+class TrackerBenchmark(RunFigures):
+    """A run on the simulator's camera."""
+
+    steady_velocity_error: np.ndarray  # m/s, frames with no contact in the last 50 ms
+    occluded_error_mm: np.ndarray  # prediction error while occluded (short occlusions)
+    occlusions: int
+    full_search_ms: np.ndarray  # times of the frames that searched the whole image
 
 
 def benchmark_tracker(table: Table, seconds: float = 20.0, seed: int = 0,
@@ -199,42 +205,21 @@ class _Occluder:
 
 
 @dataclass(frozen=True)
-class FootageBenchmark:
-    """One run on independent footage (errors in mm, m/s; times in ms). Visible: at least
+class FootageBenchmark(RunFigures):
+    """One run on independent footage (errors at the exposure middle). Visible: at least
     half of the ball's disc in view and its centre on the field; hidden: none of it in view."""
 
-    width: int
-    height: int
     ball_colour: str
     corner_plane: str  # the corners the tracker was calibrated from: 'ball' or 'field'
-    frames: int
-    p50_ms: float
-    p99_ms: float
-    max_ms: float
-    visible_frames: int
-    hidden_frames: int
-    detected_visible: int
-    false_detections: int
     near_rod_frames: int  # visible frames with the ball within NEAR_ROD of a rod (along x)
     detected_near_rod: int
-    position_error_mm: np.ndarray  # per visible, detected frame, at the exposure middle
-    detection_error_mm: np.ndarray  # raw blob (before the filter), same frames
     pixel_error_px: np.ndarray  # the raw blob's centroid from the true ball pixel, same frames
-    velocity_error: np.ndarray  # m/s, same frames
     calibration_error_mm: np.ndarray  # the true ball pixel through the calibration, visible
     field_calibration_error_mm: np.ndarray  # the same through the felt corners' calibration
 
     @property
-    def detection_rate(self) -> float:
-        return self.detected_visible / max(1, self.visible_frames)
-
-    @property
     def near_rod_rate(self) -> float:
         return self.detected_near_rod / max(1, self.near_rod_frames)
-
-    def percentile(self, name: str, q: float) -> float:
-        values = getattr(self, name)
-        return float(np.percentile(values, q)) if len(values) else math.nan
 
 
 def tracker_config_for(colour: str, config: VisionConfig | None = None) -> VisionConfig:

@@ -115,7 +115,8 @@ class TrackerNode(FoosballNode):
         try:
             frame = image_to_bgr(msg)
         except MalformedImageError as problem:
-            self._drop('malformed', f'malformed image on {self.image_topic}: {problem}')
+            self._drop('malformed', f'malformed image on {self.image_topic}: {problem}',
+                       problem.kind)
             return
         self._track(frame, msg.header.stamp, started)
 
@@ -124,15 +125,16 @@ class TrackerNode(FoosballNode):
         try:
             frame = compressed_to_bgr(msg.format, msg.data)
         except MalformedImageError as problem:
-            self._drop('malformed', f'malformed image on {self.image_topic}: {problem}')
+            self._drop('malformed', f'malformed image on {self.image_topic}: {problem}',
+                       problem.kind)
             return
         self._track(frame, msg.header.stamp, started)
 
-    def _drop(self, problem: str, text: str) -> None:
+    def _drop(self, problem: str, text: str, kind: str = '') -> None:
         """A frame that cannot be tracked: counted by problem, warned about (throttled per
-        distinct text) and dropped."""
+        problem and kind, whatever numbers the text carries) and dropped."""
         self.dropped[problem] = self.dropped.get(problem, 0) + 1
-        self._warn((problem, text), f'{text}: frame dropped')
+        self._warn((problem, kind), f'{text}: frame dropped')
 
     def _track(self, frame: np.ndarray, header_stamp, started: float) -> None:
         stamp = header_stamp.sec + header_stamp.nanosec * 1e-9
@@ -143,7 +145,8 @@ class TrackerNode(FoosballNode):
             result = tracker.process(frame, stamp)
         except Exception as error:  # a frame must never stop the node
             tracker.reset()
-            self._drop('tracker', f'the tracker failed on a frame ({error!r}); track reset')
+            self._drop('tracker', f'the tracker failed on a frame ({error!r}); track reset',
+                       type(error).__name__)
             return
         self.ball_pub.publish(ball_state_msg(result.x, result.y, result.vx, result.vy,
                                              header_stamp, result.visible,
