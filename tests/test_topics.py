@@ -41,7 +41,12 @@ def test_the_brief_topics_in_order_with_their_types():
         ('/clock', 'rosgraph_msgs/msg/Clock'),
     ]
     assert set(topics.TOPICS) == {*topics.BRIEF_TOPICS, '/diagnostics', '/table/state',
-                                  '/camera/image_raw/compressed', '/table/markers'}
+                                  '/camera/image_raw/compressed', '/table/markers',
+                                  '/table/view'}
+    # /table/view is a viewer feed: recording it would make sim_node publish it all game.
+    from foosball_bringup.bag import RECORDED_TOPICS
+
+    assert set(RECORDED_TOPICS) == set(topics.TOPICS) - {'/table/view'}
     with pytest.raises(TypeError):
         topics.BRIEF_TOPICS['/x'] = topics.BALL  # type: ignore[index]
 

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RodTargets.msg"
   "msg/GameState.msg"
   "msg/TableState.msg"
+  "msg/TableView.msg"
   "srv/ResetGame.srv"
   DEPENDENCIES std_msgs
 )

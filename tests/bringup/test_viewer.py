@@ -120,7 +120,13 @@ def test_a_client_watches_a_lockstep_game_and_the_bag_keeps_its_markers(node_pro
         balls = {stamp_ns(msg.header.stamp): (msg.x, msg.y)
                  for _, _, msg in recorded.decoded(['/ball'])}
         markers = [msg for _, _, msg in recorded.decoded(['/table/markers'])]
-    # Each scene shows the ball /ball had at the scene's stamp, exactly.
+        steps = {stamp_ns(msg.header.stamp): msg.step
+                 for _, _, msg in recorded.decoded(['/game/state'])}
+        decided = {(connection.topic.split('/')[1], msg.step): msg.decision_time
+                   for connection, _, msg in recorded.decoded(['/home/rod_targets',
+                                                               '/away/rod_targets'])}
+    # Each scene shows the ball /ball had at the scene's stamp, exactly, and the decision
+    # times of the targets that drove its step: each team's answer to the step before.
     matched = 0
     for update in updates:
         entities = {entity.id: entity for entity in update.entities}
@@ -132,6 +138,11 @@ def test_a_client_watches_a_lockstep_game_and_the_bag_keeps_its_markers(node_pro
         assert entities['ball'].frame_id == 'table'
         if stamp in balls:  # the client may see steps after the recorder stopped
             assert (ball.x, ball.y) == balls[stamp]
+            hud = ' '.join(text.text for text in entities['hud'].texts)
+            for team in ('home', 'away'):
+                before = decided.get((team, steps[stamp] - 1))
+                if before is not None:
+                    assert f'{team} decides in {before * 1e3:.2f} ms' in hud, hud
             matched += 1
     assert matched >= SCENES_WANTED // 2, (matched, len(updates))
 

@@ -85,3 +85,48 @@ def test_bad_targets_are_rejected_and_the_node_keeps_running(test_node, ros_node
     assert 'rejected home targets' in output and 'non-finite' in output
     assert 'rejected away targets' in output and 'arrived on the away topic' in output
     assert 'home targets clamped' in output
+
+
+def test_table_view_is_a_decimated_step_with_the_decision_times_that_drove_it(test_node,
+                                                                            lockstep_game):
+    """Viewers read /table/view: at most view_rate a second of wall time however fast the
+    lockstep game runs, each the step's state with the decision times of the answers to the
+    step before (the targets that drove it)."""
+    import time
+
+    from foosball_interfaces.msg import TableView
+
+    view_rate = 20.0
+    views: list[TableView] = []
+    best_effort = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+    test_node.create_subscription(TableView, '/table/view', views.append, best_effort)
+    sim, balls, games = lockstep_game(3, 4.0, view_rate=view_rate)
+    publishers = {team: test_node.create_publisher(RodTargetsMsg, f'/{team}/rod_targets', 5)
+                  for team in ('home', 'away')}
+
+    def decision_time(team: str, step: int) -> float:
+        return (step + 1) * (1e-6 if team == 'home' else 3e-6)
+
+    def answer(msg: GameState) -> None:
+        for team, publisher in publishers.items():
+            publisher.publish(RodTargetsMsg(
+                team=RodTargetsMsg.HOME if team == 'home' else RodTargetsMsg.AWAY,
+                step=msg.step, decision_time=decision_time(team, msg.step)))
+
+    test_node.create_subscription(GameState, '/game/state', answer, ALL)
+    started = time.monotonic()
+    spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
+               timeout=120, processes=(sim,))
+    wall = time.monotonic() - started
+    assert views, 'no /table/view while subscribed'
+    assert len(views) <= view_rate * wall + 2, (len(views), wall)
+    assert len(views) < len(balls) / 4  # decimated: far fewer views than steps
+    for view in views:
+        step = view.state.game.step
+        stamp = view.state.ball.header.stamp
+        assert balls[round((stamp.sec + stamp.nanosec * 1e-9) * 120)] == (view.state.ball.x,
+                                                                           view.state.ball.y)
+        if step > 0:
+            assert view.home_decision_time == decision_time('home', step - 1)
+            assert view.away_decision_time == decision_time('away', step - 1)
+        assert len(view.state.position) == 4 * ROD_COUNT

@@ -22,6 +22,7 @@ import sys
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 
 from foosball_bringup.bag_steps import STEP_TOPICS, GameSteps, StepCollector, check_games
 from foosball_bringup.bag_storage import (  # BAG_VERSION, MCAP_MAGIC: also known from here
@@ -39,8 +40,11 @@ from foosball_core import topics
 # publisher is discovered, so that a lockstep game is recorded from its first step.
 BRIEF_TOPICS = topics.BRIEF_TOPICS
 # What the recorder records by default: the brief's topics and /diagnostics (sim_node's lockstep
-# timeouts, the nodes' loop rates and overruns: what the per-step check needs to excuse a step).
-RECORDED_TOPICS = topics.TOPICS
+# timeouts, the nodes' loop rates and overruns: what the per-step check needs to excuse a step),
+# and every other topic of the table but /table/view, a decimated copy of /table/state for
+# viewers (recording it would make sim_node publish it all game).
+RECORDED_TOPICS = MappingProxyType({name: topic for name, topic in topics.TOPICS.items()
+                                    if topic is not topics.TABLE_VIEW})
 # Never recorded unless asked for by name.
 HIDDEN_TOPICS = ('/rosout', '/parameter_events')
 

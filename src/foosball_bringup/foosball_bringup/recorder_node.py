@@ -7,7 +7,8 @@ Parameters:
                the design brief's /ball, /ball/truth, /rods/state, /home/rod_targets,
                /away/rod_targets, /game/state, /camera/image_raw, /camera/camera_info,
                /clock; /diagnostics (lockstep timeouts, overruns), /table/state,
-               /camera/image_raw/compressed and viewer_node's /table/markers)
+               /camera/image_raw/compressed and viewer_node's /table/markers; not
+               /table/view, a viewer feed)
   all_topics   also record every other topic that appears (not /rosout, /parameter_events)
   custom_data  KEY=VALUE strings stored in metadata.yaml's custom_data (e.g. the agents)
 
@@ -50,7 +51,7 @@ from foosball_bringup.bag import (
 )
 from foosball_bringup.bag_storage import bag_writer
 from foosball_core.node_runner import LeanExecutor, MessageTypeError, message_class, qos_profile
-from foosball_core.topics import Topic
+from foosball_core.topics import TOPICS, Topic
 
 DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
 # Seconds at most to write what is queued once asked to stop: within the launcher's SIGINT
@@ -150,8 +151,8 @@ class RecorderNode(Node):
         # Subscribe first, before the slower set-up below: from here on, DDS keeps every
         # message of the reliable topics for us until we spin.
         for topic in self.wanted:
-            if topic in RECORDED_TOPICS:
-                known = RECORDED_TOPICS[topic]
+            if topic in TOPICS:
+                known = TOPICS[topic]
                 self._subscribe(topic, known.type, subscription_qos(known))
         self.create_timer(DISCOVERY_PERIOD, self._discover)
         self.create_timer(FLUSH_PERIOD, self._flush_due)

@@ -27,6 +27,7 @@ from foosball_core.topics import (
     HOME_ROD_TARGETS,
     RODS_STATE,
     TABLE_STATE,
+    TABLE_VIEW,
 )
 from foosball_core.types import Phase
 
@@ -135,9 +136,11 @@ class TableSnapshot:
     tracker: str | None = None  # the tracker's status line, when a camera runs
 
 
-# The topics a snapshot is made of (TABLE_STATE stands for the first three in lockstep).
-SNAPSHOT_TOPICS = (TABLE_STATE, BALL, RODS_STATE, GAME_STATE, BALL_TRUTH, HOME_ROD_TARGETS,
-                   AWAY_ROD_TARGETS)
+# The topics a snapshot is made of. TABLE_STATE stands for /ball, /rods/state and /game/state
+# in lockstep; TABLE_VIEW (sim_node's feed for viewers) for those and the targets' decision
+# times, with /ball beside it when the camera runs.
+SNAPSHOT_TOPICS = (TABLE_VIEW, TABLE_STATE, BALL, RODS_STATE, GAME_STATE, BALL_TRUTH,
+                   HOME_ROD_TARGETS, AWAY_ROD_TARGETS)
 
 
 class SnapshotReader:
@@ -149,10 +152,15 @@ class SnapshotReader:
 
     def snapshot(self, latest: dict[str, object], tracker: str | None = None
                  ) -> TableSnapshot | None:
-        """The snapshot of `latest` (topic name -> message); None before a ball or game."""
-        table_state = latest.get(TABLE_STATE.name)
+        """The snapshot of `latest` (topic name -> message); None before a ball or game.
+        Beside a /table/view, a /ball is the tracker's and the view's ball the truth."""
+        view = latest.get(TABLE_VIEW.name)
+        table_state = view.state if view is not None else latest.get(TABLE_STATE.name)
+        truth = latest.get(BALL_TRUTH.name)
         if table_state is not None:
             ball, game = table_state.ball, table_state.game
+            if view is not None and BALL.name in latest:
+                ball, truth = latest[BALL.name], ball
             joints = np.asarray(table_state.position, dtype=float)
         else:
             ball, game = latest.get(BALL.name), latest.get(GAME_STATE.name)
@@ -171,9 +179,11 @@ class SnapshotReader:
             snapshot.score = (int(game.home_score), int(game.away_score))
             snapshot.elapsed, snapshot.phase = float(game.elapsed), int(game.phase)
             snapshot.step = int(game.step)
-        truth = latest.get(BALL_TRUTH.name)
         if truth is not None:
             snapshot.truth = (float(truth.x), float(truth.y))
+        if view is not None:
+            snapshot.decision_times = {Team.HOME: float(view.home_decision_time),
+                                       Team.AWAY: float(view.away_decision_time)}
         for team, topic in ((Team.HOME, HOME_ROD_TARGETS), (Team.AWAY, AWAY_ROD_TARGETS)):
             targets = latest.get(topic.name)
             if targets is not None:

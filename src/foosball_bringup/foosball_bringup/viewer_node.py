@@ -16,10 +16,13 @@ recorded bag replays it.
 
 Cost: the viewer reads nothing while nobody looks. It subscribes to the game's state only
 while a Foxglove client subscribes to the scene or anyone subscribes to /table/markers, and
-to a forwarded topic only while a client subscribes to it. The state subscriptions keep only
-the newest message (best effort, depth 1) on a node no executor waits on: the render timer
-takes and decodes them at most `rate` times a second, with no callback per message,
-whatever the game's speed.
+to a forwarded topic only while a client subscribes to it. With a simulator the state is
+sim_node's /table/view: the newest step, at most `view_rate` times a second of wall time
+(sim_node's parameter), with the agents' decision times, so however fast a lockstep game
+runs the viewer adds no reader to its per-step messages. Without one (the real table, a
+replay) it reads /ball, /rods/state, /game/state and the targets. These subscriptions keep
+only the newest message (best effort, depth 1) on a node no executor waits on: the render
+timer takes and decodes them at most `rate` times a second, with no callback per message.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ from foosball_core.topics import (
     HOME_ROD_TARGETS,
     RODS_STATE,
     TABLE_MARKERS,
-    TABLE_STATE,
+    TABLE_VIEW,
     QosSpec,
 )
 
@@ -121,7 +124,7 @@ class ViewerNode(FoosballNode):
         self._state_subscriptions: list = []  # on _inputs_node, taken by _render
         self._inputs_node: Node | None = None
         self._diagnostics_subscription = None
-        self._state_source: str | None = None  # 'table_state' or 'topics' while subscribed
+        self._state_source: str | None = None  # 'view', 'camera_view', 'topics' or None
         self._forwarded: dict[str, tuple] = {}  # topic -> (foxglove channel, message class)
         self._forward_subscriptions: dict[str, object] = {}  # topic -> raw subscription
         self._store = local_typestore() if self._param('forward_topics') else None
@@ -139,8 +142,9 @@ class ViewerNode(FoosballNode):
         """Subscribe to what someone watches, unsubscribe from what nobody does."""
         source = None
         if self._scene_wanted():
-            # A lockstep game has each step in one message: one reader instead of three.
-            source = 'table_state' if self.count_publishers(TABLE_STATE.name) else 'topics'
+            source = 'topics'
+            if self.count_publishers(TABLE_VIEW.name):  # a simulator: its feed for viewers
+                source = 'camera_view' if self.count_publishers(BALL_TRUTH.name) else 'view'
         if source != self._state_source:
             self._unsubscribe_state()
             if source is not None:
@@ -152,15 +156,16 @@ class ViewerNode(FoosballNode):
         """The scene's inputs: raw subscriptions that keep only the newest message, on a node
         of their own that no executor waits on. DDS keeps each one's newest message and the
         render timer takes it: no callback per message, however fast the game runs."""
-        inputs = [(TABLE_STATE, False)] if source == 'table_state' else [
-            (BALL, False), (RODS_STATE, False), (GAME_STATE, True)]
-        inputs += [(BALL_TRUTH, False), (HOME_ROD_TARGETS, False), (AWAY_ROD_TARGETS, False)]
+        inputs = {'view': [TABLE_VIEW],
+                  'camera_view': [TABLE_VIEW, BALL],  # the tracker's ball beside the truth
+                  'topics': [BALL, RODS_STATE, GAME_STATE, BALL_TRUTH, HOME_ROD_TARGETS,
+                             AWAY_ROD_TARGETS]}[source]
         if self._inputs_node is None:
             self._inputs_node = Node(f'{self.get_name()}_inputs', context=self.context)
-        for topic, latched in inputs:
+        for topic in inputs:
             self._state_subscriptions.append(self._inputs_node.create_subscription(
-                message_class(topic), topic.name, _never_called, latest_qos(latched),
-                raw=True))
+                message_class(topic), topic.name, _never_called,
+                latest_qos(latched=topic is GAME_STATE), raw=True))
         self._diagnostics_subscription = self.create_subscription(
             message_class(DIAGNOSTICS), DIAGNOSTICS.name, self._on_diagnostics,
             qos_profile(DIAGNOSTICS))

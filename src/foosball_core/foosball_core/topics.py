@@ -53,6 +53,8 @@ LATCHED_QOS = QosSpec(reliable=True, transient_local=True, depth=10)
 CLOCK_QOS = QosSpec(reliable=True, transient_local=False, depth=1)
 # Camera: rclpy's sensor-data profile; a late frame is worthless, never queue.
 SENSOR_QOS = QosSpec(reliable=False, transient_local=False, depth=5)
+# Viewer feeds: only the newest counts, and a viewer must never hold the game up.
+VIEW_QOS = QosSpec(reliable=False, transient_local=False, depth=1)
 # Diagnostics: the ROS default (reliable, keep last 10).
 DEFAULT_QOS = QosSpec(reliable=True, transient_local=False, depth=10)
 
@@ -66,6 +68,8 @@ AWAY_ROD_TARGETS = Topic('/away/rod_targets', 'foosball_interfaces/msg/RodTarget
 GAME_STATE = Topic('/game/state', 'foosball_interfaces/msg/GameState', LATCHED_QOS)
 # Lockstep only: a step's ball, game state and joints in one message, for the agents.
 TABLE_STATE = Topic('/table/state', 'foosball_interfaces/msg/TableState', STATE_QOS)
+# sim_node's newest step for viewers, decimated in wall time, only while subscribed.
+TABLE_VIEW = Topic('/table/view', 'foosball_interfaces/msg/TableView', VIEW_QOS)
 CAMERA_IMAGE = Topic('/camera/image_raw', 'sensor_msgs/msg/Image', SENSOR_QOS)
 CAMERA_INFO = Topic('/camera/camera_info', 'sensor_msgs/msg/CameraInfo', SENSOR_QOS)
 # What image_transport's compressed plugin publishes beside the raw image (camera drivers).
@@ -85,6 +89,7 @@ BRIEF_TOPICS: Mapping[str, Topic] = MappingProxyType({topic.name: topic for topi
 # Every topic a foosball node publishes or subscribes to, by name.
 TOPICS: Mapping[str, Topic] = MappingProxyType({**BRIEF_TOPICS, DIAGNOSTICS.name: DIAGNOSTICS,
                                                 TABLE_STATE.name: TABLE_STATE,
+                                                TABLE_VIEW.name: TABLE_VIEW,
                                                 TABLE_MARKERS.name: TABLE_MARKERS,
                                                 CAMERA_COMPRESSED.name: CAMERA_COMPRESSED})
 

@@ -2,7 +2,9 @@
 
 Publishes /ball (or /ball/truth when the synthetic camera is on), /rods/state, /game/state,
 /clock and, with the camera, /camera/image_raw and /camera/camera_info; consumes
-/home/rod_targets and /away/rod_targets; serves /game/reset.
+/home/rod_targets and /away/rod_targets; serves /game/reset. While someone subscribes to it
+(viewer_node), /table/view carries the newest step at most `view_rate` times per second of
+wall time, so that watching a fast lockstep game adds no reader of its per-step messages.
 
 Clock modes (parameter `mode`):
 - lockstep: state of step k is published, and the game advances once every active team has
@@ -59,10 +61,11 @@ from foosball_core.topics import (
     GAME_STATE,
     RODS_STATE,
     TABLE_STATE,
+    TABLE_VIEW,
     rod_targets_topic,
 )
 from foosball_core.types import Phase
-from foosball_interfaces.msg import BallState, GameState, TableState
+from foosball_interfaces.msg import BallState, GameState, TableState, TableView
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 from foosball_interfaces.srv import ResetGame
 from foosball_sim.game import Game
@@ -130,8 +133,12 @@ class SimNode(FoosballNode):
         self.declare_parameter('wait_for', [], ParameterDescriptor(dynamic_typing=True))
         self.declare_parameter('real_time_factor', 1.0, number)
         self.declare_parameter('diagnostics_period', 1.0, number)
+        self.declare_parameter('view_rate', 60.0, number)  # /table/view per wall second
 
         self.table = load_table(self._param('table_config') or None)
+        view_rate = float(self._param('view_rate'))
+        if not view_rate > 0.0:
+            raise ValueError(f'parameter view_rate must be positive, not {view_rate}')
         self.mode = self._param('mode')
         if self.mode not in ('lockstep', 'realtime'):
             raise ValueError(f"parameter mode must be 'lockstep' or 'realtime', not {self.mode!r}")
@@ -166,6 +173,10 @@ class SimNode(FoosballNode):
         self._step_started_at = time.monotonic()
         self._first_step_at = time.monotonic()  # when step 0 was taken (the step rate's start)
         self._state_msgs = None  # (Clock, BallState, JointState, GameState), refilled per step
+        self._view_period = 1.0 / view_rate
+        self._view_published_at = -self._view_period  # wall time of the last /table/view
+        self._view = TableView()
+        self._decision_time = dict.fromkeys(Team, 0.0)  # of each team's newest applied targets
 
         self.camera = None
         self._camera_step = None
@@ -191,6 +202,7 @@ class SimNode(FoosballNode):
             self.table_state_pub = self.create_publisher(TableState, TABLE_STATE.name,
                                                          qos_profile(TABLE_STATE))
             self._table_state = TableState()
+        self.view_pub = self.create_publisher(TableView, TABLE_VIEW.name, qos_profile(TABLE_VIEW))
         publishers = [self.ball_pub, self.rods_pub, self.game_pub, self.clock_pub]
         if self.table_state_pub is not None:
             publishers.append(self.table_state_pub)
@@ -302,6 +314,7 @@ class SimNode(FoosballNode):
             self._warn((team, 'clamped'), f'{team.label} targets clamped: {"; ".join(problems)}')
         self.game.set_targets(team, targets)
         self._accepted_step[team] = int(msg.step)
+        self._decision_time[team] = msg.decision_time
         if self.mode == 'lockstep':
             self._answered.add(team)
             if all(t in self._answered for t in self.active_teams):
@@ -360,6 +373,7 @@ class SimNode(FoosballNode):
             self.camera.reset(int(request.seed))
         self._answered.clear()
         self._accepted_step = dict.fromkeys(Team, -1)
+        self._decision_time = dict.fromkeys(Team, 0.0)
         self._step_started_at = time.monotonic()
         if self._started:
             self._publish_state()
@@ -469,7 +483,23 @@ class SimNode(FoosballNode):
         if self.camera is not None:
             self._publish_camera(game.step_count, stamp)
         self.game_pub.publish(state)
-        self._state_published_at = time.monotonic()
+        now = time.monotonic()
+        self._state_published_at = now
+        if now - self._view_published_at >= self._view_period:
+            self._publish_view(ball, rods, state, now)
+
+    def _publish_view(self, ball, rods, state, now: float) -> None:
+        """The step on /table/view, if anyone subscribes (asked at most `view_rate` times a
+        second, so a lockstep game without viewers pays one clock reading per step)."""
+        self._view_published_at = now
+        if self.view_pub.get_subscription_count() == 0:
+            return
+        view = self._view
+        view.state.ball, view.state.game = ball, state
+        view.state.position, view.state.velocity = rods.position, rods.velocity
+        view.home_decision_time = self._decision_time[Team.HOME]
+        view.away_decision_time = self._decision_time[Team.AWAY]
+        self.view_pub.publish(view)
 
     def _publish_camera(self, step: int, stamp) -> None:
         """One camera frame per simulation step (a republished state reuses its frame, so the
