@@ -196,6 +196,26 @@ def test_a_non_loopback_address_is_refused_unless_allowed(ros_domain):
     assert 'cannot serve Foxglove on 192.0.2.1' in allowed.stderr
 
 
+def test_every_thread_of_the_viewer_yields_to_the_game(node_process):
+    """The viewer runs at niceness 10 (its DDS threads and the WebSocket server's included),
+    so that the game's processes, whose latency matters, get the CPU first."""
+    from pathlib import Path
+
+    viewer = node_process([sys.executable, '-m', 'foosball_bringup.viewer_node', '--ros-args',
+                           '-p', 'port:=0'])
+    lines: list[str] = []
+    thread = reader_thread(viewer, lines)
+    wait_for_port(lines, viewer, timeout=60)
+    tasks = list(Path(f'/proc/{viewer.pid}/task').iterdir())
+    # /proc/PID/task/TID/stat: the 19th field (after the parenthesised name) is the niceness.
+    niceness = {int(task.joinpath('stat').read_text().rsplit(')', 1)[1].split()[16])
+                for task in tasks}
+    viewer.terminate()
+    assert viewer.wait(timeout=30) == 0, ''.join(lines)
+    thread.join(timeout=5)
+    assert len(tasks) > 5 and niceness == {10}, (len(tasks), niceness)
+
+
 PLAYBACK_CONTROL = 0x03  # the binary opcode of a client's playback control request
 PLAY, PAUSE = 0, 1
 

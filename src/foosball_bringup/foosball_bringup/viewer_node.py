@@ -8,6 +8,8 @@ Parameters:
   forward_topics offer every ROS topic of the graph to Foxglove clients as it is (CDR with
                  its ros2msg schema) (default true)
   trail          seconds of ball path the scene shows (default 1.5)
+  niceness       the viewer's scheduling niceness (default 10: it yields the CPU to the game
+                 and the agents, whose latency matters; 0 leaves it as started)
 
 Foxglove: open ws://HOST:PORT; the scene is /table/scene (foxglove.SceneUpdate), and every
 topic of the graph is there under its own name. ROS: /table/markers
@@ -27,6 +29,7 @@ timer takes and decodes them at most `rate` times a second, with no callback per
 
 from __future__ import annotations
 
+import os
 import time
 
 import foxglove
@@ -69,6 +72,15 @@ def _never_called(_message) -> None:
     """The callback of a polled subscription (its node is in no executor)."""
 
 
+def lower_priority(niceness: int) -> None:
+    """Every thread of this process (DDS's included) to at least `niceness`. On Linux nice is
+    per thread, and threads started later inherit it from the thread that starts them."""
+    for thread in os.listdir('/proc/self/task'):
+        thread_id = int(thread)
+        if os.getpriority(os.PRIO_PROCESS, thread_id) < niceness:
+            os.setpriority(os.PRIO_PROCESS, thread_id, niceness)
+
+
 def latest_qos(latched: bool = False) -> QoSProfile:
     """The newest message only, never holding a publisher up (best effort; latched topics
     reliable and transient local, to get their current value at once)."""
@@ -86,6 +98,7 @@ class ViewerNode(FoosballNode):
         self.declare_parameter('rate', 30.0)
         self.declare_parameter('forward_topics', True)
         self.declare_parameter('trail', 1.5)
+        self.declare_parameter('niceness', 10)
 
         host = str(self._param('host'))
         if not is_loopback(host) and not self._param('allow_remote'):
@@ -94,6 +107,12 @@ class ViewerNode(FoosballNode):
                 'the game to anyone who can reach the port; set allow_remote:=true to bind '
                 'there on purpose.')
             raise NodeExitError(2)
+        niceness = int(self._param('niceness'))
+        if niceness > 0:
+            try:
+                lower_priority(niceness)
+            except OSError as error:  # no /proc (not Linux): run at the normal priority
+                self.get_logger().warning(f'cannot lower the viewer\'s priority: {error}')
         rate = float(self._param('rate'))
         if not rate > 0:
             self.get_logger().error(f'rate must be > 0 updates per second, not {rate}')
