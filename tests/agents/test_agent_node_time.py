@@ -4,6 +4,8 @@ latest inputs, an answer names the step of the ball it answers."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 import rclpy
@@ -36,9 +38,16 @@ def test_rod_targets_carry_sim_nodes_time_in_lockstep(test_node, lockstep_game, 
     away = agent_node('away_agent', agent='sb', team='away', use_sim_time=True)
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
                timeout=120, processes=(sim, home, away))
-    last_step = games[-1].step - 1  # the last state answered
-    spin_until(test_node, lambda: all(r and r[-1].step >= last_step for r in targets.values()),
-               timeout=10)
+    # Answers still in flight come in a moment later. Which step each team answered last is
+    # not known: on a loaded machine sim_node may have stepped past a slow team
+    # (lockstep_timeout), and an agent answers only the newest state. So wait until no
+    # answer has come for a second (10 s at most).
+    quiet_since, count, deadline = time.monotonic(), 0, time.monotonic() + 10.0
+    while time.monotonic() - quiet_since < 1.0 and time.monotonic() < deadline:
+        rclpy.spin_once(test_node, timeout_sec=0.05)
+        if sum(map(len, targets.values())) != count:
+            quiet_since, count = time.monotonic(), sum(map(len, targets.values()))
+    assert all(targets.values()), 'a team never answered'
     dt = load_table().physics.dt
     for team, received in targets.items():
         wrong = [(m.step, m.header.stamp.sec, m.header.stamp.nanosec) for m in received
