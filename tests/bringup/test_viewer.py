@@ -199,6 +199,7 @@ def test_a_non_loopback_address_is_refused_unless_allowed(ros_domain):
 def test_every_thread_of_the_viewer_yields_to_the_game(node_process):
     """The viewer runs at niceness 10 (its DDS threads and the WebSocket server's included),
     so that the game's processes, whose latency matters, get the CPU first."""
+    import os
     from pathlib import Path
 
     viewer = node_process([sys.executable, '-m', 'foosball_bringup.viewer_node', '--ros-args',
@@ -213,7 +214,8 @@ def test_every_thread_of_the_viewer_yields_to_the_game(node_process):
     viewer.terminate()
     assert viewer.wait(timeout=30) == 0, ''.join(lines)
     thread.join(timeout=5)
-    assert len(tasks) > 5 and niceness == {10}, (len(tasks), niceness)
+    started_at = os.getpriority(os.PRIO_PROCESS, 0)  # the viewer inherits the test's
+    assert len(tasks) > 5 and niceness == {max(10, started_at)}, (len(tasks), niceness)
 
 
 PLAYBACK_CONTROL = 0x03  # the binary opcode of a client's playback control request
