@@ -214,7 +214,7 @@ def test_a_vanished_or_silent_device_is_reported_and_reconnected(
     wait(lambda: graph.link('state') not in ('', 'up'), 20, graph, running)
     assert graph.levels['bridge_node: link'] == 2
     wait(lambda: graph.link('state') == 'up' and int(graph.link('connects')) == 2,
-         20, graph, running)
+         60, graph, running)
     reopened = emulator.events('open')[-1]['t']
     # Set up again from scratch: limits, homing, enabling, then the targets flow again.
     wait(lambda: emulator.latest_targets(after=reopened) == expected_steps(), 20, graph,

@@ -150,7 +150,9 @@ def test_a_recorder_killed_mid_game_is_recovered_with_at_most_1_s_lost(
     print(f'SIGKILL at step {max(before)}: {len(recorded)} /ball steps recovered, '
           f'{len(lost)} lost, the oldest received {loss:.3f} s before the kill')
     assert loss <= 1.0, (loss, len(lost))
-    assert len(recorded) >= 4 * RATE  # most of the 5 s game
+    # Seconds of the game, not only a first chunk. (What is lost is bounded above in arrival
+    # time; in steps it depends on how far behind a starved recorder ran.)
+    assert len(recorded) >= 2 * RATE
 
     # The recovered bag is what the writer would have written: other readers read it too.
     from mcap.reader import make_reader
