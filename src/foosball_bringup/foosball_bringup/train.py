@@ -1,6 +1,6 @@
 """Train a learning agent from a YAML config (docs/learning.md); the YAML's `algorithm` picks
-the trainer: 'dqn' (the thesis' DQN, foosball_learning.dqn) or 'dagger' (imitation,
-foosball_learning.imitation).
+the trainer: 'dqn' (the thesis' DQN, foosball_learning.dqn), 'dagger' (imitation,
+foosball_learning.imitation) or 'ppo' (PPO from scratch, foosball_learning.ppo).
 
 examples:
   foosball train config/train/thesis_dqn.yaml                   the thesis' 2M-step run
@@ -26,6 +26,7 @@ from pathlib import Path
 TRAINERS = {
     'dqn': 'foosball_learning.dqn',
     'dagger': 'foosball_learning.imitation',
+    'ppo': 'foosball_learning.ppo',
 }
 
 

@@ -1,0 +1,45 @@
+# PPO from scratch against Simple Block (foosball_learning.ppo; docs/learning.md, "PPO from
+# scratch (issue 16)"). The settings of issue 16's final run, which did NOT learn to beat SB
+# within its budget (stopped by Ctrl-C at 20.2M of the 28M frames after 58 min on one core;
+# every evaluation against SB lost, held-out 0-1-99):
+#   taskset -c 1 foosball train config/train/ppo_sb.yaml --run-dir runs/train/ppo_sb
+#   foosball evaluate runs/train/ppo_sb/checkpoints/step_20004864.pt --opponents sb ib
+algorithm: ppo
+seed: 0
+
+# the actor: the four rod networks, their outputs the Categorical logits (played by `dqn`)
+network:
+  layers: [256, 256]
+  dueling: false
+  batch_norm: false
+  action_mode: relative       # 15 choices per rod: 5 slide steps x 3 spins
+  intercepts: true            # IB's slide and spin targets appended to the 44 inputs
+critic_layers: [256, 256]
+
+# the games: 16 tables against SB, shaped reward, 30 s episodes (a goal ends one)
+opponent: sb
+reward: shaped
+num_envs: 16
+action_repeat: 8              # a decision every 8 frames (15 per second) in training
+
+# PPO
+total_steps: 28000000         # learner frames over all tables
+rollout_steps: 64             # decisions per table per update: 16 x 64 = 1024 a batch
+learning_rate: 0.0005         # annealed linearly to 0
+gamma: 0.98                   # per decision (0.9975 per frame)
+gae_lambda: 0.95
+update_epochs: 4
+minibatches: 4
+clip_coef: 0.2
+entropy_coef: 0.005
+value_coef: 0.5
+max_grad_norm: 0.5
+
+# evaluation during training: greedy every-frame play of the checkpoint by the `dqn` agent
+eval_interval: 2000000
+eval_games: 10
+eval_seconds: 60.0
+eval_opponents: [sb]
+eval_seed: 20000              # games 20000-20009 each time (held-out: 900000-900999)
+save_interval: 2000000
+threads: 1
