@@ -169,3 +169,14 @@ def lockstep_game(test_node, ros_node):
         return sim, balls, games
 
     return start
+
+
+@pytest.fixture
+def one_torch_thread():
+    """torch on one thread for the test (as the trainers run), restored afterwards."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -32,17 +32,11 @@ from foosball_learning.dqn import (
 from foosball_learning.envs import EnvConfig, FoosballParallelEnv, VectorSelfPlayEnv
 from foosball_sim.match import run_match
 
+pytestmark = pytest.mark.usefixtures('one_torch_thread')
+
 TABLE = load_table()
 SMOKE = REPO_ROOT / 'config' / 'train' / 'smoke.yaml'
 THESIS = REPO_ROOT / 'config' / 'train' / 'thesis_dqn.yaml'
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 # --- the maths on hand-made tensors ---------------------------------------------------------

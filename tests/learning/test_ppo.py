@@ -25,16 +25,10 @@ from foosball_learning.envs import EnvConfig, FoosballEnv
 from foosball_learning.ppo import PPOConfig, gae, ppo_losses
 from foosball_sim.match import run_match
 
+pytestmark = pytest.mark.usefixtures('one_torch_thread')
+
 TABLE = load_table()
 SMOKE = REPO_ROOT / 'config' / 'train' / 'ppo_smoke.yaml'
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def read_rows(run_dir) -> list[dict[str, str]]:

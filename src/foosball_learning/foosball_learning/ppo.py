@@ -248,7 +248,8 @@ def _orthogonal(layer: nn.Linear, gain: float) -> None:
 
 
 class Critic(nn.Module):
-    """V(s): an MLP of ReLU layers on the actor's inputs."""
+    """V(s): an MLP of ReLU layers on the environment's observation (not the actor's
+    intercepts, so that a truncated episode's final observation can be valued)."""
 
     def __init__(self, inputs: int, layers: tuple[int, ...]) -> None:
         super().__init__()
