@@ -58,3 +58,25 @@ def test_opponent_feet_sit_at_the_opponent_rods_in_the_team_frame(table):
     feet, down = model.opponent_feet(observation)
     assert set(np.round(feet[:, 0], 6)) == set(np.round(table.rod_x_table[Team.AWAY], 6))
     assert down.all()
+
+
+def test_the_reach_boxes_skip_only_walls_the_ball_cannot_touch(table):
+    """Each wall's reach box (a cheap test before the exact one) changes no rollout: the
+    same rollouts with the boxes made infinite, from states with the ball near the walls."""
+    model, unboxed = ForwardModel(table), ForwardModel(table)
+    unboxed._walls[:, [5, 7]] = -np.inf
+    unboxed._walls[:, [6, 8]] = np.inf
+    rng = np.random.default_rng(5)
+    low, high = model.bounds
+    targets = rng.uniform(low, high, (12, 1, 8))
+    radius, field = table.ball.radius, table.field
+    for observation in sample_states(table, 20, seed=6):
+        # along a side wall, into a corner or a goal mouth, fast
+        observation.ball_position = np.array(
+            [rng.uniform(0, field.length), rng.choice([radius, field.width - radius])])
+        observation.ball_velocity = rng.uniform(-4, 4, 2)
+        boxed, exact = model.rollout(observation, targets, 30), unboxed.rollout(
+            observation, targets, 30)
+        np.testing.assert_array_equal(boxed.ball, exact.ball)
+        np.testing.assert_array_equal(boxed.goals_for, exact.goals_for)
+        np.testing.assert_array_equal(boxed.goals_against, exact.goals_against)

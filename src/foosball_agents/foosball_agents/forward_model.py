@@ -71,7 +71,14 @@ class ForwardModel:
         params[P_MAX_SUBSTEPS] = table.physics.max_substeps
         params[P_WALL_E] = field.wall_restitution
         self._params = params
-        self._walls = np.array([[*w.start, *w.end, w.restitution] for w in walls])
+        # Per wall: its ends, restitution, and its bounding box grown by the contact reach,
+        # outside which the ball cannot touch it (a cheap test before the exact one).
+        reach = walls[0].radius + table.ball.radius
+        self._walls = np.array([
+            [*w.start, *w.end, w.restitution,
+             min(w.start[0], w.end[0]) - reach, max(w.start[0], w.end[0]) + reach,
+             min(w.start[1], w.end[1]) - reach, max(w.start[1], w.end[1]) + reach]
+            for w in walls])
         travel = table.slide_travel
         self._low = np.concatenate([-travel, np.full(ROD_COUNT, limits.spin_min)])
         self._high = np.concatenate([travel, np.full(ROD_COUNT, limits.spin_max)])
@@ -141,6 +148,10 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     offset = np.empty(rods)
     new_offset = np.empty(rods)
     speed_x = np.empty(rods)
+    reach_x = params[P_HX] + radius
+    rod_first = np.zeros(rods + 1, dtype=np.int64)  # players are stored rod by rod
+    for p in range(players):
+        rod_first[player_rod[p] + 1] = p + 1
     for n in range(targets.shape[0]):
         joints = joints0.copy()
         joint_velocity = joint_velocity0.copy()
@@ -184,13 +195,20 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 vx *= damping
                 vy *= damping
                 x, y, vx, vy = _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params)
-                for p in range(players):
-                    if own_down[p]:
+                # A rod's feet share its x: a ball out of the rod's reach skips them all.
+                for r in range(rods):
+                    first, last = rod_first[r], rod_first[r + 1]
+                    if not own_down[first] or abs(x - own_x[first]) > reach_x:
+                        continue
+                    for p in range(first, last):
                         x, y, vx, vy = _collide_foot(
                             x, y, vx, vy, pre_vx, pre_vy, own_x[p], own_y[p], own_vx[p],
                             own_vy[p], params)
-                for p in range(opp_feet.shape[0]):
-                    if opp_down[p]:
+                for r in range(rods):
+                    first, last = rod_first[r], rod_first[r + 1]
+                    if not opp_down[first] or abs(x - opp_feet[first, 0]) > reach_x:
+                        continue
+                    for p in range(first, last):
                         x, y, vx, vy = _collide_foot(
                             x, y, vx, vy, pre_vx, pre_vy, opp_feet[p, 0], opp_feet[p, 1],
                             0.0, 0.0, params)
@@ -245,6 +263,8 @@ def _bounce(vx, vy, pre_vx, pre_vy, nx, ny, surface_vx, surface_vy, restitution)
 def _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params):  # pragma: no cover
     reach = params[P_WALL_R] + params[P_RADIUS]
     for w in range(walls.shape[0]):
+        if x < walls[w, 5] or x > walls[w, 6] or y < walls[w, 7] or y > walls[w, 8]:
+            continue  # out of reach: the exact test below would find no contact
         ax, ay, bx, by = walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3]
         dx, dy = bx - ax, by - ay
         t = ((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy)
