@@ -70,7 +70,7 @@ def distance_reward(ball_x: float, ball_y: float, team: Team) -> float:
 
 
 @pytest.mark.parametrize('reward', ['distance', 'goals'])
-@pytest.mark.parametrize('mode', ['relative', 'absolute'])
+@pytest.mark.parametrize('mode', ['relative', 'absolute', 'residual'])
 def test_check_env_passes(mode, reward):
     no_warnings(check_env, FoosballEnv(EnvConfig(action_mode=mode, reward=reward)),
                 skip_render_check=True)
@@ -445,6 +445,34 @@ def test_relative_actions_step_stay_and_clamp():
             assert (np.abs(decoded.slide) <= TRAVEL).all()
     far = RodTargets(np.array([5.0, -5.0, 5.0, -5.0]), np.zeros(4))  # e.g. SB's requests
     np.testing.assert_array_equal(decode_action(HOLD_BLOCK, far).slide, TRAVEL * [1, -1, 1, -1])
+
+
+def test_residual_actions_offset_interpolated_blocks_slide():
+    """'residual': choice 3 * offset + spin puts the slide at IB's target for the state the
+    learner sees, offset by (+1, +1/2, 0, -1/2, -1) foot widths and clamped to the travel;
+    the env decodes against IB's targets, not the current ones."""
+    width = TABLE.player.width
+    blocker = make_agent('ib', TABLE)
+    env = FoosballEnv(EnvConfig(action_mode='residual', opponent='ib'))
+    env.reset(seed=8)
+    for step in range(60):
+        offsets = np.array([step % 5, (step + 1) % 5, (step + 2) % 5, (step + 3) % 5])
+        spins = np.array([step % 3, (step + 1) % 3, (step + 2) % 3, step % 3])
+        match = env.unwrapped._match
+        wanted = blocker.act(match.game.observe(Team.HOME))
+        env.step(3 * offsets + spins)
+        targets = match.game.targets[Team.HOME]
+        expected = np.clip(wanted.slide + np.array([1, 0.5, 0, -0.5, -1])[offsets] * width,
+                           -TRAVEL, TRAVEL)
+        np.testing.assert_allclose(targets.slide, expected, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(targets.spin, PRESETS.as_array()[spins])
+    far = RodTargets(np.array([5.0, -5.0, 5.0, -5.0]), np.zeros(4))  # IB may ask beyond
+    np.testing.assert_array_equal(decode_action([6, 6, 6, 6], far, 'residual').slide,
+                                  TRAVEL * [1, -1, 1, -1])
+    codec = ActionCodec(TABLE, 'residual')
+    assert codec.needs_blocker and not ActionCodec(TABLE, 'relative').needs_blocker
+    half_up = codec.encode(np.full(4, width / 2), np.zeros(4), np.zeros(4))
+    np.testing.assert_array_equal(half_up, [3 * 1 + 1] * 4)  # +1/2 foot, BLOCK
 
 
 def test_absolute_actions_cover_the_travel_at_one_centimetre():

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from foosball_agents.encoding import FRAME_SIZE, ActionCodec
+from foosball_agents.forward_model import ForwardModel
 from foosball_agents.networks import (
     LAYOUTS,
     InferencePolicy,
@@ -15,6 +16,7 @@ from foosball_agents.networks import (
     load_checkpoint,
     save_checkpoint,
 )
+from foosball_agents.planners import fitness
 from foosball_agents.registry import make_agent
 from foosball_core.table import ROD_COUNT, load_table
 from foosball_evaluation.fidelity import sample_states
@@ -144,3 +146,67 @@ def test_the_committed_learned_agent_loads_and_plays(table):
     assert agent.network_config.intercepts and not agent.network_config.own_targets
     record = run_match(agent, make_agent('sb', table), seed=1, table=table, time_limit=2.0)
     assert record.steps == round(2.0 * table.physics.rate)
+
+
+def test_the_learned_agent_departs_from_its_network_only_for_a_checked_gain(table):
+    """'learned' plays the `dqn` agent's targets except on rods where one of its candidates
+    (the network's slide with another spin, IB's slide with any) gains min_gain on the
+    forward model; recomputed here candidate by candidate."""
+    network, checked = make_agent('dqn', table), make_agent('learned', table)
+    blocker, model = make_agent('ib', table), ForwardModel(table)
+    config, presets = checked.config, table.spin_presets.as_array()
+    steps = round(config.look_ahead * table.physics.rate)
+
+    def score(observation, slide, spin):
+        result = model.rollout(observation, np.concatenate([slide, spin])[None, None], steps)
+        return fitness(table, result.ball, result.goals_for, result.goals_against,
+                       config.goal_weight)[0]
+
+    departures = 0
+    for observation in sample_states(table, 40, seed=7):
+        base, chosen = network.act(observation), checked.act(observation)
+        ib_slide = blocker.act(observation).slide
+        baseline = score(observation, base.slide, base.spin)
+        for rod in range(ROD_COUNT):
+            gains = {}
+            for slide in (base.slide[rod], ib_slide[rod]):
+                for spin in presets:
+                    if (slide, spin) != (base.slide[rod], base.spin[rod]):
+                        changed_slide, changed_spin = base.slide.copy(), base.spin.copy()
+                        changed_slide[rod], changed_spin[rod] = slide, spin
+                        gains[slide, spin] = baseline - score(observation, changed_slide,
+                                                              changed_spin)
+            picked = (chosen.slide[rod], chosen.spin[rod])
+            if picked == (base.slide[rod], base.spin[rod]):
+                assert max(gains.values()) <= config.min_gain + 1e-12
+            else:
+                departures += 1
+                assert gains[picked] == max(gains.values()) > config.min_gain
+    assert departures > 0  # the check does act on these states
+
+
+def test_the_learned_agent_with_an_unreachable_gain_plays_its_network(table):
+    network = make_agent('dqn', table)
+    checked = make_agent('learned', table, {'min_gain': 1e9})
+    for observation in sample_states(table, 20, seed=8):
+        base, chosen = network.act(observation), checked.act(observation)
+        np.testing.assert_array_equal(chosen.slide, base.slide)
+        np.testing.assert_array_equal(chosen.spin, base.spin)
+
+
+def test_a_residual_checkpoint_offsets_interpolated_blocks_slide(tmp_path, table):
+    """The `dqn` agent decodes a 'residual' checkpoint's choices against IB's targets, as
+    the environments do."""
+    torch.manual_seed(5)
+    config = NetworkConfig(layers=(16,), action_mode='residual', intercepts=True)
+    networks = QNetworks.for_table(config, table)
+    _trained_statistics(networks, config.input_size)
+    agent = make_agent('dqn', table, {'checkpoint': str(save_checkpoint(tmp_path / 'r.pt',
+                                                                        networks))})
+    codec, blocker = ActionCodec(table, 'residual'), make_agent('ib', table)
+    for observation in sample_states(table, 10, seed=9):  # one frame: the same input twice
+        choices = agent.policy.choose(agent.inputs(observation))
+        expected = codec.decode(choices, blocker.act(observation).slide)
+        targets = agent.act(observation)
+        np.testing.assert_array_equal(targets.slide, expected[0])
+        np.testing.assert_array_equal(targets.spin, expected[1])

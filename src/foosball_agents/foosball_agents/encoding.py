@@ -28,7 +28,9 @@ network acts on).
 The actions (ActionCodec): one choice per rod, `decode` from choices to rod targets and
 `encode` back, from targets to the nearest choices: the slide clamped to the rod's travel
 (all that decoding can reach), then the nearest slide step or position, the nearest spin
-preset.
+preset. 'residual' choices offset Interpolated Block's slide targets (which the caller
+passes where relative moves take the current targets), so a policy starts from IB's geometry
+and learns where to depart from it and how to spin.
 """
 
 from __future__ import annotations
@@ -81,7 +83,8 @@ SLIDE_MOVES = ('fast up', 'slow up', 'stay', 'slow down', 'fast down')
 SPIN_CHOICES = ('avoid', 'block', 'shoot')
 SLOW_FRACTION = 0.2  # slow slide step / fast slide step
 ABSOLUTE_RESOLUTION = 0.01  # m between absolute slide positions (thesis 4.1.2)
-ACTION_MODES = ('relative', 'absolute')
+RESIDUAL_OFFSETS = (1.0, 0.5, 0.0, -0.5, -1.0)  # 'residual' slide offsets, in foot widths
+ACTION_MODES = ('relative', 'absolute', 'residual')
 
 
 def _blocks(*sizes: int) -> list[slice]:
@@ -334,6 +337,8 @@ class ActionCodec:
             moves = np.array([self.fast_step, self.slow_step, 0.0, -self.slow_step,
                               -self.fast_step])
             slides = [moves] * ROD_COUNT
+        elif mode == 'residual':
+            slides = [np.array(RESIDUAL_OFFSETS) * table.player.width] * ROD_COUNT
         else:
             slides = []
             for travel in self.travel:
@@ -352,15 +357,24 @@ class ActionCodec:
         self._rods = np.arange(ROD_COUNT)
         self._limit = self.nvec.astype(np.uint64)
         self._counts = tuple(counts)
-        self._relative = mode == 'relative'
+        self._relative = mode != 'absolute'  # choices are offsets from a reference slide
+
+    @property
+    def needs_blocker(self) -> bool:
+        """Whether decode's reference slides are Interpolated Block's targets ('residual')
+        rather than the current targets."""
+        return self.mode == 'residual'
 
     def slide_values(self, rod: int) -> np.ndarray:
-        """The slide step (relative) or position (absolute) of each choice of a rod."""
+        """The slide step (relative), offset (residual) or position (absolute) of each choice
+        of a rod."""
         return self._slide[rod, :self.nvec[rod]].copy()
 
     def decode(self, action, current_slide: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(slide targets, spin targets) for choices `action`, shape (..., 4); checks the
-        choices are in range; relative moves are clamped to the travel."""
+        choices are in range. Relative moves start at `current_slide` (the current targets),
+        residual offsets at IB's slide targets passed there; both are clamped to the
+        travel."""
         action = np.asarray(action)
         if action.ndim == 1:  # the common case, checked in Python (faster for 4 values)
             valid = len(action) == ROD_COUNT and all(
@@ -380,8 +394,9 @@ class ActionCodec:
 
     def encode(self, slide, spin, current_slide) -> np.ndarray:
         """(..., 4) int64 choices nearest rod targets (slide, spin): the slide clamped to the
-        rod's travel (all that decode reaches), then the nearest step from current_slide
-        (relative) or the nearest position (absolute); the spin's nearest preset."""
+        rod's travel (all that decode reaches), then the nearest step or offset from
+        current_slide (relative, residual) or the nearest position (absolute); the spin's
+        nearest preset."""
         slide = np.clip(np.asarray(slide, dtype=float), -self.travel, self.travel)
         wanted = slide - current_slide if self._relative else slide
         spins = self.spin_index(spin)
@@ -406,7 +421,8 @@ def decode_action(action, current_targets: RodTargets, mode: str = 'relative', *
     """The rod targets one MultiDiscrete action asks for, given the current targets.
 
     Relative moves start from current_targets.slide (clamped to the travel); absolute ones
-    ignore it. The spin is always one of the presets (AVOID, BLOCK, SHOOT).
+    ignore it; for 'residual', pass Interpolated Block's targets as current_targets. The spin
+    is always one of the presets (AVOID, BLOCK, SHOOT).
     """
     codec = _codec_for(table if table is not None else default_table(), mode)
     slide, spin = codec.decode(action, np.asarray(current_targets.slide, dtype=float))

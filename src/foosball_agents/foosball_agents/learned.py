@@ -1,4 +1,5 @@
-"""The agent of a trained checkpoint (registry name 'dqn'): four rod networks choose greedily.
+"""The agents of a trained checkpoint: 'dqn', four rod networks that choose greedily, and
+'learned', the same choices checked on the planners' forward model.
 
 It builds the thesis' input (4.1.3) from each Observation with foosball_agents.encoding's
 NetworkInput (frames stacked and restarted as in training, IB's targets appended for
@@ -8,6 +9,11 @@ plays: the thesis DQN (foosball_learning.dqn) and the project's learned agent al
 
     agent: dqn
     params: {checkpoint: models/learned.pt}
+
+'learned' (CheckedAgent) proposes and checks: per rod the network's slide with the two other
+spin presets and Interpolated Block's slide with all three are rolled out beside the
+network's own targets, and a rod changes only where a candidate gains `min_gain` (eq. 3.1),
+Coordinate Search's rule on 21 candidates instead of its 253 (docs/learning.md).
 """
 
 from __future__ import annotations
@@ -18,9 +24,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from foosball_agents.encoding import SPIN_SCALE, ActionCodec, NetworkInput, ObservationEncoder
+from foosball_agents.encoding import (
+    SPIN_CHOICES,
+    SPIN_SCALE,
+    ActionCodec,
+    NetworkInput,
+    ObservationEncoder,
+)
+from foosball_agents.forward_model import ForwardModel
+from foosball_agents.planners import fitness
 from foosball_agents.reference import InterpolatedBlock
-from foosball_core.table import Table, config_dir
+from foosball_core.table import ROD_COUNT, Table, config_dir
 from foosball_core.types import Observation, RodTargets
 
 if TYPE_CHECKING:
@@ -99,9 +113,80 @@ class DQNAgent:
             raise ValueError(f'{self.path}: its action counts {list(networks.action_counts)} '
                              f'do not fit this table ({self.codec.nvec.tolist()})')
         self.inputs = network_input(table, networks.config)
+        self._blocker = InterpolatedBlock(table) if self.codec.needs_blocker else None
+
+    def network_targets(self, observation: Observation) -> tuple[np.ndarray, RodTargets]:
+        """The networks' greedy choices, (4,) int64, and their targets (slide, spin)."""
+        choices = self.policy.choose(self.inputs(observation))
+        reference = (observation.targets if self._blocker is None
+                     else self._blocker.act(observation))
+        slide, spin = self.codec.decode(choices, np.asarray(reference.slide, dtype=float))
+        return choices, RodTargets(slide, spin)
 
     def act(self, observation: Observation) -> RodTargets:
-        choices = self.policy.choose(self.inputs(observation))
-        slide, spin = self.codec.decode(choices, np.asarray(observation.targets.slide,
-                                                            dtype=float))
+        return self.network_targets(observation)[1]
+
+
+@dataclass(frozen=True)
+class CheckedAgentConfig(DQNAgentConfig):
+    """The network's checkpoint, and Coordinate Search's check of its candidates."""
+
+    look_ahead: float = 0.25  # seconds simulated per candidate, as Coordinate Search
+    min_gain: float = 0.1  # eq. 3.1 fitness (m^2) a candidate must gain over the network
+    goal_weight: float = 5.0  # eq. 3.1
+
+
+class CheckedAgent(DQNAgent):
+    """The network proposes, the forward model checks (module docstring).
+
+    The network's targets are the baseline. Per rod, five candidates change that rod alone:
+    the network's slide with each other spin preset, and IB's slide with each preset. A rod
+    takes its best candidate where it beats the baseline by `min_gain`, so the agent plays
+    the network's choice unless the look-ahead clearly prefers another.
+    """
+
+    def __init__(self, table: Table, config: CheckedAgentConfig | None = None,
+                 seed: int = 0) -> None:
+        self.config = config or CheckedAgentConfig()
+        super().__init__(table, self.config, seed)
+        self.table = table
+        self.model = ForwardModel(table)
+        self.blocker = InterpolatedBlock(table)
+        self.steps = max(1, round(self.config.look_ahead * table.physics.rate))
+        self.presets = table.spin_presets.as_array()
+        spins = len(SPIN_CHOICES)
+        per_rod = 2 * spins - 1
+        # Rod r owns rows per_rod * r ... per_rod * (r + 1) - 1: the network's slide with its
+        # other spins, then IB's slide with every spin; the network's targets are the last row.
+        self._rod = np.repeat(np.arange(ROD_COUNT), per_rod)
+        self._from_ib = np.tile(np.arange(per_rod) >= spins - 1, ROD_COUNT)
+        self._spin_choice = np.tile(np.r_[np.zeros(spins - 1), np.arange(spins)],
+                                    ROD_COUNT).astype(np.int64)
+        self._other_spins = np.array([[other for other in range(spins) if other != own]
+                                      for own in range(spins)])
+        self._rows = np.arange(len(self._rod))
+        self._members = self._rows.reshape(ROD_COUNT, per_rod)
+        self._candidates = np.empty((len(self._rod) + 1, 1, 2 * ROD_COUNT))
+
+    def act(self, observation: Observation) -> RodTargets:
+        choices, proposal = self.network_targets(observation)
+        slide, spin = proposal.slide, proposal.spin
+        blocker = self.blocker.act(observation)
+        spin_choice = self._spin_choice.copy()
+        spin_choice[~self._from_ib] = self._other_spins[choices % len(SPIN_CHOICES)].ravel()
+        candidates = self._candidates
+        candidates[:, 0, :ROD_COUNT] = slide
+        candidates[:, 0, ROD_COUNT:] = spin
+        candidates[self._rows, 0, self._rod] = np.where(
+            self._from_ib, np.asarray(blocker.slide)[self._rod], slide[self._rod])
+        candidates[self._rows, 0, self._rod + ROD_COUNT] = self.presets[spin_choice]
+        result = self.model.rollout(observation, candidates, self.steps)
+        scores = fitness(self.table, result.ball, result.goals_for, result.goals_against,
+                         self.config.goal_weight)
+        threshold = scores[-1] - self.config.min_gain
+        for rod, members in enumerate(self._members):
+            best = members[np.argmin(scores[members])]
+            if scores[best] < threshold:
+                slide[rod] = candidates[best, 0, rod]
+                spin[rod] = candidates[best, 0, rod + ROD_COUNT]
         return RodTargets(slide, spin)

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from foosball_agents.learned import DQNAgent, DQNAgentConfig
+from foosball_agents.learned import CheckedAgent, CheckedAgentConfig, DQNAgent, DQNAgentConfig
 from foosball_agents.planners import (
     CoordinateSearchAgent,
     CoordinateSearchConfig,
@@ -43,6 +43,7 @@ _AGENTS: dict[str, tuple[type, type]] = {
     'rhea': (RollingHorizonAgent, RHEAConfig),  # thesis 3.1.3, Table 3.4
     'cs': (CoordinateSearchAgent, CoordinateSearchConfig),  # the learned agent's teacher
     'dqn': (DQNAgent, DQNAgentConfig),  # a trained checkpoint (thesis 4, docs/learning.md)
+    'learned': (CheckedAgent, CheckedAgentConfig),  # a checkpoint checked on the forward model
     # Further agents: one line each (plus its import above), with a config/agents/<name>.yaml.
 }
 

@@ -6,6 +6,9 @@ examples:
   foosball match 'ea:look_ahead=0.25' ib --time-limit 30 --seed 7
   foosball match dqn:checkpoint=runs/train/x/checkpoints/final.pt ib --games 10 --swap
                                             a trained network (default: models/learned.pt)
+  foosball match learned ea --games 10 --swap
+                                            the learned agent: that network, checked on the
+                                            forward model ('learned:checkpoint=PATH')
 
 Game k (from 0) has seed SEED + k; each agent's seed derives from the game's seed and its
 side (foosball_evaluation.game), so a tournament game of the same seed plays the same.
@@ -22,7 +25,8 @@ if TYPE_CHECKING:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('home', help='home entrant: AGENT or AGENT:key=value,... (a '
-                                     'checkpoint: dqn:checkpoint=PATH)')
+                                     'checkpoint: dqn:checkpoint=PATH, or checked on the '
+                                     'forward model: learned:checkpoint=PATH)')
     parser.add_argument('away', help='away entrant')
     parser.add_argument('--games', type=int, default=1, help='games to play (default: 1)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the first game (default: 0)')

@@ -18,6 +18,10 @@ per-rod DQNs of the thesis (Figure 4.1) each own one entry:
 - 'absolute' actions: `3 * position + spin`, the slide target k * 1 cm for k = -K ... K
   (K = ceil(travel / 1 cm), the outermost clamped to the travel), so the count differs by
   rod: 67, 43, 19 and 27 positions, times 3 spins.
+- 'residual' actions: `3 * offset + spin`, 15 per rod like 'relative', but the slide target
+  is Interpolated Block's (thesis Algorithm 2, for the state the learner sees) offset by
+  (+1, +1/2, 0, -1/2, -1) foot widths, clamped to the travel: the policy starts from IB's
+  intercept geometry and learns its departures and its spins (residual RL).
 
 Observation: FRAME_SIZE = 44 values per frame (thesis 4.1.3), float32, in the learner's team
 frame (it attacks +x), `frames` frames stacked oldest first. One frame:
@@ -73,6 +77,7 @@ from foosball_agents.encoding import (
     default_table,
 )
 from foosball_agents.handicap import Handicap
+from foosball_agents.reference import InterpolatedBlock
 from foosball_agents.registry import AGENT_NAMES, make_agent
 from foosball_core.table import ROD_COUNT, Table, Team, ball_to_team_frame
 from foosball_core.types import Observation, Policy, RodTargets
@@ -108,7 +113,9 @@ class EnvConfig:
     opponent, opponent_params: a registry agent (foosball_agents.registry) and its parameters
         (None: config/agents/<name>.yaml defaults). Not used by FoosballParallelEnv.
     handicap_frames: the opponent sees observations this many steps old (thesis 4.1.12).
-    action_mode: 'relative' (15 per rod) or 'absolute' (1 cm slide positions x 3 spins).
+    action_mode: 'relative' (15 per rod), 'absolute' (1 cm slide positions x 3 spins) or
+        'residual' (15 per rod: Interpolated Block's slide target offset by 0, +-1/2 or +-1
+        foot width, x 3 spins; IB's geometry as the starting point of a policy).
     reward: 'shaped' (the default: +1 for a goal scored, -1 for one conceded, plus the
         potential-based shaping phi(next) - phi(state), phi = -0.5 x the ball's distance to
         the opponent's goal / field length, phi = 0 once a goal ends the episode), 'distance'
@@ -201,6 +208,14 @@ class _Match:
         self._shaping = dict.fromkeys(Team, 0.0)  # 'shaped': the last step's phi' - phi
         self.opponent: Policy | None = None
         self.game: Game | None = None
+        self._blocker = InterpolatedBlock(table) if codec.needs_blocker else None
+
+    def reference_slide(self, team: Team) -> np.ndarray:
+        """Where a team's slide choices start (ActionCodec.decode): its current targets, or
+        Interpolated Block's targets for the state the team sees now ('residual')."""
+        if self._blocker is None:
+            return self.game.targets[team].slide
+        return self._blocker.act(self.game.observe(team)).slide
 
     def reset(self, game_seed: int) -> None:
         table, config = self.table, self.config
@@ -248,8 +263,7 @@ class _Match:
         """Set a learner's targets from its action (None: keep the current targets)."""
         if action is None:
             return
-        current = self.game.targets[team]
-        slide, spin = self.codec.decode(action, current.slide)
+        slide, spin = self.codec.decode(action, self.reference_slide(team))
         self.game.set_targets(team, RodTargets(slide, spin))
 
     def advance(self, encode: bool = True) -> tuple[bool, bool]:
@@ -580,7 +594,7 @@ class _VectorTables:
                              f'not {actions.shape}')
         learners, matches, sources = self.learners, self._matches, self._sources
         # Decode every stream's action in one call, step the tables, encode in one call.
-        current = np.array([match.game.targets[team].slide
+        current = np.array([match.reference_slide(team)
                             for match in matches for team in learners])
         slides, spins = self.codec.decode(actions, current)
         rewards, terminations, ended = [], [], []
