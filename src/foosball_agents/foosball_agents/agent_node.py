@@ -10,9 +10,9 @@ Parameters:
 - agent (str, 'sb'): a name of registry.AGENT_NAMES.
 - team (str, 'home'): 'home' or 'away'.
 - agent_config (str, ''): the agent's YAML; '' is config/agents/<agent>.yaml.
-- checkpoint (str, ''): for agent 'dqn', the trained networks to play (overrides the
-  agent_config's checkpoint; a relative path is looked up in the working directory, then in
-  the project root).
+- checkpoint (str, ''): for agents 'dqn' and 'learned', the trained networks to play
+  (overrides the agent_config's checkpoint; a relative path is looked up in the working
+  directory, then in the project root).
 - seed (int, 0): the agent's random seed.
 - table_config (str, ''): the table description; '' is config/table.yaml.
 - sync_inputs (bool, true): act only when /ball, /rods/state and /game/state carry the same

@@ -31,9 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim.set_defaults(bench=bench_sim)
 
     agents = targets.add_parser('agents', help='decision time per agent, one core')
-    agents.add_argument('names', nargs='*', default=['sb', 'ib', 'rs', 'ea', 'rhea', 'cs', 'dqn'],
-                        help='agents to time (default: sb ib rs ea rhea cs dqn; dqn is '
-                             'the learned agent, models/learned.pt)')
+    agents.add_argument('names', nargs='*',
+                        default=['sb', 'ib', 'rs', 'ea', 'rhea', 'cs', 'dqn', 'learned'],
+                        help='agents to time (default: sb ib rs ea rhea cs dqn learned; dqn '
+                             'is the learned network of models/learned.pt, learned the same '
+                             'checked on the forward model)')
     agents.add_argument('--seconds', type=float, default=30.0,
                         help='simulated seconds per game (default: 30)')
     agents.add_argument('--games', type=int, default=1, help='games per agent (default: 1)')
