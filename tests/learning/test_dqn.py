@@ -92,7 +92,7 @@ def test_algorithm_3_schedule():
 # --- SB's decisions as choices --------------------------------------------------------------
 
 
-@pytest.mark.parametrize('mode', ['relative', 'absolute'])
+@pytest.mark.parametrize('mode', ['relative', 'absolute', 'residual'])
 def test_action_codec_encode_inverts_decode(mode):
     codec = ActionCodec(TABLE, mode)
     rng = np.random.default_rng(0)

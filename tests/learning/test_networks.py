@@ -210,3 +210,13 @@ def test_a_residual_checkpoint_offsets_interpolated_blocks_slide(tmp_path, table
         targets = agent.act(observation)
         np.testing.assert_array_equal(targets.slide, expected[0])
         np.testing.assert_array_equal(targets.spin, expected[1])
+
+
+def test_the_committed_ppo_checkpoint_is_a_residual_policy_that_plays(table):
+    """models/ppo_residual.pt (docs/learning.md, PPO from scratch) loads as a residual-action
+    PPO actor the `dqn` agent plays."""
+    agent = make_agent('dqn', table, {'checkpoint': 'models/ppo_residual.pt'})
+    assert agent.metadata['algorithm'] == 'ppo'
+    assert agent.network_config.action_mode == 'residual'
+    record = run_match(agent, make_agent('sb', table), seed=2, table=table, time_limit=2.0)
+    assert record.steps == round(2.0 * table.physics.rate)
