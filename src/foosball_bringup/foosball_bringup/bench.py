@@ -33,9 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     agents = targets.add_parser('agents', help='decision time per agent, one core')
     agents.add_argument('names', nargs='*',
                         default=['sb', 'ib', 'rs', 'ea', 'rhea', 'cs', 'dqn', 'learned'],
-                        help='agents to time (default: sb ib rs ea rhea cs dqn learned; dqn '
-                             'is the learned network of models/learned.pt, learned the same '
-                             'checked on the forward model)')
+                        help='agents to time, AGENT or AGENT:key=value,... (default: sb ib '
+                             'rs ea rhea cs dqn learned; dqn is the learned network of '
+                             'models/learned.pt, learned the same checked on the forward '
+                             'model; dqn:checkpoint=PATH times another checkpoint)')
+    agents.add_argument('--opponent', default='ib',
+                        help='the agent they play against (default: ib)')
     agents.add_argument('--seconds', type=float, default=30.0,
                         help='simulated seconds per game (default: 30)')
     agents.add_argument('--games', type=int, default=1, help='games per agent (default: 1)')
@@ -156,16 +159,22 @@ def bench_sim(args: argparse.Namespace) -> int:
 def bench_agents(args: argparse.Namespace) -> int:
     from foosball_core.table import load_table
     from foosball_evaluation.agent_benchmark import FRAME_BUDGET_MS, benchmark_agent
+    from foosball_evaluation.game import Entrant
 
     table = load_table(args.table)
-    print(f'decision time per agent at default hyperparameters, vs IB, {args.games} x '
-          f'{args.seconds:g} s, one core; budget {FRAME_BUDGET_MS:.1f} ms')
-    print(f'{"agent":<8}{"decisions":>10}{"p50 ms":>10}{"p99 ms":>10}{"max ms":>10}  budget')
-    for name in args.names:
-        result = benchmark_agent(name, table, args.seconds, args.games)
+    entrants = [Entrant.parse(name) for name in args.names]
+    width = max(8, *(len(entrant.label) + 1 for entrant in entrants))
+    print(f'decision time per agent (default hyperparameters unless given), vs '
+          f'{args.opponent}, {args.games} x {args.seconds:g} s, one core; budget '
+          f'{FRAME_BUDGET_MS:.1f} ms')
+    print(f'{"agent":<{width}}{"decisions":>10}{"p50 ms":>10}{"p99 ms":>10}{"max ms":>10}'
+          f'  budget')
+    for entrant in entrants:
+        result = benchmark_agent(entrant.agent, table, args.seconds, args.games,
+                                 opponent=args.opponent, params=entrant.params)
         verdict = 'ok' if result.within_budget else 'OVER'
-        print(f'{name:<8}{result.decisions:>10}{result.p50_ms:>10.3f}{result.p99_ms:>10.3f}'
-              f'{result.max_ms:>10.3f}  {verdict}')
+        print(f'{entrant.label:<{width}}{result.decisions:>10}{result.p50_ms:>10.3f}'
+              f'{result.p99_ms:>10.3f}{result.max_ms:>10.3f}  {verdict}')
     return 0
 
 

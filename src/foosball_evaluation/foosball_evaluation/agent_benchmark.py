@@ -33,13 +33,15 @@ class DecisionTimes:
 
 
 def benchmark_agent(name: str, table: Table, seconds: float = 30.0, games: int = 1,
-                    seed: int = 0, opponent: str = 'ib') -> DecisionTimes:
-    """Time every decision of `name` (home) over `games` games against `opponent`."""
+                    seed: int = 0, opponent: str = 'ib',
+                    params: dict | None = None) -> DecisionTimes:
+    """Time every decision of `name` (home, with `params`) over `games` games against
+    `opponent`."""
     from foosball_agents.registry import make_agent
 
     times = []
     for game_index in range(games):
-        agent = make_agent(name, table, seed=seed + game_index)
+        agent = make_agent(name, table, params, seed=seed + game_index)
         agent.act(Game(table, seed).observe(Team.HOME))  # warm-up, not timed
         record = run_match(agent, make_agent(opponent, table, seed=seed), seed=seed + game_index,
                            table=table, time_limit=seconds)
