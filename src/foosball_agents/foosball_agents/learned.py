@@ -113,18 +113,14 @@ class DQNAgent:
             raise ValueError(f'{self.path}: its action counts {list(networks.action_counts)} '
                              f'do not fit this table ({self.codec.nvec.tolist()})')
         self.inputs = network_input(table, networks.config)
-        self._blocker = InterpolatedBlock(table) if self.codec.needs_blocker else None
-
-    def network_targets(self, observation: Observation) -> tuple[np.ndarray, RodTargets]:
-        """The networks' greedy choices, (4,) int64, and their targets (slide, spin)."""
-        choices = self.policy.choose(self.inputs(observation))
-        reference = (observation.targets if self._blocker is None
-                     else self._blocker.act(observation))
-        slide, spin = self.codec.decode(choices, np.asarray(reference.slide, dtype=float))
-        return choices, RodTargets(slide, spin)
+        self.blocker = InterpolatedBlock(table)  # residual actions offset its targets
 
     def act(self, observation: Observation) -> RodTargets:
-        return self.network_targets(observation)[1]
+        choices = self.policy.choose(self.inputs(observation))
+        reference = (self.blocker.act(observation) if self.codec.needs_blocker
+                     else observation.targets)
+        slide, spin = self.codec.decode(choices, np.asarray(reference.slide, dtype=float))
+        return RodTargets(slide, spin)
 
 
 @dataclass(frozen=True)
@@ -151,7 +147,6 @@ class CheckedAgent(DQNAgent):
         super().__init__(table, self.config, seed)
         self.table = table
         self.model = ForwardModel(table)
-        self.blocker = InterpolatedBlock(table)
         self.steps = max(1, round(self.config.look_ahead * table.physics.rate))
         self.presets = table.spin_presets.as_array()
         spins = len(SPIN_CHOICES)
@@ -169,11 +164,11 @@ class CheckedAgent(DQNAgent):
         self._candidates = np.empty((len(self._rod) + 1, 1, 2 * ROD_COUNT))
 
     def act(self, observation: Observation) -> RodTargets:
-        choices, proposal = self.network_targets(observation)
+        proposal = super().act(observation)
         slide, spin = proposal.slide, proposal.spin
         blocker = self.blocker.act(observation)
         spin_choice = self._spin_choice.copy()
-        spin_choice[~self._from_ib] = self._other_spins[choices % len(SPIN_CHOICES)].ravel()
+        spin_choice[~self._from_ib] = self._other_spins[self.codec.spin_index(spin)].ravel()
         candidates = self._candidates
         candidates[:, 0, :ROD_COUNT] = slide
         candidates[:, 0, ROD_COUNT:] = spin
