@@ -62,3 +62,28 @@ def test_dqn_agent_node_plays_the_in_process_game(test_node, lockstep_game, agen
         assert 'Traceback' not in outputs[team], outputs[team]
     assert "agent 'dqn' playing home" in outputs['home']
     assert str(path) in outputs['home']  # the checkpoint it was configured with
+
+
+def test_the_learned_agent_node_plays_the_in_process_game(test_node, lockstep_game,
+                                                          agent_node):
+    """`learned` (the committed network checked on the forward model) over ROS, with its
+    default config/agents/learned.yaml, plays the game the in-process runner plays."""
+    seed, time_limit = 6, 3.0
+    sim, balls, games = lockstep_game(seed, time_limit)
+    home = agent_node('home_agent', agent='sb', team='home', seed=seed)
+    away = agent_node('away_agent', agent='learned', team='away')
+    spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
+               timeout=120, processes=(sim, home, away))
+    spin_until(test_node, lambda: len(balls) >= round(time_limit * 120), timeout=10)
+
+    table = load_table()
+    record = run_match(SimpleBlock(table), make_agent('learned', table), seed, table=table,
+                       time_limit=time_limit)
+    final = games[-1]
+    assert (final.home_score, final.away_score) == record.score
+    over_ros = np.array([balls[step] for step in range(1, record.steps + 1)], dtype=np.float32)
+    assert np.array_equal(over_ros, record.ball_trace)
+    away.terminate()
+    output = away.communicate(timeout=10)[0]
+    assert 'Traceback' not in output, output
+    assert "agent 'learned' playing away" in output
