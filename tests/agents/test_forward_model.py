@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foosball_agents.forward_model import ForwardModel
+from foosball_agents.forward_model import P_FREE_X0, P_FREE_X1, P_FREE_Y1, ForwardModel
 from foosball_core.table import Team, load_table
 from foosball_evaluation.fidelity import position_errors, sample_states
 
@@ -61,11 +61,14 @@ def test_opponent_feet_sit_at_the_opponent_rods_in_the_team_frame(table):
 
 
 def test_the_reach_boxes_skip_only_walls_the_ball_cannot_touch(table):
-    """Each wall's reach box (a cheap test before the exact one) changes no rollout: the
-    same rollouts with the boxes made infinite, from states with the ball near the walls."""
+    """Each wall's reach box and the free box (cheap tests before the exact one) change no
+    rollout: the same rollouts with the reach boxes infinite and no free box, from states with
+    the ball near the walls."""
     model, unboxed = ForwardModel(table), ForwardModel(table)
     unboxed._walls[:, [5, 7]] = -np.inf
     unboxed._walls[:, [6, 8]] = np.inf
+    unboxed._params[P_FREE_X0:P_FREE_Y1 + 1] = [1.0, -1.0, 1.0, -1.0]  # empty
+    assert model._params[P_FREE_X0] < model._params[P_FREE_X1]  # this table has one
     rng = np.random.default_rng(5)
     low, high = model.bounds
     targets = rng.uniform(low, high, (12, 1, 8))

@@ -27,7 +27,8 @@ from foosball_core.walls import wall_segments
 # Indices into the packed scalar parameter vector handed to the kernel.
 (P_DT, P_RATE, P_DEPTH, P_CONTACT, P_HX, P_HY, P_RADIUS, P_FOOT_E, P_DAMPING, P_ROLLING,
  P_EDGE_W, P_EDGE_A, P_CORNER, P_CORNER_A, P_LENGTH, P_WIDTH, P_GOAL0, P_GOAL1, P_WALL_R,
- P_MAX_TRAVEL, P_MAX_SUBSTEPS, P_WALL_E, P_COUNT) = range(23)
+ P_MAX_TRAVEL, P_MAX_SUBSTEPS, P_WALL_E, P_FREE_X0, P_FREE_X1, P_FREE_Y0, P_FREE_Y1,
+ P_COUNT) = range(27)
 
 _joint_step = numba.njit(cache=True)(joint_step)
 
@@ -70,15 +71,22 @@ class ForwardModel:
         params[P_MAX_TRAVEL] = table.physics.max_travel_per_substep
         params[P_MAX_SUBSTEPS] = table.physics.max_substeps
         params[P_WALL_E] = field.wall_restitution
+        # The free box: where the ball touches no wall, found as the box whose every side
+        # clears every wall's reach box (all walls lie outside the field, so it is the
+        # field less a band of the reach; empty where a wall reaches in).
+        reach = walls[0].radius + table.ball.radius
+        boxes = np.array([[min(w.start[0], w.end[0]) - reach, max(w.start[0], w.end[0]) + reach,
+                           min(w.start[1], w.end[1]) - reach, max(w.start[1], w.end[1]) + reach]
+                          for w in walls])
+        free = np.array([reach, field.length - reach, reach, field.width - reach])
+        inside = ((boxes[:, 1] > free[0]) & (boxes[:, 0] < free[1])
+                  & (boxes[:, 3] > free[2]) & (boxes[:, 2] < free[3]))
+        params[P_FREE_X0:P_FREE_Y1 + 1] = free if not inside.any() else [1.0, -1.0, 1.0, -1.0]
         self._params = params
         # Per wall: its ends, restitution, and its bounding box grown by the contact reach,
         # outside which the ball cannot touch it (a cheap test before the exact one).
-        reach = walls[0].radius + table.ball.radius
-        self._walls = np.array([
-            [*w.start, *w.end, w.restitution,
-             min(w.start[0], w.end[0]) - reach, max(w.start[0], w.end[0]) + reach,
-             min(w.start[1], w.end[1]) - reach, max(w.start[1], w.end[1]) + reach]
-            for w in walls])
+        self._walls = np.array([[*w.start, *w.end, w.restitution, *box]
+                                for w, box in zip(walls, boxes, strict=True)])
         travel = table.slide_travel
         self._low = np.concatenate([-travel, np.full(ROD_COUNT, limits.spin_min)])
         self._high = np.concatenate([travel, np.full(ROD_COUNT, limits.spin_max)])
@@ -261,6 +269,9 @@ def _bounce(vx, vy, pre_vx, pre_vy, nx, ny, surface_vx, surface_vy, restitution)
 
 @numba.njit(cache=True)
 def _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params):  # pragma: no cover
+    if (params[P_FREE_X0] < x < params[P_FREE_X1]
+            and params[P_FREE_Y0] < y < params[P_FREE_Y1]):
+        return x, y, vx, vy  # in the free box: no wall within reach
     reach = params[P_WALL_R] + params[P_RADIUS]
     for w in range(walls.shape[0]):
         if x < walls[w, 5] or x > walls[w, 6] or y < walls[w, 7] or y > walls[w, 8]:
