@@ -6,6 +6,6 @@
 agent: learned
 params:
   checkpoint: models/learned.pt
-  look_ahead: 0.25  # s simulated per candidate, as Coordinate Search
+  look_ahead: 0.2  # s simulated per candidate (Coordinate Search: 0.25; 0.2 keeps p99 under 1 ms)
   min_gain: 0.1  # eq. 3.1 fitness (m^2) a candidate must gain over the network's targets
   goal_weight: 5.0  # eq. 3.1

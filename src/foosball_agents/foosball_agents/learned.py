@@ -127,7 +127,7 @@ class DQNAgent:
 class CheckedAgentConfig(DQNAgentConfig):
     """The network's checkpoint, and Coordinate Search's check of its candidates."""
 
-    look_ahead: float = 0.25  # seconds simulated per candidate, as Coordinate Search
+    look_ahead: float = 0.2  # seconds simulated per candidate (Coordinate Search: 0.25)
     min_gain: float = 0.1  # eq. 3.1 fitness (m^2) a candidate must gain over the network
     goal_weight: float = 5.0  # eq. 3.1
 
