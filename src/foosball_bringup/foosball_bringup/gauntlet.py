@@ -2,7 +2,7 @@
 print the table: so that a claim about an agent is one command to check.
 
 examples:
-  foosball evaluate learned --seed 900100            the learned agent, 100 games each
+  foosball evaluate learned --seed 900100             the learned agent, 100 games each
   foosball evaluate models/learned.pt                 its network alone (as the 'dqn' agent)
   foosball evaluate runs/train/x/checkpoints/final.pt --games 20 --opponents sb ib
   foosball evaluate 'ea:look_ahead=0.25' --games 10 --time-limit 60 -o runs/eval_ea
