@@ -272,13 +272,16 @@ def test_malformed_images_and_stamps_out_of_order_are_dropped_and_tracking_goes_
         'absurd size': dict(height=1_000_000, width=1_000_000, step=3_000_000),
         'unsupported encoding': dict(encoding='yuv422'),
     }
+    def bad(fields: dict) -> Image:
+        stamp[0] += 1 / 120
+        return image(stamp[0], **fields)
+
     for case, fields in malformed.items():
         count = len(balls)
-        for _ in range(20):  # best effort: a few will arrive
-            stamp[0] += 1 / 120
-            publisher.publish(image(stamp[0], **fields))
-            rclpy.spin_once(test_node, timeout_sec=0.01)
-        assert tracker.poll() is None, f'tracker_node died on {case}'
+        # Best-effort frames can be lost on a busy machine: send until one counts as dropped.
+        before = dropped.get('dropped malformed', 0)
+        publish_until(lambda b=before: dropped.get('dropped malformed', 0) > b,
+                      lambda f=fields: bad(f), f'{case} dropped on /diagnostics')
         publish_until(lambda c=count: len(balls) > c and balls[-1].visible, good,
                       f'a good frame after {case}')
     # The same stamp again (sim_node republishing a lockstep state nobody answered): the
@@ -292,13 +295,13 @@ def test_malformed_images_and_stamps_out_of_order_are_dropped_and_tracking_goes_
     later = len(balls)
     publish_until(lambda: len(balls) > later, lambda: image(stamp[0]), 'the frame again')
     assert all((stamp_key(b), b.x, b.y) == (key, first.x, first.y) for b in balls[later:])
-    publisher.publish(image(stamp[0] - 0.1))
-    rclpy.spin_once(test_node, timeout_sec=0.05)
+    estimates = len(balls)
+    publish_until(lambda: dropped.get('dropped stamp', 0) > 0, lambda: image(stamp[0] - 0.1),
+                  'a stamp out of order dropped on /diagnostics')
+    assert all(stamp_key(b) == key for b in balls[estimates:])  # none for those frames
     publish_until(lambda: stamp_key(balls[-1]) > key, good,
                   'a good frame after stamps out of order')
     assert all(stamp_key(a) <= stamp_key(b) for a, b in itertools.pairwise(balls))
-    publish_until(lambda: dropped.get('dropped malformed', 0) > 0
-                  and dropped.get('dropped stamp', 0) > 0, good, 'drops on /diagnostics')
     assert abs(balls[-1].x - 0.5) < 0.003 and balls[-1].visible
     tracker.terminate()
     output = tracker.communicate(timeout=10)[0]
