@@ -172,7 +172,9 @@ def test_arguments_parameter_files_and_remaps_take_effect(test_node, node_proces
     assert state.time_limit == 7.5  # the argument, through the include
     assert state.goal_limit == 3  # the parameters file
     assert games[-1].step > games[0].step
-    assert ('test_sim', '/foosball_test') in test_node.get_node_names_and_namespaces()
+    # Discovery of the renamed node can lag the data on a busy machine: wait for it.
+    spin_until(test_node, lambda: ('test_sim', '/foosball_test')
+               in test_node.get_node_names_and_namespaces(), timeout=30, output=output)
     assert test_node.count_publishers('/game/state') == 0  # remapped away
     assert '[test_sim]' in output.text and 'seed 11' in output.text
     output.process.terminate()
