@@ -64,10 +64,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          help='sim footage: camera noise stddev, intensity units (default: 3)')
     tracker.add_argument('--occlusions', type=float, default=1.0,
                          help='sim footage: occlusions per second of footage (default: 1)')
-    tracker.add_argument('--footage', choices=('sim', 'independent', 'both'), default='both',
-                         help="whose footage: the simulator's camera, the independent "
-                              'generator (foosball_evaluation.footage: white and orange ball) '
-                              'or both (default: both)')
+    tracker.add_argument('--footage', nargs='+', default=['both'], metavar='KIND|DIR',
+                         help="whose footage: sim (the simulator's camera), independent (the "
+                              'generator foosball_evaluation.footage: white and orange ball), '
+                              'both (default), or one or more labelled directories of real '
+                              'footage (searched recursively: images with YOLO labels, as '
+                              'kickertech/foosball-dataset, or a video with a frame,x,y CSV; '
+                              'docs/vision.md, "Real footage")')
     tracker.add_argument('--corner-plane', choices=('ball', 'field'), default='ball',
                          help='independent footage: calibrate from the field corners at '
                               'ball-centre height or on the felt (default: ball)')
@@ -76,6 +79,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                               "corners' homography alone; default: with the lens, as "
                               'foosball calibrate --camera-info gives it)')
     tracker.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
+    real = tracker.add_argument_group('labelled footage (--footage DIR)')
+    real.add_argument('--mode', choices=('detector', 'tracker'), default='detector',
+                      help="detector: every frame on its own, the detector's whole-image "
+                           'search (footage that pans and cuts, frames far apart); tracker: '
+                           'BallTracker with its filter, frames in order at --fps (needs '
+                           '--calibration) (default: detector)')
+    real.add_argument('--detector', choices=('colour', 'net'), default='colour',
+                      help='colour: foosball_vision.detector.BallDetector with --vision-config; '
+                           'net: the learned foosball_vision.ball_net (default: colour)')
+    real.add_argument('--model', default=None,
+                      help="--detector net: the model file (default: ball_net's own)")
+    real.add_argument('--vision-config', default=None, metavar='FILE',
+                      help='tracker/detector parameters (default: config/vision.yaml; '
+                           'config/vision_white_ball.yaml for a white ball)')
+    real.add_argument('--calibration', default=None, metavar='FILE',
+                      help="the footage camera's calibration (foosball calibrate): gives mm "
+                           'errors, the rods (near: within 10 mm of one in table x), the ball '
+                           'size and the field mask (e.g. config/footage/leonhart_black_green'
+                           '.yaml)')
+    real.add_argument('--ball-diameter-px', type=float, default=None, metavar='PX',
+                      help="without --calibration: the ball's diameter in pixels at 1080 "
+                           'lines (scaled with the image height), for the colour detector')
+    real.add_argument('--ball-class', type=int, default=0,
+                      help="YOLO labels: the ball's class id (default: 0)")
+    real.add_argument('--player-class', type=int, default=1,
+                      help="YOLO labels: the players' class id (default: 1)")
+    real.add_argument('--fps', type=float, default=None,
+                      help="--mode tracker: the clip's frame rate; frame N is stamped N / fps")
+    real.add_argument('--max-frames', type=int, default=None, metavar='N',
+                      help='at most N frames per clip (default: all)')
     tracker.set_defaults(bench=bench_tracker)
 
     train = targets.add_parser('train', help='DQN training throughput, projected run time')
@@ -205,13 +238,26 @@ def bench_forward_model(args: argparse.Namespace) -> int:
     return 0
 
 
+SYNTHETIC_FOOTAGE = ('sim', 'independent', 'both')
+
+
 def bench_tracker(args: argparse.Namespace) -> int:
     from foosball_core.table import load_table
-    from foosball_evaluation.tracker_benchmark import print_report
 
-    print_report(load_table(args.table), args.seconds, args.seed, args.noise, args.occlusions,
-                 args.footage, args.corner_plane, args.lens)
-    return 0
+    footage = list(args.footage)
+    if any(kind in SYNTHETIC_FOOTAGE for kind in footage):
+        if len(footage) > 1:
+            print(f'foosball bench tracker: --footage takes one of {", ".join(SYNTHETIC_FOOTAGE)}'
+                  ' alone, or labelled directories', file=sys.stderr)
+            return 2
+        from foosball_evaluation.tracker_benchmark import print_report
+
+        print_report(load_table(args.table), args.seconds, args.seed, args.noise,
+                     args.occlusions, footage[0], args.corner_plane, args.lens)
+        return 0
+    from foosball_bringup.footage_bench import report
+
+    return report(args, load_table(args.table))
 
 
 def bench_train(args: argparse.Namespace) -> int:
