@@ -27,6 +27,7 @@ TRAINERS = {
     'dqn': 'foosball_learning.dqn',
     'dagger': 'foosball_learning.imitation',
     'ppo': 'foosball_learning.ppo',
+    'ball_detector': 'foosball_learning.ball_detector',
 }
 
 

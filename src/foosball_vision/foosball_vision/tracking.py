@@ -29,6 +29,7 @@ import numpy as np
 from foosball_core.calibration import CALIBRATION_FILE, Calibration
 from foosball_core.config import config_from_file, config_from_mapping
 from foosball_core.table import Table, config_dir, load_table
+from foosball_vision.ball_net import NetDetector, NetDetectorConfig
 from foosball_vision.detector import BallDetector, Detection, DetectorConfig
 from foosball_vision.kalman import BallFilter, FilterConfig
 from foosball_vision.occluders import rod_mask
@@ -69,13 +70,24 @@ class CameraTiming:
         return config_from_mapping(cls, raw or {}, where)
 
 
+BALL_DETECTORS = ('net', 'colour')
+
+
 @dataclass(frozen=True)
 class VisionConfig:
-    """config/vision.yaml: `detector:`, `filter:` and `camera:` sections."""
+    """config/vision.yaml: which ball detector, its `net:` or `detector:` (colour) section,
+    `filter:` and `camera:`."""
 
+    ball_detector: str = 'colour'  # 'net': the learned detector; 'colour': the HSV band
+    net: NetDetectorConfig = field(default_factory=NetDetectorConfig)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     camera: CameraTiming = field(default_factory=CameraTiming)
+
+    def __post_init__(self) -> None:
+        if self.ball_detector not in BALL_DETECTORS:
+            raise ValueError(f"ball_detector must be 'net' or 'colour', not "
+                             f'{self.ball_detector!r}')
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'vision') -> VisionConfig:
@@ -158,7 +170,10 @@ class BallTracker:
         centre = field_spec.centre
         self.px_per_m = pixels_per_metre(calibration, centre)
         self.ball_radius_px = self.table.ball.radius * self.px_per_m
-        self.detector = BallDetector(self.config.detector, self.ball_radius_px)
+        self.detector: BallDetector | NetDetector = (
+            NetDetector(self.config.net, self.ball_radius_px)
+            if self.config.ball_detector == 'net'
+            else BallDetector(self.config.detector, self.ball_radius_px))
         self.filter = BallFilter(self.config.filter,
                                  bounds=(0.0, field_spec.length, 0.0, field_spec.width))
         margin = self.config.detector.field_margin

@@ -1,0 +1,30 @@
+# The learned ball detector (foosball_vision.ball_net; models/ball_detector.npz is this run's
+# result): foosball train config/train/ball_detector.yaml
+# Patches of the simulator's camera, of the independent footage (camera, lens, light and ball
+# drawn at random per clip) and of public labelled real frames, recoloured, blurred, noised and
+# JPEG-compressed at random (foosball_learning.ball_detector). The real frames come from the
+# kickertech foosball dataset, cloned into data/ (docs/vision.md, "Real footage"):
+#   git clone https://github.com/kickertech/foosball-dataset data/foosball-dataset
+# HELD OUT: data/foosball-dataset/data/leonhart/black-green/02 (frames 460-844) is never
+# trained or tuned on; `foosball bench tracker --footage` reports on it.
+algorithm: ball_detector
+seed: 1
+ball_diameter: 8.0
+channels: [16, 16, 24, 24]
+sim_frames: 3000
+footage_clips: 36
+footage_frames: 30
+min_visible: 0.4
+steps: 12000
+batch_size: 128
+learning_rate: 0.002
+threads: 1
+real:
+  # Leonhart table, white ball on pale green felt, 1920x1080 (clip 01 only).
+  - images: data/foosball-dataset/data/leonhart/black-green/01/pictures
+    labels: data/foosball-dataset/data/leonhart/black-green/01/out/YOLO_darknet
+    copies: 10
+  # Vector table, yellow ball: small crops around the ball.
+  - images: data/foosball-dataset/data/vector/black-white/01/pictures
+    labels: data/foosball-dataset/data/vector/black-white/01/out/YOLO_darknet
+    copies: 2

@@ -1,0 +1,170 @@
+"""The learned ball detector: a small fully convolutional network, run by OpenCV's dnn module.
+
+The network sees the image rescaled so that the ball is `ball_diameter` pixels across (from
+the calibration's scale), whatever the camera's resolution, and gives per cell of a grid
+`stride` pixels apart a ball score (logit) and the ball centre's offset within the cell. The
+best cell over `threshold` is the ball: no colour band, so a white ball on pale felt, glare,
+blur and a ball half under a rod or a foot are learned from examples, not tuned
+(foosball_learning.ball_detector trains it; docs/vision.md).
+
+Inference needs OpenCV only, no torch: the network is an ONNX file (models/ball_detector.onnx)
+with a YAML beside it (models/ball_detector.yaml: the ball's size and the input scaling the
+network was trained with, and how it was trained). OpenCV's dnn runs it 3.7 times faster on
+one core than the same convolutions as numpy matrix products (docs/vision.md).
+
+`NetDetector` has BallDetector's interface (set_field_mask, detect, detect_in), so BallTracker
+and the benchmarks use either.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from foosball_core.table import config_dir
+from foosball_vision.detector import Detection
+
+MODEL_FILE = 'ball_detector.onnx'
+
+
+def default_model_path() -> Path:
+    """models/ball_detector.onnx beside config/ (the checkout's or the install's)."""
+    return config_dir().parent / 'models' / MODEL_FILE
+
+
+class BallNet:
+    """The network's forward pass on BGR uint8 images already at the network's scale."""
+
+    def __init__(self, path: str | Path | None = None) -> None:
+        path = Path(path) if path is not None else default_model_path()
+        about = path.with_suffix('.yaml')
+        if not path.is_file() or not about.is_file():
+            raise FileNotFoundError(f'ball detector model {path} (and {about.name} beside it) '
+                                    f'not found: train one with '
+                                    f'`foosball train config/train/ball_detector.yaml`')
+        meta = yaml.safe_load(about.read_text())
+        try:
+            self.ball_diameter = float(meta['ball_diameter'])
+            self.stride = int(meta['stride'])
+            self.mean = float(meta['input_mean'])
+            self.scale = float(meta['input_scale'])
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f'{about}: needs ball_diameter, stride, input_mean and '
+                             f'input_scale ({error})') from error
+        self.net = cv2.dnn.readNetFromONNX(str(path))
+        self.path = path
+
+    def __call__(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(score logits, du, dv), each (rows, cols) for an (H, W, 3) BGR uint8 image: cell
+        (i, j) is centred on image pixel (stride * j, stride * i); du, dv are the ball
+        centre's offset from there in cells."""
+        blob = cv2.dnn.blobFromImage(image, self.scale, mean=(self.mean,) * 3)
+        self.net.setInput(blob)
+        score, du, dv = self.net.forward()[0]
+        return score, du, dv
+
+
+@dataclass(frozen=True)
+class NetDetectorConfig:
+    """`detector: {kind: net, ...}` in a vision config."""
+
+    model: str = ''  # the .npz file; '' is models/ball_detector.npz
+    threshold: float = 0.5  # ball score (probability) at least this
+    roi_margin_px: int = 6  # pixels added around the tracker's region of interest
+    context_diameters: float = 2.0  # ball diameters of picture around a region searched
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.threshold < 1.0:
+            raise ValueError(f'net threshold must be a probability in (0, 1), got '
+                             f'{self.threshold!r}')
+        if self.roi_margin_px < 0 or self.context_diameters < 0:
+            raise ValueError('net roi_margin_px and context_diameters must be >= 0')
+
+
+class NetDetector:
+    """Finds the ball with BallNet in BGR images of one size (BallDetector's interface).
+
+    `ball_radius_px` is the ball's radius in the image (from the calibration): the image is
+    rescaled by ball_diameter / (2 * ball_radius_px) before the network sees it.
+    """
+
+    def __init__(self, config: NetDetectorConfig | None, ball_radius_px: float,
+                 net: BallNet | None = None) -> None:
+        self.config = config if config is not None else NetDetectorConfig()
+        if not ball_radius_px > 0:
+            raise ValueError(f'ball radius must be positive, got {ball_radius_px!r} px')
+        self.net = net if net is not None else BallNet(self.config.model or None)
+        self.radius_px = float(ball_radius_px)
+        self.factor = self.net.ball_diameter / (2.0 * self.radius_px)  # network px per px
+        self._logit = math.log(self.config.threshold / (1.0 - self.config.threshold))
+        self._context = math.ceil(self.config.context_diameters * 2.0 * self.radius_px)
+        self._field: np.ndarray | None = None
+        self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
+
+    def set_field_mask(self, field: np.ndarray | None, rod_angle: float | None = None,
+                       rods: np.ndarray | None = None) -> None:
+        """Limit the search to `field` (uint8, 255 where a ball centre can be). The rods'
+        direction and mask are not needed: the network learned what a rod over a ball is."""
+        del rod_angle, rods
+        self._field = field
+        self._box = None
+        if field is not None and field.any():
+            rows, cols = np.nonzero(field)
+            self._box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1,
+                         int(rows.max()) + 1)
+
+    def detect(self, frame: np.ndarray) -> Detection | None:
+        """Search the whole image (the field's bounding box when a field is set)."""
+        height, width = frame.shape[:2]
+        box = self._box if self._box is not None else (0, 0, width, height)
+        return self._search(frame, box, None)
+
+    def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
+                  near: tuple[float, float] | None = None) -> Detection | None:
+        """The ball inside roi = (u0, v0, u1, v1) (half-open), or None; among cells over the
+        threshold the best scored wins (`near` breaks no ties: the score is calibrated)."""
+        margin = self.config.roi_margin_px
+        u0, v0, u1, v1 = roi
+        return self._search(frame, (u0 - margin, v0 - margin, u1 + margin, v1 + margin), near)
+
+    def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
+                near: tuple[float, float] | None) -> Detection | None:
+        height, width = frame.shape[:2]
+        u0, v0, u1, v1 = box
+        # The picture around the box too: the network needs context at the box's edges.
+        c = self._context
+        cu0, cv0 = max(0, int(u0) - c), max(0, int(v0) - c)
+        cu1, cv1 = min(width, int(u1) + c), min(height, int(v1) + c)
+        if cu1 - cu0 < 4 or cv1 - cv0 < 4:
+            return None
+        crop = frame[cv0:cv1, cu0:cu1]
+        if crop.ndim == 2:
+            crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
+        size = (max(4, round((cu1 - cu0) * self.factor)), max(4, round((cv1 - cv0) * self.factor)))
+        small = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
+        sx, sy = size[0] / (cu1 - cu0), size[1] / (cv1 - cv0)  # network px per image px
+        logits, du, dv = self.net(small)
+        stride = self.net.stride
+        # Image pixel of each cell centre (cv2.resize: x_small + 0.5 = (x + 0.5) * s).
+        us = cu0 + (np.arange(logits.shape[1]) * stride + 0.5) / sx - 0.5
+        vs = cv0 + (np.arange(logits.shape[0]) * stride + 0.5) / sy - 0.5
+        inside = ((us >= u0) & (us < u1))[None, :] & ((vs >= v0) & (vs < v1))[:, None]
+        if self._field is not None:
+            ui = np.clip(np.rint(us).astype(int), 0, width - 1)
+            vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
+            inside &= self._field[vi[:, None], ui[None, :]] > 0
+        scores = np.where(inside, logits, -np.inf)
+        index = int(np.argmax(scores))
+        row, col = divmod(index, scores.shape[1])
+        best = float(scores[row, col])
+        if not best >= self._logit:
+            return None
+        u = cu0 + ((col + du[row, col]) * stride + 0.5) / sx - 0.5
+        v = cv0 + ((row + dv[row, col]) * stride + 0.5) / sy - 0.5
+        score = 1.0 / (1.0 + math.exp(-best))
+        return Detection(float(u), float(v), math.pi * self.radius_px**2, 1.0, score=score)

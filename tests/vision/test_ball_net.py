@@ -1,0 +1,109 @@
+"""The learned ball detector: numpy inference equal to the trained torch network, the
+committed model on frames it was not trained on, its configuration and its training run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from vision_support import camera, lift_all_rods
+
+from foosball_core.table import Table, load_table
+from foosball_evaluation.footage import FootageConfig, render_footage
+from foosball_learning.ball_detector import (
+    BallDetectorTraining,
+    export_onnx,
+    make_network,
+    normalise,
+)
+from foosball_sim.physics import TablePhysics
+from foosball_vision.ball_net import BallNet, NetDetector, NetDetectorConfig
+from foosball_vision.tracking import BallTracker, VisionConfig, load_vision_config
+
+NET = VisionConfig(ball_detector='net')
+
+
+@pytest.fixture(scope='module')
+def table() -> Table:
+    return load_table()
+
+
+def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread):
+    """The ONNX file OpenCV runs computes what the trained torch network does, at any size."""
+    cfg = BallDetectorTraining()
+    network = make_network(cfg)
+    path = export_onnx(network, cfg, tmp_path / 'net.onnx', {'trained': 'not at all'})
+    net = BallNet(path)
+    assert net.stride == 4 and net.ball_diameter == cfg.ball_diameter
+    for shape in ((37, 52, 3), (48, 48, 3), (161, 290, 3)):
+        image = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)
+        score, du, dv = net(image)
+        with torch.no_grad():
+            expected = network(normalise(torch.from_numpy(image).permute(2, 0, 1)[None]))[0]
+        assert score.shape == (math.ceil(shape[0] / 4), math.ceil(shape[1] / 4))
+        np.testing.assert_allclose(np.stack((score, du, dv)), expected.numpy(), atol=1e-4)
+
+
+def test_a_missing_model_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match='foosball train config/train/ball_detector'):
+        BallNet(tmp_path / 'absent.onnx')
+
+
+def test_config_is_checked(tmp_path):
+    with pytest.raises(ValueError, match='threshold'):
+        NetDetectorConfig(threshold=1.5)
+    with pytest.raises(ValueError, match='ball_detector'):
+        VisionConfig(ball_detector='magic')
+    path = tmp_path / 'vision.yaml'
+    path.write_text(yaml.safe_dump({'ball_detector': 'net', 'net': {'threshold': 0.7}}))
+    assert load_vision_config(path).net.threshold == 0.7
+
+
+def test_finds_the_ball_on_the_simulator_camera(table):
+    """Balls of three colours at points over the whole field (seeds never trained on)."""
+    cam_colours = {'orange': (0, 140, 255), 'white': (235, 235, 235), 'yellow': (60, 220, 230)}
+    rng = np.random.default_rng(900_001)
+    for colour in cam_colours.values():
+        cam = camera(table, noise=3.0, ball_bgr=colour, seed=900_002)
+        physics = TablePhysics(table)
+        lift_all_rods(table, physics)
+        detector = NetDetector(None, BallTracker(cam.calibration, NET, table).ball_radius_px)
+        errors = []
+        for _ in range(12):
+            x = rng.uniform(0.05, table.field.length - 0.05)
+            y = rng.uniform(0.05, table.field.width - 0.05)
+            physics.set_ball(x, y)
+            detection = detector.detect(cam.capture(physics))
+            assert detection is not None, (colour, x, y)
+            u, v = cam.calibration.table_to_pixel([[x, y]])[0]
+            errors.append(math.hypot(detection.u - u, detection.v - v))
+        assert np.median(errors) < 1.0, (colour, errors)
+        physics.set_ball(-1.0, -1.0)  # no ball: nothing
+        assert detector.detect(cam.capture(physics)) is None
+
+
+def test_tracks_the_ball_through_independent_footage(table):
+    """A clip of the independent renderer at a seed and pose never trained on: nearly every
+    visible ball found, no false detection, errors of a few millimetres."""
+    footage = render_footage(table, FootageConfig(ball_colour='white', tilt=0.15), seconds=1.0,
+                             seed=900_003)
+    tracker = BallTracker(footage.calibration('ball'), NET, table)
+    found = visible = false = 0
+    errors = []
+    for frame, truth in footage:
+        result = tracker.process(frame, truth.time)
+        if truth.visible:
+            visible += 1
+            if result.visible:
+                found += 1
+                errors.append(1000 * math.hypot(result.measured[0] - truth.x,
+                                                result.measured[1] - truth.y))
+        elif result.visible and truth.visible_fraction == 0:
+            false += 1
+    assert visible > 60
+    assert found / visible >= 0.9, (found, visible)
+    assert false == 0
+    assert np.median(errors) < 3.0, np.median(errors)
