@@ -127,6 +127,7 @@ class Detection:
     area: float
     circularity: float
     edge_residual: float = 0.0  # px: rms of the circle fitted to an occluded blob's felt edge
+    score: float = 1.0  # the learned detector's ball probability (the colour detector: 1)
 
 
 class BallDetector:
