@@ -85,11 +85,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                            'search (footage that pans and cuts, frames far apart); tracker: '
                            'BallTracker with its filter, frames in order at --fps (needs '
                            '--calibration) (default: detector)')
-    real.add_argument('--detector', choices=('colour', 'net'), default='colour',
-                      help='colour: foosball_vision.detector.BallDetector with --vision-config; '
-                           'net: the learned foosball_vision.ball_net (default: colour)')
+    real.add_argument('--detector', choices=('colour', 'net'), default=None,
+                      help='colour: the HSV band (foosball_vision.detector.BallDetector); net: '
+                           'the learned foosball_vision.ball_net (default: what the vision '
+                           "config's ball_detector says)")
     real.add_argument('--model', default=None,
-                      help="--detector net: the model file (default: ball_net's own)")
+                      help='--detector net: the ONNX model file (default: the vision '
+                           "config's, else models/ball_detector.onnx)")
     real.add_argument('--vision-config', default=None, metavar='FILE',
                       help='tracker/detector parameters (default: config/vision.yaml; '
                            'config/vision_white_ball.yaml for a white ball)')

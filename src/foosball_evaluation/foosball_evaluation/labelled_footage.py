@@ -25,7 +25,7 @@ import re
 import struct
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -361,44 +361,44 @@ class BallFinder(Protocol):
 FinderFactory = Callable[[int, int], BallFinder]  # (width, height) -> a detector for that size
 
 
-def colour_detector(config: VisionConfig, table: Table, calibration: Calibration | None,
-                    ball_diameter_px: float | None) -> FinderFactory:
-    """The colour detector for each image size: with a calibration the tracker's own (ball
-    radius, field and rod masks from the calibration), else with the ball's diameter given in
-    pixels at REFERENCE_LINES (scaled with the image height) and no field mask."""
-    from foosball_vision.detector import BallDetector
-
+def detector_factory(config: VisionConfig, table: Table, calibration: Calibration | None,
+                     ball_diameter_px: float | None) -> FinderFactory:
+    """The detector the config names (`ball_detector`: 'colour', the HSV band of
+    foosball_vision.detector, or 'net', the learned foosball_vision.ball_net) for each image
+    size: with a calibration the tracker's own (ball radius, field and rod masks from the
+    calibration), else with the ball's diameter given in pixels at REFERENCE_LINES (scaled
+    with the image height) and no field mask."""
     if calibration is None and ball_diameter_px is None:
-        raise FootageError('the colour detector needs the ball size in the image: give '
+        raise FootageError('the detector needs the ball size in the image: give '
                            '--calibration FILE or --ball-diameter-px')
     if calibration is not None and ball_diameter_px is not None:
         raise FootageError('give --calibration or --ball-diameter-px, not both (the '
                            "calibration sets the ball's size)")
+    if config.ball_detector == 'net':
+        try:
+            from foosball_vision.ball_net import NetDetector
+        except ImportError as error:
+            raise FootageError('--detector net needs the learned ball detector, '
+                               'foosball_vision.ball_net, which is not available here '
+                               f'({error})') from None
+    else:
+        from foosball_vision.detector import BallDetector
+    made: dict[tuple[int, int], BallFinder] = {}
 
     def make(width: int, height: int) -> BallFinder:
+        if (width, height) in made:
+            return made[width, height]
         if calibration is not None:
-            tracker = BallTracker(scale_calibration(calibration, width, height), config, table)
-            return tracker.detector
-        return BallDetector(config.detector, ball_diameter_px / 2 * height / REFERENCE_LINES)
+            finder = BallTracker(scale_calibration(calibration, width, height), config,
+                                 table).detector
+        else:
+            radius = ball_diameter_px / 2 * height / REFERENCE_LINES
+            finder = NetDetector(config.net, radius) if config.ball_detector == 'net' else \
+                BallDetector(config.detector, radius)
+        made[width, height] = finder
+        return finder
 
     return make
-
-
-def net_detector(model: str | None = None) -> FinderFactory:
-    """The learned detector (foosball_vision.ball_net.load_detector(model), imported only
-    now: it is not installed everywhere)."""
-    try:
-        from foosball_vision import ball_net
-    except ImportError as error:
-        raise FootageError('--detector net needs the learned ball detector, '
-                           f'foosball_vision.ball_net, which is not available here ({error})') \
-            from None
-    load = getattr(ball_net, 'load_detector', None)
-    if load is None:
-        raise FootageError('foosball_vision.ball_net has no load_detector(model): cannot '
-                           'build the learned detector')
-    finder = load(model)
-    return lambda width, height: finder
 
 
 # --- the benchmark ----------------------------------------------------------------------------
@@ -701,15 +701,17 @@ def format_report(result: FootageBenchmark) -> str:
 
 
 def run_labelled(paths: Sequence[str | Path], table: Table, mode: str = 'detector',
-                 detector: str = 'colour', vision_config: str | Path | None = None,
+                 detector: str | None = None, vision_config: str | Path | None = None,
                  calibration: str | Path | None = None, ball_diameter_px: float | None = None,
                  ball_class: int = 0, player_class: int | None = 1, fps: float | None = None,
                  model: str | None = None, max_frames: int | None = None) -> FootageBenchmark:
     """Everything `foosball bench tracker --footage DIR` does but printing: find the clips,
-    build the detector, run it. Bad input: FootageError (or a calibration's ValueError)."""
+    build the detector (`detector`: 'colour' or 'net'; None: the vision config's
+    `ball_detector`; `model`: the net's model file), run it. Bad input: FootageError (or a
+    calibration's ValueError, a missing model's FileNotFoundError)."""
     from foosball_vision.tracking import load_calibration, load_vision_config
 
-    if detector not in DETECTORS:
+    if detector is not None and detector not in DETECTORS:
         raise FootageError(f'detector must be one of {DETECTORS}, got {detector!r}')
     if mode not in MODES:
         raise FootageError(f'mode must be one of {MODES}, got {mode!r}')
@@ -726,15 +728,19 @@ def run_labelled(paths: Sequence[str | Path], table: Table, mode: str = 'detecto
     config_path = Path(vision_config) if vision_config is not None else \
         config_dir() / 'vision.yaml'
     config = load_vision_config(config_path)
+    if detector is not None:
+        config = replace(config, ball_detector=detector)
+    if model is not None:
+        config = replace(config, net=replace(config.net, model=str(model)))
     camera = load_calibration(calibration) if calibration is not None else None
-    if detector == 'net':
-        finders = net_detector(model)
-        what = f'net (foosball_vision.ball_net{f", {model}" if model else ""})'
-    else:
-        finders = colour_detector(config, table, camera, ball_diameter_px)
-        size = ('radius from the calibration' if camera is not None else
-                f'diameter {ball_diameter_px:g} px at 1080 lines')
-        what = f'colour ({config_path}, ball {size})'
+    finders = detector_factory(config, table, camera, ball_diameter_px)
+    first = clips[0].frames[0]
+    finders(first.width, first.height)  # a missing model fails here, before any frame
+    size = ('radius from the calibration' if camera is not None else
+            f'diameter {ball_diameter_px:g} px at 1080 lines')
+    source = (f'foosball_vision.ball_net, model {config.net.model or "models/ball_detector.onnx"}'
+              if config.ball_detector == 'net' else 'foosball_vision.detector')
+    what = f'{config.ball_detector} ({source}; {config_path}; ball {size})'
     frames = sum(len(clip.frames) for clip in clips)
     visible = sum(frame.visible for clip in clips for frame in clip.frames)
     skipped = sum(clip.unlabelled for clip in clips)
@@ -750,5 +756,5 @@ def run_labelled(paths: Sequence[str | Path], table: Table, mode: str = 'detecto
         'OpenCV single-threaded',
     )
     result = benchmark_clips(clips, finders, table, mode, camera, config, fps,
-                             ball_diameter_px, detector, max_frames)
-    return FootageBenchmark(result.clips, mode, detector, result.calibrated, notes)
+                             ball_diameter_px, config.ball_detector, max_frames)
+    return FootageBenchmark(result.clips, mode, config.ball_detector, result.calibrated, notes)
