@@ -10,17 +10,27 @@ detector:
   # hue above the high hue wraps through 0 (a red ball). The band takes an orange ball from
   # the lamp's hot spot down to its shaded side in a dim corner of the table (value 45: under
   # one lamp the far end of a real table is a third as bright) and a motion-blurred ball half
-  # blended into the green field (hue ~30); it leaves out red players (hue 0-5) and the
-  # walls' wood (the search is limited to the field). The dark, thin fringes of red players
-  # (hue ~10, JPEG colour bleeding) are what the 5 px opening removes. For a white ball see
-  # config/vision_white_ball.yaml.
-  ball_hsv_low: [6, 120, 45]
+  # blended into the green field (hue ~30); it leaves out red players (hue 0-7: a warm lamp
+  # pushes red towards orange; 6-7 was in the band and took red feet for the ball) and the
+  # walls' wood (the search is limited to the field). Red blurred into the green felt is
+  # orange: a foot's fringe is a ring of ball colour around red (max_foreign refuses it), thin
+  # ones the 5 px opening removes. For a white ball see config/vision_white_ball.yaml; for
+  # your own ball, `foosball calibrate --ball CLIP` fits this band (docs/vision.md).
+  ball_hsv_low: [8, 120, 45]
   ball_hsv_high: [32, 255, 255]
   min_area_ratio: 0.2     # blob area over the expected ball area: lower bound (a ball
                           # half hidden by a foot still counts) ...
   max_area_ratio: 3.0     # ... and upper bound (a motion-blurred ball is longer)
-  min_circularity: 0.45   # 4 pi area / perimeter^2 of the blob outline (disc ~0.9,
-                          # 2:1 ellipse ~0.8, thin lines and edges far below)
+  min_circularity: 0.45   # 4 pi area / perimeter^2 of the blob's convex hull (disc ~0.9,
+                          # 2:1 ellipse ~0.8, thin lines and edges far below); the hull:
+                          # a highlight that opens a notch into the outline keeps it round
+  min_solidity: 0.7       # blob area / hull area (a notched disc 0.75 and up; crescents,
+                          # an L of two fringes 0.6, bent edges below)
+  max_foreign: 0.03       # share of the enclosed area of another vivid colour (a ring of
+                          # orange fringe around a red foot), at most
+  max_corner_fill: 0.5    # how far the blob fills its enclosing rectangle's corners, from
+                          # the stadium that fits it (a disc, a streak: 0) to the rectangle
+                          # (a foot from above: 1), at most; >= 1: off
   open_kernel_px: 5       # morphological opening of the colour mask (removes edges and
                           # fringes up to 4 px wide, and speckle noise); 0 or 1: none
   coarse_radius_px: 4.0   # whole-image search: the image is reduced until the ball is

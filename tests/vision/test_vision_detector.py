@@ -192,3 +192,83 @@ def test_nothing_is_found_off_the_field_mask():
     field[:, 25:] = 0  # the ball lies outside
     detector.set_field_mask(field)
     assert detector.detect(frame) is None
+
+
+def _notched_ball(radius: float, spot: float, offset: float, angle: float = 0.6,
+                  centre=(80.3, 60.6), size=(120, 160)) -> np.ndarray:
+    """An orange ball on felt whose specular highlight (a pale disc `spot` radii wide,
+    `offset` radii from the centre towards `angle`) opens a notch into its outline."""
+    def disc(canvas, at, r, colour):
+        cv2.circle(canvas, (round(at[0] * 16), round(at[1] * 16)), round(r * 16), colour, -1,
+                   cv2.LINE_AA, 4)
+
+    ball = np.zeros((*size, 3), np.uint8)
+    ball[:] = (40, 140, 40)
+    disc(ball, centre, radius, (0, 140, 255))
+    disc(ball, (centre[0] + offset * radius * math.cos(angle),
+                centre[1] + offset * radius * math.sin(angle)), spot * radius, (235, 240, 250))
+    inside = np.zeros(size, np.uint8)
+    disc(inside, centre, radius, 255)  # the highlight is on the ball, never on the felt
+    felt = np.full_like(ball, (40, 140, 40))
+    return np.where(inside[..., None] > 127, ball, felt)
+
+
+@pytest.mark.parametrize('radius', [8.0, 16.6])  # 640 x 360 and 1280 x 720 (coarse by 2, 4)
+@pytest.mark.parametrize(('spot', 'offset'), [(0.4, 0.75), (0.5, 0.7), (0.6, 0.6)])
+def test_a_ball_whose_highlight_opens_onto_its_outline_is_found(radius, spot, offset):
+    # The notch makes the outline far less round (4 pi A / P^2 0.54-0.68) and, in the
+    # reduced whole-image search, thinner than a 5 px opening; the convex hull is round.
+    centre = (80.3, 60.6)
+    frame = _notched_ball(radius, spot, offset, centre=centre)
+    detector = BallDetector(DetectorConfig(), radius)
+    found = detector.detect(frame)
+    assert found is not None
+    assert math.hypot(found.u - centre[0], found.v - centre[1]) < 0.2 * radius
+    assert found.circularity > 0.85  # the hull's
+
+
+def test_crescents_and_bent_edges_are_no_ball():
+    # Solidity: a ring's arc and an L of two fringes have round hulls, little area (the
+    # outline's own circularity, measured before, is far lower still).
+    detector = BallDetector(DetectorConfig(open_kernel_px=0), 8.0)
+    for draw in (lambda f: cv2.ellipse(f, (50, 50), (12, 12), 0, 0, 270, (0, 140, 255), 2),
+                 lambda f: cv2.polylines(f, [np.array([(90, 30), (90, 48), (108, 48)])],
+                                         False, (0, 140, 255), 3)):
+        frame = np.full((100, 140, 3), (40, 140, 40), np.uint8)
+        draw(frame)
+        assert detector.detect(frame) is None
+
+
+# Red players, BGR: the footage generator's red, the synthetic camera's crimson, a red under a
+# warm lamp (hue 4), and two as red-orange (hue 6, 7) as the orange band's old low end.
+RED_PLAYERS = {
+    'footage red': (46, 50, 176),
+    'crimson': (90, 30, 200),
+    'warm red': (40, 60, 200),
+    'hue 6': (30, 68, 215),
+    'red-orange': (35, 75, 210),
+}
+
+
+@pytest.mark.parametrize('red', RED_PLAYERS)
+@pytest.mark.parametrize('blur', [0.0, 1.5, 4.0])
+def test_red_feet_next_to_the_felt_are_no_ball(red, blur):
+    # Feet seen from above (20 x 25 mm at 1280 x 720's ~950 px/m), sharp or defocused, JPEG:
+    # red blurred into green is orange, so a foot's edge is a ring of ball colour around
+    # red (max_foreign), and a red-orange foot is a rectangle (max_corner_fill).
+    radius = 16.6
+    frame = np.full((180, 240, 3), (50, 122, 44), np.uint8)
+    for u, v in ((60, 60), (150, 100)):
+        cv2.rectangle(frame, (u, v), (u + 19, v + 24), RED_PLAYERS[red], -1)
+    if blur:
+        frame = cv2.GaussianBlur(frame, (0, 0), blur)
+    frame = cv2.imdecode(cv2.imencode('.jpg', frame, [cv2.IMWRITE_JPEG_QUALITY, 70])[1], 1)
+    detector = BallDetector(DetectorConfig(), radius)
+    assert detector.detect(frame) is None
+    assert detector.detect_in(frame, (40, 40, 100, 110), (70, 72)) is None
+    # A ball beside them is found, and nothing else.
+    centre = (200.3, 40.6)
+    cv2.circle(frame, (round(centre[0] * 16), round(centre[1] * 16)), round(radius * 16),
+               (0, 140, 255), -1, cv2.LINE_AA, 4)
+    found = detector.detect(frame)
+    assert found is not None and math.hypot(found.u - centre[0], found.v - centre[1]) < 1.0

@@ -29,6 +29,8 @@ from foosball_core.config import config_from_mapping
 
 # --- ball -----------------------------------------------------------------------------------
 
+COARSE_CANDIDATES = 3  # coarse blobs looked at again at full resolution, best first
+
 
 @dataclass(frozen=True)
 class DetectorConfig:
@@ -38,14 +40,30 @@ class DetectorConfig:
     ball). The defaults match the synthetic camera's orange ball (BGR (0, 140, 255), hue 16).
     """
 
-    ball_hsv_low: tuple[int, int, int] = (6, 120, 45)
+    ball_hsv_low: tuple[int, int, int] = (8, 120, 45)
     ball_hsv_high: tuple[int, int, int] = (32, 255, 255)
     min_area_ratio: float = 0.2  # blob area over the expected ball area, lower bound ...
     max_area_ratio: float = 3.0  # ... and upper bound (a motion-blurred ball is longer)
     # Lower bound near a live track's prediction (the region of interest): a ball the track
     # expects there may show less of itself (cut by a rod); 0: min_area_ratio.
     tracked_min_area_ratio: float = 0.0
-    min_circularity: float = 0.45  # 4 pi area / perimeter^2 of the blob's outline (disc: ~0.9)
+    # 4 pi area / perimeter^2 of the blob's convex hull (disc: ~0.9; a line or thin edge far
+    # below): a ball whose highlight opens a notch into its outline is still round.
+    min_circularity: float = 0.45
+    # The blob's area over its convex hull's, at least: a notched disc passes (0.75 and up),
+    # a crescent, an L of two fringes (0.6) or a bent edge does not.
+    min_solidity: float = 0.7
+    # Share of the area a blob's outline encloses that is of another vivid colour (hue
+    # outside the band or saturation above it; saturation >= half the band's lower bound
+    # and 40, value in the band), at most: a ball's holes are its pale highlight or dark
+    # print, a ring of orange fringe around a red foot (red blurred into green is orange)
+    # encloses red.
+    max_foreign: float = 0.03
+    # How far the blob fills the corners of its smallest enclosing rectangle, at most: 0 is
+    # the stadium that fits it (a disc, or a motion streak with round ends), 1 the rectangle
+    # (a foot seen from above, whatever its length). Full resolution only (a ball in the
+    # reduced search is too few pixels to tell). >= 1: off.
+    max_corner_fill: float = 0.5
     open_kernel_px: int = 5  # morphological opening of the mask; 0 or 1 switches it off
     # > 0: also an opening this many ball radii wide, of which only the finely opened mask's
     # pixels near what it keeps stay (the reduced whole-image search opens at this size
@@ -91,7 +109,8 @@ class DetectorConfig:
             if self.ball_hsv_low[index] > self.ball_hsv_high[index]:
                 raise ValueError(f'detector {channel} range is empty')
         for name in ('min_area_ratio', 'max_area_ratio', 'tracked_min_area_ratio',
-                     'min_circularity', 'coarse_radius_px',
+                     'min_circularity', 'min_solidity', 'max_foreign',
+                     'max_corner_fill', 'coarse_radius_px',
                      'field_margin', 'min_felt_edge', 'rod_run_diameters',
                      'max_edge_residual', 'rod_diameter', 'rod_mask_margin_px',
                      'open_kernel_radii'):
@@ -103,6 +122,9 @@ class DetectorConfig:
             object.__setattr__(self, name, float(value))
         if not isinstance(self.rod_mask, bool):
             raise ValueError(f'detector rod_mask must be true or false, got {self.rod_mask!r}')
+        for name in ('min_solidity', 'max_foreign', 'min_circularity'):
+            if getattr(self, name) > 1:
+                raise ValueError(f'detector {name} must be at most 1, got {getattr(self, name)}')
         if not self.min_area_ratio < self.max_area_ratio:
             raise ValueError('detector min_area_ratio must be below max_area_ratio')
         for name in ('open_kernel_px', 'roi_margin_px'):
@@ -145,6 +167,7 @@ class BallDetector:
         self.radius_px = float(ball_radius_px)
         self._low = np.array(cfg.ball_hsv_low, np.uint8)
         self._high = np.array(cfg.ball_hsv_high, np.uint8)
+        self._vivid_saturation = max(40, cfg.ball_hsv_low[1] // 2)  # for max_foreign
         self._wraps = cfg.ball_hsv_low[0] > cfg.ball_hsv_high[0]
         if self._wraps:  # hue from low to 180, and from 0 to high
             self._ranges = (
@@ -152,7 +175,9 @@ class BallDetector:
                 (np.array((0, *cfg.ball_hsv_low[1:]), np.uint8), self._high),
             )
         self.coarse_factor = max(1, int(self.radius_px // max(cfg.coarse_radius_px, 1.0)))
-        size = coarse_size = cfg.open_kernel_px
+        # The reduced search's ball is ~2 coarse_radius_px across: an opening of 5 there would
+        # erase a ball with a notch; 3 still takes the sparse fringe pixels out.
+        size, coarse_size = cfg.open_kernel_px, min(cfg.open_kernel_px, 3)
         wide = 0
         if cfg.open_kernel_radii > 0:
             wide = round(cfg.open_kernel_radii * self.radius_px)
@@ -246,7 +271,9 @@ class BallDetector:
         return self._best(mask, 1, u0, v0, near, hsv=hsv)
 
     def detect(self, frame: np.ndarray) -> Detection | None:
-        """Search the whole image: at reduced resolution, then refined at full resolution."""
+        """Search the whole image: at reduced resolution, then refined at full resolution
+        around the best coarse blobs (the best few: a foot the reduced picture cannot tell
+        from a ball must not hide the ball)."""
         factor = self.coarse_factor
         if factor == 1:
             hsv, mask = self._colour(frame, self._field)
@@ -254,27 +281,36 @@ class BallDetector:
         height, width = frame.shape[:2]
         small = cv2.resize(frame, (width // factor, height // factor),
                            interpolation=cv2.INTER_NEAREST)
-        coarse = self._best(self._colour(small, self._field_small, True)[1], factor, 0, 0,
-                            None, coarse=True)
-        if coarse is None:
-            return None
+        candidates = self._blobs(self._colour(small, self._field_small, True)[1], factor, 0, 0,
+                                 None, coarse=True)
         half = self._refine_half
-        u, v = round(coarse.u), round(coarse.v)
-        return self.detect_in(frame, (u - half, v - half, u + half + 1, v + half + 1),
-                              (coarse.u, coarse.v))
+        for _, coarse in sorted(candidates, key=lambda pair: pair[0])[:COARSE_CANDIDATES]:
+            u, v = round(coarse.u), round(coarse.v)
+            found = self.detect_in(frame, (u - half, v - half, u + half + 1, v + half + 1),
+                                   (coarse.u, coarse.v))
+            if found is not None:
+                return found
+        return None
 
     # --- blobs ----------------------------------------------------------------------------
 
     def _best(self, mask: np.ndarray, scale: int, u0: int, v0: int,
               near: tuple[float, float] | None, coarse: bool = False,
               hsv: np.ndarray | None = None) -> Detection | None:
-        """The best ball-like blob of a mask whose pixel (0, 0) is image pixel (u0, v0) and
-        whose pixels are `scale` image pixels wide; with `hsv` (the masked image, full
-        resolution) an occluded blob's centre is fitted to its edge against the felt."""
+        """The best ball-like blob of a mask (see _blobs): nearest `near`, else best sized."""
+        blobs = self._blobs(mask, scale, u0, v0, near, coarse, hsv)
+        return min(blobs, key=lambda pair: pair[0])[1] if blobs else None
+
+    def _blobs(self, mask: np.ndarray, scale: int, u0: int, v0: int,
+               near: tuple[float, float] | None, coarse: bool = False,
+               hsv: np.ndarray | None = None) -> list[tuple[float, Detection]]:
+        """(score, detection) of every ball-like blob of a mask whose pixel (0, 0) is image
+        pixel (u0, v0) and whose pixels are `scale` image pixels wide; lower scores are
+        better (squared distance to `near`, else the log area ratio). With `hsv` (the
+        masked image, full resolution) an occluded blob's centre is fitted to its edge
+        against the felt, and blobs around foreign colour are refused."""
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        if not contours:
-            return None
-        best, best_score = None, math.inf
+        blobs: list[tuple[float, Detection]] = []
         area_scale = scale * scale
         # Outline polygons through the boundary pixels' centres enclose about half a pixel
         # less all round than the blob covers; compare areas on the covered size.
@@ -295,9 +331,11 @@ class BallDetector:
             covered = polygon + 0.5 * perimeter + math.pi / 4
             if not min_area <= covered <= max_area:
                 continue
-            # Circularity of the covered shape: the outline grown by half a pixel.
-            circularity = 4 * math.pi * covered / (perimeter + math.pi) ** 2
-            if circularity < self.config.min_circularity:
+            circularity = self._round_enough(contour, covered, coarse)
+            if circularity is None:
+                continue
+            if hsv is not None and self._foreign_share(contour, mask, hsv) > \
+                    self.config.max_foreign:
                 continue
             cu = moments['m10'] / polygon
             cv = moments['m01'] / polygon
@@ -314,10 +352,50 @@ class BallDetector:
                 score = (u - near[0]) ** 2 + (v - near[1]) ** 2
             else:
                 score = abs(math.log(covered / expected))
-            if score < best_score:
-                best_score = score
-                best = Detection(u, v, covered * area_scale, circularity, residual)
-        return best
+            blobs.append((score, Detection(u, v, covered * area_scale, circularity, residual)))
+        return blobs
+
+    def _round_enough(self, contour: np.ndarray, covered: float,
+                      coarse: bool) -> float | None:
+        """The circularity of a blob of `covered` pixels, or None when its shape is not a
+        ball's. Measured on the convex hull: a highlight that opens a notch into the
+        outline does not make a ball less round. Solidity (area / hull area) keeps
+        crescents and bent edges out, corner fill (full resolution) feet seen from above.
+        Areas are covered ones: a polygon through boundary pixel centres, grown by half a
+        pixel all round."""
+        cfg = self.config
+        hull = cv2.convexHull(contour)
+        hull_perimeter = cv2.arcLength(hull, True)
+        hull_covered = cv2.contourArea(hull) + 0.5 * hull_perimeter + math.pi / 4
+        circularity = 4 * math.pi * hull_covered / (hull_perimeter + math.pi) ** 2
+        if circularity < cfg.min_circularity or covered < cfg.min_solidity * hull_covered:
+            return None
+        if not coarse and cfg.max_corner_fill < 1:
+            (_, _), sides, _ = cv2.minAreaRect(contour)
+            short, long = sorted(side + 1 for side in sides)
+            rectangle = short * long
+            stadium = rectangle - (1 - math.pi / 4) * short * short  # round ends
+            if covered > stadium + cfg.max_corner_fill * (rectangle - stadium):
+                return None
+        return circularity
+
+    def _foreign_share(self, contour: np.ndarray, mask: np.ndarray, hsv: np.ndarray) -> float:
+        """Share of the area a blob's outline encloses that is of another vivid colour (see
+        max_foreign): a ball's holes are its highlight (pale) or print (dark), a ring of orange
+        fringe around a red foot (red blurred into green felt is orange) encloses red."""
+        u, v, width, height = cv2.boundingRect(contour)
+        inside = np.zeros((height, width), np.uint8)
+        cv2.drawContours(inside, [contour], -1, 255, -1, offset=(-u, -v))
+        holes = inside & ~mask[v:v + height, u:u + width]
+        if not holes.any():
+            return 0.0
+        pixels = hsv[v:v + height, u:u + width][holes > 0].astype(np.int16)
+        hue, saturation = pixels[:, 0], pixels[:, 1]
+        low, high = self.config.ball_hsv_low[0], self.config.ball_hsv_high[0]
+        in_hue = (hue >= low) | (hue <= high) if self._wraps else (hue >= low) & (hue <= high)
+        foreign = (saturation >= self._vivid_saturation) & (pixels[:, 2] >= self._low[2]) & (
+            ~in_hue | (saturation > self._high[1]))
+        return float(foreign.sum()) / max(1, int(np.count_nonzero(inside)))
 
     def _felt_centre(self, contour: np.ndarray, hsv: np.ndarray, cu: float, cv: float,
                      whole: bool) -> tuple[float, float, float] | None:
