@@ -200,17 +200,14 @@ def test_the_check_measures_the_reprojection_error_and_refuses_a_wrong_field(tab
     frame = cam.capture(TablePhysics(table))
     right = check_calibration(frame, cam.calibration, table)
     assert right.ok, right.problems
-    assert len(right.rod_errors_px) == right.rods and right.reprojection_error_px < 0.6
+    assert len(right.rod_errors_mm) == right.rods and right.reprojection_error_mm < 1.0
     size = (table.field.length, table.field.width)
-    shifted = Calibration.from_correspondences(
-        field_corners(table), cam.calibration.field_corners_px + 2.0, 640, 360, size)
-    assert 1.5 < check_calibration(frame, shifted, table).reprojection_error_px < 2.5
     strip = cam.calibration.table_to_pixel(np.array(
         [(0.09, 0.0), (0.21, 0.0), (0.21, table.field.width), (0.09, table.field.width)]))
     wrong = Calibration.from_correspondences(field_corners(table), strip, 640, 360, size)
     check = check_calibration(frame, wrong, table)
-    assert not check.ok and len(check.rod_errors_px) < check.rods / 2
-    assert any('times as long as wide' in problem for problem in check.problems)
+    assert not check.ok and len(check.rod_errors_mm) < check.rods / 2
+    assert any('rods are lines' in problem for problem in check.problems)
 
 
 def test_automatic_calibration_refuses_a_field_that_is_not_the_table(table, tmp_path, capsys):
@@ -221,7 +218,7 @@ def test_automatic_calibration_refuses_a_field_that_is_not_the_table(table, tmp_
     debug = tmp_path / 'debug.png'
     assert run_calibrate(str(image), '-o', str(output), '--debug-image', str(debug)) == 2
     error = capsys.readouterr().err
-    assert 'do not fit the table' in error and 'times as long as wide' in error, error
+    assert 'do not fit the table' in error and 'rods are lines' in error, error
     assert '--corners' in error and not output.exists()
     assert cv2.imread(str(debug)) is not None  # the fitted field, to see what went wrong
     assert run_calibrate(str(image), '-o', str(output), '--force') == 0

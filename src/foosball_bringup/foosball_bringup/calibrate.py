@@ -11,10 +11,12 @@ image, bottom-left, bottom-right, top-right, top-left.
   foosball calibrate frame.png --corners 31,350 610,347 607,14 35,12 -o my_calibration.yaml
   foosball calibrate --synthetic -o /tmp/synthetic_calibration.yaml
 
-Every calibration is checked against the table's geometry in the picture before it is
-written (foosball_vision.calibration_check): the fitted field's aspect and size, and the rod
-lines where the calibration puts them, whose distance is the reprojection error. A result that
-does not fit is refused (exit 2) with what was found; `--force` writes it anyway.
+Every calibration is checked against the table's geometry before it is written
+(foosball_vision.calibration_check), in the table frame: the picture warped through the
+calibration, the corner order (not mirrored), the field's size, and the rods as straight
+not-felt lines where the calibration (with the rods' height above the felt) puts them, whose
+distance in mm is the reprojection error. A result that does not fit is refused (exit 2) with
+what was found; `--force` writes it anyway.
 
 A real lens bends the field's edges: `--intrinsics` computes the camera matrix and the lens
 distortion from checkerboard pictures (OpenCV's calibrateCamera, plumb_bob model) and writes

@@ -1,0 +1,121 @@
+"""The calibration self-check judged in the table frame (foosball_vision.calibration_check):
+per kind of view (top-down, tilted, end-on, wide lens; 640x360 and 1280x720) the exact field
+corners are accepted, and wrong ones (the strip between two rods, a rotated or mirrored
+corner order, the field shifted by half a rod pitch) are refused. On the real Leonhart frames
+(not committable, /work/data) the hand-picked corners are accepted when the footage is there."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from vision_support import camera
+
+from foosball_core.calibration import Calibration, field_corners
+from foosball_core.table import Table, load_table
+from foosball_evaluation.footage import FootageConfig, render_footage
+from foosball_sim.physics import TablePhysics
+from foosball_vision.calibration_check import camera_nadir_x, check_calibration
+
+LEONHART = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
+# Field corners (felt) of frame 156, picked by hand in calibration order: this camera is above
+# the home end at the bottom of the picture, so x runs up the image and y to the left.
+LEONHART_CORNERS = np.array([(1297.0, 889.0), (1276.0, 222.0), (635.0, 219.0), (541.0, 889.0)])
+
+VIEWS = {
+    'tilted': {'tilt': 0.3, 'tilt_direction': 1.0},
+    # Camera above one goal end looking along the table: x runs up the picture.
+    'end-on': {'tilt': 0.45, 'tilt_direction': math.pi, 'yaw': math.pi / 2,
+               'camera_height': 0.9},
+    'wide lens': {'k1': -0.25, 'k2': 0.05, 'camera_height': 0.7},
+}
+
+
+@pytest.fixture(scope='module')
+def table() -> Table:
+    return load_table()
+
+
+def with_corners(table: Table, corners: np.ndarray, width: int, height: int,
+                 lens=None) -> Calibration:
+    return Calibration.from_correspondences(field_corners(table), corners, width, height,
+                                            (table.field.length, table.field.width), lens)
+
+
+def wrong_calibrations(table: Table, right: Calibration) -> dict[str, Calibration]:
+    """The mistakes the check must catch, all with the picture's size and lens."""
+    corners = right.field_corners_px
+    width = table.field.width
+    shifted = right.table_to_pixel(np.add(field_corners(table), (table.rod_x_pitch / 2, 0.0)))
+    strip = right.table_to_pixel(np.array([(0.09, 0.0), (0.21, 0.0), (0.21, width),
+                                           (0.09, width)]))
+    assert table.rod_x_first < 0.09 and table.rod_x_first + table.rod_x_pitch > 0.21
+    return {name: with_corners(table, pixels, right.width, right.height, right.lens)
+            for name, pixels in {'rotated': corners[[1, 2, 3, 0]],
+                                 'mirrored': corners[[3, 2, 1, 0]],
+                                 'half a rod pitch': shifted,
+                                 'strip between two rods': strip}.items()}
+
+
+def assert_right_and_wrong(table: Table, frame: np.ndarray, right: Calibration) -> None:
+    check = check_calibration(frame, right, table)
+    assert check.ok, check.problems
+    assert len(check.rod_errors_mm) >= 0.75 * check.rods
+    assert check.reprojection_error_mm < 0.06 * table.rod_x_pitch * 1000
+    for name, wrong in wrong_calibrations(table, right).items():
+        refused = check_calibration(frame, wrong, table)
+        assert not refused.ok, f'{name} accepted: {refused.summary()}'
+
+
+@pytest.mark.parametrize(('width', 'height'), [(640, 360), (1280, 720)])
+def test_top_down_synthetic_camera(table, width, height):
+    cam = camera(table, width, height, noise=3.0)
+    assert_right_and_wrong(table, cam.capture(TablePhysics(table)), cam.calibration)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('view', sorted(VIEWS))
+@pytest.mark.parametrize(('width', 'height'), [(640, 360), (1280, 720)])
+def test_views_of_the_independent_camera(table, view, width, height):
+    """Through the pinhole camera of the independent footage; the wide lens needs its lens
+    in the calibration (without it the rods are curves, not lines)."""
+    footage = render_footage(table, FootageConfig(width=width, height=height, **VIEWS[view]),
+                             seconds=0.02, seed=3)
+    frame, _ = next(iter(footage))
+    lens = view == 'wide lens'
+    assert_right_and_wrong(table, frame, footage.calibration(lens=lens))
+
+
+def test_the_nadir_from_the_homography_is_the_cameras(table):
+    footage = render_footage(table, FootageConfig(**VIEWS['end-on']), seconds=0.02, seed=3)
+    calibration = footage.calibration(lens=True)
+    nadir = camera_nadir_x(calibration, calibration.width, calibration.height)
+    assert nadir == pytest.approx(footage.camera.centre[0], abs=0.01)
+
+
+def test_the_rods_above_the_felt_are_found_where_the_camera_sees_them(table):
+    """Seen from 0.9 m, a rod 8 cm up lies on the felt 9 % further from the nadir: the fitted
+    elevation scale is that camera's H / (H - h)."""
+    footage = render_footage(table, FootageConfig(**VIEWS['end-on']), seconds=0.02, seed=3)
+    frame, _ = next(iter(footage))
+    check = check_calibration(frame, footage.calibration(lens=True), table)
+    height = footage.camera.centre[2]
+    expected = height / (height - table.player.axis_height)
+    assert check.elevation_scale == pytest.approx(expected, abs=0.02)
+
+
+@pytest.mark.skipif(not LEONHART.is_dir(), reason='real Leonhart footage not on this machine '
+                    '(/work/data/kickertech: public but not committable)')
+def test_hand_corners_of_the_real_leonhart_table(table):
+    frame = cv2.imread(str(LEONHART / '156.jpg'))
+    height, width = frame.shape[:2]
+    right = with_corners(table, LEONHART_CORNERS, width, height)
+    check = check_calibration(frame, right, table)
+    assert check.ok, check.problems
+    for name, wrong in wrong_calibrations(table, right).items():
+        if name == 'half a rod pitch':
+            continue  # this picture gives no camera pose (see the report): not decided here
+        assert not check_calibration(frame, wrong, table).ok, name
