@@ -341,3 +341,65 @@ def test_compressed_images_are_tracked(test_node, ros_node):
         rclpy.spin_once(test_node, timeout_sec=0.02)
     seen = [b for b in balls if b.visible]
     assert max(np.hypot(b.x - 0.61, b.y - 0.27) for b in seen) < 0.003
+
+
+def test_each_problem_is_warned_about_under_its_own_key(test_node, ros_node):
+    """Problems throttled apart: a 0 x 0 image and a 100000 px wide one are both logged (the
+    wide one was once counted under the 0 x 0 frame's key and never shown), and a vision
+    config that masks the rods with a calibration without a lens says the rod mask is off
+    (foosball_vision.occluders' logging warning, on the node's log)."""
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    from foosball_core.calibration import Calibration
+    from foosball_core.messages import stamp_from_seconds
+    from foosball_core.table import config_dir
+
+    assert Calibration.load_yaml(config_dir() / 'camera_calibration.yaml').lens is None
+    table = load_table()
+    cam = camera(table, noise=2.0)
+    physics = TablePhysics(table)
+    pixels = cam.capture(physics).tobytes()
+    dropped: dict[str, int] = {}
+    balls: list[BallState] = []
+
+    def on_diagnostics(array: DiagnosticArray) -> None:
+        for status in array.status:
+            if status.name == 'tracker_node: frames':
+                dropped.update({kv.key: int(kv.value) for kv in status.values})
+
+    test_node.create_subscription(BallState, '/ball', balls.append, ALL)
+    test_node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    publisher = test_node.create_publisher(Image, '/camera/image_raw', qos_profile_sensor_data)
+    tracker = ros_node('foosball_vision', 'tracker_node', diagnostics_period=0.2,
+                       vision_config=str(config_dir() / 'vision_white_ball.yaml'))
+    stamp = [10.0]
+
+    def publish_until(condition, fields: dict, what: str) -> None:
+        deadline = time.monotonic() + 30
+        while not condition():
+            assert tracker.poll() is None, f'tracker_node died ({what}):\n' + \
+                tracker.communicate()[0]
+            assert time.monotonic() < deadline, f'timed out: {what}'
+            stamp[0] += 1 / 120
+            msg = Image(**{'height': 360, 'width': 640, 'encoding': 'bgr8', 'step': 1920,
+                           'data': pixels, **fields})
+            msg.header.stamp = stamp_from_seconds(stamp[0])
+            publisher.publish(msg)
+            rclpy.spin_once(test_node, timeout_sec=0.05)
+
+    publish_until(lambda: balls, {}, 'a tracked frame')
+    publish_until(lambda: dropped.get('dropped malformed', 0) >= 1,
+                  dict(height=0, width=0, step=0, data=b''), 'the 0 x 0 image dropped')
+    # Right after it (well within the throttle period): the too-wide image.
+    before = dropped['dropped malformed']
+    publish_until(lambda: dropped.get('dropped malformed', 0) > before,
+                  dict(width=100000, step=300000, data=b''), 'the wide image dropped')
+    tracker.terminate()
+    output = tracker.communicate(timeout=10)[0]
+    assert 'size 0 x 0 is outside' in output, output[-3000:]
+    assert 'size 100000 x 360 is outside' in output, output[-3000:]
+    assert 'rod mask off' in output and '--lens plumb-line' in output, output[-3000:]

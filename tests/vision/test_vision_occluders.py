@@ -73,10 +73,29 @@ def test_the_rod_mask_lies_on_the_rods_of_a_rendered_frame(table, footage):
     # Eight rods across the field, each a band about the rod's apparent width.
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     assert len(contours) == 8
-    # Without a lens there is no mask (and the tracker searches without one).
+    # Without a lens there is no mask (and the tracker searches without one), and it says so
+    # (test_rod_mask_without_a_lens_is_a_warning).
     assert rod_mask(table, empty.calibration('ball', lens=False), 0.016, 0.0175) is None
     config = load_vision_config(config_dir() / 'vision_white_ball.yaml')
     assert BallTracker(empty.calibration('ball', lens=False), config, table).rod_mask is None
+
+
+def test_rod_mask_without_a_lens_is_a_warning(table, caplog):
+    # A tracker told to mask the rods, on a calibration without a lens: once, a warning that
+    # names the fixes; with a lens, none.
+    footage = render_footage(table, FootageConfig(), 0.02, SEED, simulate_game(table, 0.02, SEED))
+    config = load_vision_config(config_dir() / 'vision_white_ball.yaml')
+    assert config.detector.rod_mask
+    with caplog.at_level('WARNING', logger='foosball_vision'):
+        BallTracker(footage.calibration('ball', lens=True), config, table)
+        assert not caplog.records
+        tracker = BallTracker(footage.calibration('ball', lens=False), config, table)
+    assert tracker.rod_mask is None
+    warnings = [r for r in caplog.records if r.name == 'foosball_vision.occluders']
+    assert len(warnings) == 1 and warnings[0].levelname == 'WARNING'
+    text = warnings[0].getMessage()
+    assert 'rod mask off' in text and 'no lens' in text
+    assert '--camera-info' in text and '--lens plumb-line' in text
 
 
 def track(clip, config: VisionConfig, table: Table) -> tuple[int, int, int]:

@@ -14,7 +14,8 @@ MAX_SIDE = 8192  # pixels: larger images are refused (no camera of the table sen
 
 class MalformedImageError(ValueError):
     """An image that cannot be tracked in; the message says what is wrong with it, `kind`
-    which check it failed ('encoding', 'size', 'step', 'data' or 'decode')."""
+    which check it failed ('encoding', 'empty' (a side of 0), 'too large', 'step', 'data' or
+    'decode')."""
 
     def __init__(self, kind: str, message: str) -> None:
         super().__init__(message)
@@ -63,4 +64,5 @@ def compressed_to_bgr(image_format: str, data) -> np.ndarray:
 def _check_size(width: int, height: int) -> None:
     if not (0 < width <= MAX_SIDE and 0 < height <= MAX_SIDE):
         raise MalformedImageError(
-            'size', f'size {width} x {height} is outside 1..{MAX_SIDE} pixels')
+            'empty' if min(width, height) <= 0 else 'too large',
+            f'size {width} x {height} is outside 1..{MAX_SIDE} pixels')

@@ -17,6 +17,7 @@ pixels where a rod covers whatever lies below it.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,13 @@ import numpy as np
 
 from foosball_core.calibration import Calibration
 from foosball_core.table import Table
+
+_log = logging.getLogger(__name__)
+NO_LENS_WARNING = (
+    'rod mask off: the calibration has no lens (camera matrix) to place the rods in the '
+    'picture with, so rods are not masked as occluders; add one with `foosball calibrate '
+    '--camera-info FILE` (a checkerboard calibration) or estimate it from the field\'s '
+    'straight edges with `foosball calibrate --lens plumb-line`')
 
 
 @dataclass(frozen=True)
@@ -112,9 +120,11 @@ def rod_mask(table: Table, calibration: Calibration, rod_diameter: float,
              plane_height: float, margin_px: float = 0.0,
              pose: PlanePose | None = None) -> np.ndarray | None:
     """uint8 mask of the calibration's image size, 255 where a rod covers what is below it,
-    grown by `margin_px` all round; None when the calibration gives no pose (no lens)."""
+    grown by `margin_px` all round; None, with a logged warning, when the calibration gives
+    no pose (no lens)."""
     pose = pose if pose is not None else plane_pose(calibration)
     if pose is None:
+        _log.warning(NO_LENS_WARNING)
         return None
     mask = np.zeros((calibration.height, calibration.width), np.uint8)
     polygons = [np.rint(outline * 16).astype(np.int32)

@@ -24,6 +24,7 @@ tracked. Dropped frames are counted on /diagnostics.
 
 from __future__ import annotations
 
+import logging
 import time
 
 import cv2
@@ -57,6 +58,23 @@ IMAGE_QOS = qos_profile(CAMERA_IMAGE, depth=1)
 RESTART_JUMP = 0.5  # seconds an image stamp may go back before the tracker starts over
 
 
+class NodeLogHandler(logging.Handler):
+    """Python logging records (warnings and up) of the core modules (foosball_vision's
+    tracker, occluders, ...) on a node's ROS log, where a node's user looks."""
+
+    def __init__(self, node) -> None:
+        super().__init__(logging.WARNING)
+        self._node = node
+
+    def emit(self, record: logging.LogRecord) -> None:
+        text = f'{record.name}: {record.getMessage()}'
+        # rclpy wants one severity per call site.
+        if record.levelno >= logging.ERROR:
+            self._node.get_logger().error(text)
+        else:
+            self._node.get_logger().warning(text)
+
+
 def image_to_bgr(msg: Image) -> np.ndarray:
     """The image as an HxWx3 BGR array (a view of the message for bgr8); MalformedImageError
     says why it cannot be had."""
@@ -78,6 +96,8 @@ class TrackerNode(FoosballNode):
         self.declare_parameter('image_transport', 'raw')  # or 'compressed'
 
         cv2.setNumThreads(int(self._param('opencv_threads')))
+        self._log_handler = NodeLogHandler(self)
+        logging.getLogger('foosball_vision').addHandler(self._log_handler)
         self.table = load_table(self._param('table_config') or None)
         self.config = load_vision_config(self._param('vision_config') or None)
         self.calibration = load_calibration(self._param('calibration_file') or None)
@@ -112,6 +132,10 @@ class TrackerNode(FoosballNode):
             f'tracking the ball in {self.image_topic} with a {self.calibration.width} x '
             f'{self.calibration.height} calibration; publishing {BALL.name}')
 
+    def destroy_node(self) -> None:
+        logging.getLogger('foosball_vision').removeHandler(self._log_handler)
+        super().destroy_node()
+
     def _on_image(self, msg: Image) -> None:
         started = time.perf_counter()
         try:
@@ -134,7 +158,8 @@ class TrackerNode(FoosballNode):
 
     def _drop(self, problem: str, text: str, kind: str = '') -> None:
         """A frame that cannot be tracked: counted by problem, warned about (throttled per
-        problem and kind, whatever numbers the text carries) and dropped."""
+        problem and kind, whatever numbers the text carries: a 0 x 0 image and a 100000 px
+        wide one are two kinds, 'empty' and 'too large') and dropped."""
         self.dropped[problem] = self.dropped.get(problem, 0) + 1
         self._warn((problem, kind), f'{text}: frame dropped')
 
@@ -183,12 +208,8 @@ class TrackerNode(FoosballNode):
                     f'images are {width} x {height}, the calibration is for '
                     f'{calibration.width} x {calibration.height}: scaling it')
                 calibration = scale_calibration(calibration, width, height)
+            # (A rod mask without a lens to place it: foosball_vision.occluders warns.)
             tracker = self.tracker = BallTracker(calibration, self.config, self.table)
-            if self.config.detector.rod_mask and tracker.rod_mask is None:
-                self.get_logger().warning(
-                    'detector rod_mask is set but the calibration has no lens (camera '
-                    'matrix) to place the rods with: tracking without the rod mask '
-                    '(foosball calibrate --camera-info adds the lens)')
         return tracker
 
     def _check_stamp(self, stamp: float, tracker: BallTracker) -> bool:
