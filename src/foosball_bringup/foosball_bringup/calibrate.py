@@ -26,6 +26,14 @@ undistorted picture and stores the lens in it, so that the tracker undistorts wh
   foosball calibrate --intrinsics board*.png --board 9x6 --square 0.025 -o camera_info.yaml
   foosball calibrate frame.png --camera-info camera_info.yaml -o real_camera_calibration.yaml
 
+`--ball CLIP` learns the ball's colour instead (foosball_vision.ball_colour): from a clip
+of the ball rolling on the table (a video or a directory of frames; or one frame and
+`--click U,V` on the ball) it fits the ball's HSV band and the felt's, prints the share of
+the ball's, felt's, lines' and players' pixels inside the ball's band, warns where the felt
+or players overlap, and writes a vision config (default config/real_vision.yaml).
+
+  foosball calibrate --ball clip.mp4 -o config/my_vision.yaml
+
 The image may also be a video file (its first frame is used). `--synthetic` renders a frame
 of the simulator's camera (config/camera.yaml) instead, as a check of the detection: it
 prints how far the result is from the synthetic camera's own calibration.
@@ -70,6 +78,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the checkerboard's inner corners (default 9x6)")
     parser.add_argument('--square', type=float, default=0.025, metavar='M',
                         help="the checkerboard's square size in metres (default 0.025)")
+    parser.add_argument('--ball', metavar='CLIP',
+                        help="instead: learn the ball's colour from CLIP (a video, or a "
+                             'directory of frames, of the ball rolling on the table: found as '
+                             'the moving compact blob against the still table), say how well '
+                             'it separates from the felt, lines and players, and write a '
+                             'vision config (default output config/real_vision.yaml)')
+    parser.add_argument('--click', metavar='U,V',
+                        help="with --ball: the ball's pixel in the clip's first frame, instead "
+                             'of finding the moving ball (a still ball, or a single picture)')
     parser.add_argument('--force', action='store_true',
                         help="write the calibration even when it does not fit the table's "
                              'geometry in the image')
@@ -118,6 +135,10 @@ def run(args: argparse.Namespace) -> int:
         print(f'foosball calibrate: {message}', file=sys.stderr)
         return 2
 
+    if args.ball:
+        return run_ball(args, fail)
+    if args.click:
+        return fail('--click goes with --ball CLIP')
     if args.intrinsics:
         return run_intrinsics(args, fail)
     table = load_table(args.table)
@@ -209,6 +230,56 @@ def run(args: argparse.Namespace) -> int:
                                axis=1)
         print(f"against the synthetic camera's own calibration: max {error.max() * 1000:.3f} "
               f'mm, mean {error.mean() * 1000:.3f} mm over the field')
+    print(f'wrote {output}')
+    return 0
+
+
+def run_ball(args: argparse.Namespace, fail) -> int:
+    """--ball CLIP: the ball's colour band from a clip (foosball_vision.ball_colour), its
+    separation from the felt, lines and players, and a vision config with the new bands."""
+    import yaml
+
+    from foosball_core.config import load_yaml_mapping
+    from foosball_core.table import config_dir
+    from foosball_vision.ball_colour import (
+        ClipError,
+        learn_ball_look,
+        read_clip,
+        report_lines,
+        vision_config,
+    )
+
+    try:
+        click = parse_corner(args.click) if args.click else None
+    except ValueError:
+        return fail(f'--click is U,V in pixels, got {args.click!r}')
+    try:
+        frames = read_clip(args.ball)
+        look = learn_ball_look(frames, click)
+    except ClipError as error:
+        return fail(str(error))
+    print(f'{args.ball}: {len(frames)} frames of {frames[0].shape[1]} x {frames[0].shape[0]}'
+          + (f', ball clicked at {args.click} in the first frame' if click else ''))
+    for line in report_lines(look):
+        print(line)
+    for warning in look.warnings:
+        print(f'warning: {warning}')
+    unsaturated = look.band.low[0] == 0 and look.band.high[0] == 180
+    base = load_yaml_mapping(config_dir() / 'vision.yaml')
+    if unsaturated:  # a white or grey ball: the white ball's shape settings (rod mask, ...)
+        white = load_yaml_mapping(config_dir() / 'vision_white_ball.yaml')
+        base['detector'] = {**(base.get('detector') or {}), **(white.get('detector') or {})}
+    output = Path(args.output) if args.output else config_dir() / 'real_vision.yaml'
+    header = (f'# Vision config written by `foosball calibrate --ball {args.ball}`: the ball '
+              f'band from {look.ball_frames} frames\n# ({look.ball_pixels} ball pixels), the '
+              'felt band from the still table. Inside the ball band: '
+              + ', '.join(f'{name} {look.inside[name]:.1%}' for name in look.inside)
+              + '.\n# Other keys: config/vision.yaml'
+              + (' and config/vision_white_ball.yaml' if unsaturated else '')
+              + ' (docs/vision.md). Use: tracker_node -p vision_config:=THIS_FILE\n')
+    body = yaml.safe_dump(vision_config(look, base), sort_keys=False, default_flow_style=None)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(header + body)
     print(f'wrote {output}')
     return 0
 
