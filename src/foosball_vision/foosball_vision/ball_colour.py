@@ -25,6 +25,7 @@ import numpy as np
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff')
 MAX_FRAMES = 300  # frames of a clip read at most (evenly spread over a longer one)
+MIN_BALL_FRAMES = 3  # frames a moving ball must be found in (without --click)
 MAX_OVERLAP = 0.03  # felt or players inside the ball's band above this share: a warning
 HUE_MARGIN = 2  # OpenCV hue units added on both sides of the ball's hue percentiles
 SATURATION_MARGIN = 15
@@ -143,7 +144,7 @@ def background(frames: Sequence[np.ndarray]) -> np.ndarray:
 
 
 def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
-                      min_radius_px: float = 2.0) -> list[np.ndarray | None]:
+                      min_radius_px: float = 3.0) -> list[np.ndarray | None]:
     """Per frame, the mask (uint8, 255) of the ball, or None: among the blobs that differ
     from the background `still` and are round (convex hull circularity >= 0.8, solid, not
     a rectangle: players seen from above are boxes), the ball is the colour that shows up
@@ -291,25 +292,30 @@ def fit_band(hsv: np.ndarray, low_percentile: float = 2.0, high_percentile: floa
 
 def felt_pixels(hsv: np.ndarray) -> np.ndarray:
     """Boolean mask of the felt in an HSV background: the dominant hue's pixels (the
-    largest peak of the histogram of the moderately saturated, not dark pixels, +-12 hue)
-    in the large connected regions they make."""
+    largest peak of the histogram of the moderately saturated, not dark pixels in the
+    middle of the picture, +-12 hue) in the large connected regions they make there."""
     h, s, v = hsv[..., 0].astype(int), hsv[..., 1], hsv[..., 2]
     usable = (s >= 20) & (v >= 40)
-    if usable.sum() < 100:
+    # The table fills the middle of a table camera's picture; the floor may be larger.
+    height, width = h.shape
+    middle = np.zeros_like(usable)
+    middle[height // 4:height - height // 4, width // 4:width - width // 4] = True
+    if (usable & middle).sum() < 100:
         raise ClipError('no coloured felt in the picture (nearly every pixel is grey or dark)')
-    counts = np.bincount(h[usable], minlength=180).astype(float)
+    counts = np.bincount(h[usable & middle], minlength=180).astype(float)
     smooth = np.convolve(np.concatenate((counts[-5:], counts, counts[:5])), np.ones(11),
                          'valid')
     peak = int(np.argmax(smooth))
     distance = np.minimum(np.abs(h - peak), 180 - np.abs(h - peak))
     felt = (usable & (distance <= 12)).astype(np.uint8)
     felt = cv2.morphologyEx(felt, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(felt, connectivity=8)
+    count, labels = cv2.connectedComponents(felt, connectivity=8)
     if count <= 1:
         raise ClipError('no felt region in the picture')
-    # The rods and lines cut the felt into strips: every region a tenth of the largest's.
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    keep = np.concatenate(([False], areas >= 0.1 * areas.max()))
+    # The rods and lines cut the felt into strips: every region a tenth of the largest's
+    # (counted in the middle of the picture), that reaches into the middle.
+    inner = np.bincount(labels[middle], minlength=count)[1:]
+    keep = np.concatenate(([False], (inner > 0) & (inner >= 0.1 * inner.max())))
     return keep[labels]
 
 
@@ -350,6 +356,8 @@ def learn_ball_look(frames: Sequence[np.ndarray], click: tuple[float, float] | N
             raise ClipError(f'{len(frames)} frames are too few to tell the moving ball from '
                             'the table: give a longer clip, or --click U,V on the ball')
         masks = moving_ball_masks(frames, still)
+        if sum(mask is not None for mask in masks) < MIN_BALL_FRAMES:
+            masks = [None] * len(frames)  # a speck or two of noise is no ball
     samples, areas = [], []
     for frame, mask in zip(frames, masks, strict=True):
         if mask is None:
@@ -369,8 +377,11 @@ def learn_ball_look(frames: Sequence[np.ndarray], click: tuple[float, float] | N
                         '--click U,V on the ball')
     ball = np.concatenate(samples)
     band = fit_band(ball)
-    classes = field_classes(still)
     hsv_still = cv2.cvtColor(still, cv2.COLOR_BGR2HSV)
+    if click is not None:  # one frame's background shows the ball: leave it out
+        ball_area = cv2.dilate(masks[click_frame], np.ones((9, 9), np.uint8)) > 0
+        hsv_still[ball_area] = 0  # black: no class takes it
+    classes = field_classes(cv2.cvtColor(hsv_still, cv2.COLOR_HSV2BGR))
     felt_hsv = hsv_still[classes['felt']]
     felt_band = fit_band(felt_hsv, 0.5, 99.5, hue_margin=5, saturation_margin=10,
                          value_margin=30, bright=True)
