@@ -1,0 +1,431 @@
+"""The field found in a picture, whatever the felt's colour, the resolution or the view.
+
+The felt is the dominant colour around the image centre, not a fixed green band:
+
+1. its colour is the median chromaticity (B, G, R) / (B + G + R) of a central window: a
+   shadow or a lamp's hot spot changes the brightness, not the chromaticity;
+2. "felt" is every pixel within a distance of that colour; the threshold is found by growing
+   the felt region over rising thresholds (its area grows slowly while the felt fills in and
+   jumps when it leaks into the surroundings: a grey floor beside pale felt), else Otsu's
+   threshold of the distance histogram, never a fixed number;
+3. a morphological closing with a kernel proportional to the image (rods, players and lines
+   cut a 1080p felt into strips: a fixed 7 x 7 kernel does not join them), then the
+   connected region containing the centre, its outline's convex hull;
+4. four lines fitted to the hull's outline (its points split among the sides of the
+   quadrilateral approxPolyDP finds, with an epsilon scaled to the perimeter), intersected
+   and ordered in calibration order (`order_field_corners`; `detect_field_corners` settles
+   which way the table lies by its rods);
+5. each edge refined on the actual felt/wall step nearest the rough line (the half-way
+   point of the felt distance across it, points off the line dropped), as
+   detector.refine_field_corners does on the green synthetic field, here on the felt
+   distance. An edge without a clear step (hidden behind a rod) keeps the rough line.
+
+A felt end hidden behind the near wall (a camera above one goal end, the real Leonhart
+footage) is found where the felt shows: its visible end, the wall's top edge, with the side
+edges' lines extended to it. That is a few centimetres inside the felt's true end.
+
+No rclpy, no simulator: `foosball calibrate` and the tests call it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+CHROMA_SCALE = 300.0  # chromaticity differences to about Lab units
+DARK_SHARE = 0.2  # of the felt's brightness: darker pixels are not felt (a goal mouth)
+DARK_PENALTY = 100.0  # added to their distance
+CENTRE_WINDOW = 0.2  # of the image's width and height: where the felt's colour is sampled
+THRESHOLD_RANGE = (3.0, 40.0)  # distance units: the felt threshold is kept within
+THRESHOLD_STEP = 1.0  # between the thresholds the felt region is grown over
+LEAK_GROWTH = 1.5  # the region's area growing this much in one step: it leaked
+MASK_WIDTH = 640  # pixels across the picture the felt mask is made at
+CLOSE_KERNEL = 0.03  # of the image's shorter side: joins felt strips cut by rods and players
+MIN_FIELD_AREA = 0.08  # of the image: a smaller felt region is not the field
+POLY_EPSILONS = (0.01, 0.02, 0.03, 0.05, 0.08)  # of the hull's perimeter, tried in turn
+SIDE_TRIM = 0.1  # of each side's length, at each end: hull points near corners not fitted
+EDGE_SEARCH = 0.006  # of the image diagonal: how far across the rough edge the step is sought
+EDGE_SAMPLES = 120  # profiles across each edge
+EDGE_WINDOW_PX = 1.5  # the windows either side of a step compared
+MIN_EDGE_POINTS = 12
+MIN_STEP = 6.0  # distance units: the least felt/wall step an edge point is taken from
+STEP_SHARE = 0.4  # of the felt threshold: the same, relative
+HOME_ENDS = ('left', 'right', 'top', 'bottom')
+
+
+class FieldNotFoundError(ValueError):
+    """No field quadrilateral in the image."""
+
+
+@dataclass(frozen=True)
+class FieldDetection:
+    """The field found: corners (4, 2) in calibration order (0,0), (L,0), (L,W), (0,W), the
+    felt's colour (chromaticity B, G, R and brightness), the felt threshold and mask."""
+
+    corners: np.ndarray
+    felt_colour: np.ndarray
+    threshold: float
+    mask: np.ndarray
+    rough_corners: np.ndarray
+    edge_points: int  # felt/wall step points the refined edges were fitted through
+    refined_edges: tuple[bool, ...] = ()  # per edge (0,0)-(L,0), ...: refined on its step
+
+
+def felt_distance(image: np.ndarray, felt_colour: np.ndarray | None = None,
+                  window: float = CENTRE_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """(per-pixel distance from the felt's colour, the felt's colour). The colour is the
+    pixel's chromaticity (B, G, R) / (B + G + R), which a shadow does not change (the felt in
+    a wall's shadow is still felt), scaled by CHROMA_SCALE to about Lab units; pixels darker
+    than DARK_SHARE of the felt are not felt whatever their chromaticity (a black goal mouth).
+    The felt's colour (chromaticity and brightness) is the median over the central window
+    unless given."""
+    bgr = image.astype(np.float32)
+    brightness = bgr.sum(axis=2)
+    chroma = bgr / np.maximum(brightness, 1.0)[..., None]
+    if felt_colour is None:
+        height, width = bgr.shape[:2]
+        dv, du = round(height * window / 2), round(width * window / 2)
+        rows = slice(height // 2 - dv, height // 2 + dv + 1)
+        columns = slice(width // 2 - du, width // 2 + du + 1)
+        felt_colour = np.append(np.median(chroma[rows, columns].reshape(-1, 3), axis=0),
+                                np.median(brightness[rows, columns]))
+    felt_colour = np.asarray(felt_colour, np.float32)
+    distance = CHROMA_SCALE * np.sqrt(((chroma - felt_colour[:3]) ** 2).sum(axis=2))
+    distance[brightness < DARK_SHARE * felt_colour[3]] += DARK_PENALTY
+    return distance, felt_colour
+
+
+def otsu_threshold(values: np.ndarray, top: float = THRESHOLD_RANGE[1]) -> float:
+    """Otsu's threshold of values (felt distances) on a 0..top histogram, kept in
+    THRESHOLD_RANGE."""
+    scaled = np.clip(values / top * 255.0, 0, 255).astype(np.uint8)
+    level, _ = cv2.threshold(scaled.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    return float(np.clip(level / 255.0 * top, *THRESHOLD_RANGE))
+
+
+def felt_mask(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(mask of the felt region containing the image centre (uint8, 0/255), felt colour,
+    threshold for the edges' felt test). The region is grown over rising thresholds (at
+    MASK_WIDTH pixels across, closed with a kernel proportional to the image): its area
+    grows slowly while the felt fills in and jumps when it leaks into the surroundings.
+    The threshold is Otsu's unless that region runs out of the picture over two of its
+    borders: then the last before the largest jump."""
+    height, width = image.shape[:2]
+    scale = min(1.0, MASK_WIDTH / width)
+    small = cv2.resize(image, (max(1, round(width * scale)), max(1, round(height * scale))),
+                       interpolation=cv2.INTER_AREA) if scale < 1 else image
+    distance, felt_colour = felt_distance(small)
+    otsu = otsu_threshold(distance[distance < DARK_PENALTY])
+    size = max(3, round(CLOSE_KERNEL * min(small.shape[:2])) | 1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    thresholds = np.arange(THRESHOLD_RANGE[0], THRESHOLD_RANGE[1] + 1e-9, THRESHOLD_STEP)
+    chosen = int(np.argmin(np.abs(thresholds - otsu)))
+    regions = [_centre_region(distance <= t, kernel) for t in thresholds[:chosen + 1]]
+    areas = np.array([region.sum() for region in regions], float)
+    final, leaked = regions[chosen], False
+    borders = int(final[0].any()) + int(final[-1].any()) + int(final[:, 0].any()) \
+        + int(final[:, -1].any())
+    if len(areas) > 1 and borders >= 2:  # leaked out of the picture: the last step before
+        # the largest jump of a region already the field's size at least
+        growth = np.where(areas[:-1] >= MIN_FIELD_AREA * distance.size,
+                          areas[1:] / np.maximum(areas[:-1], 1.0), 0.0)
+        jump = int(np.argmax(growth))
+        if growth[jump] > LEAK_GROWTH:
+            chosen = jump
+            leaked = True
+    mask = regions[chosen].astype(np.uint8) * 255
+    if scale < 1:
+        mask = cv2.resize(mask, (width, height), interpolation=cv2.INTER_LINEAR)
+        mask = np.where(mask >= 128, 255, 0).astype(np.uint8)
+    # The edges' felt test: the threshold that kept the region in, else the loosest (a felt
+    # end in a wall's shadow is still felt; the step itself is judged by its contrast).
+    return mask, felt_colour, float(thresholds[chosen] if leaked else THRESHOLD_RANGE[1])
+
+
+def _centre_region(felt: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """The closed felt region holding most of the central window."""
+    height, width = felt.shape
+    closed = cv2.morphologyEx(felt.astype(np.uint8), cv2.MORPH_CLOSE, kernel)
+    count, labels = cv2.connectedComponents(closed, connectivity=8)
+    dv, du = round(height * CENTRE_WINDOW / 2), round(width * CENTRE_WINDOW / 2)
+    window = labels[height // 2 - dv:height // 2 + dv + 1, width // 2 - du:width // 2 + du + 1]
+    found = np.bincount(window.ravel(), minlength=count)
+    found[0] = 0
+    if found.max() == 0:
+        return np.zeros_like(felt, bool)
+    return labels == int(np.argmax(found))
+
+
+def rough_quadrilateral(mask: np.ndarray) -> np.ndarray:
+    """(4, 2) corners (in hull order) of four lines fitted to the felt region's hull."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise FieldNotFoundError('no felt-coloured region around the image centre')
+    contour = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(contour) < MIN_FIELD_AREA * mask.size:
+        raise FieldNotFoundError(f'the felt region around the centre covers under '
+                                 f'{MIN_FIELD_AREA:.0%} of the image')
+    hull = cv2.convexHull(contour)
+    perimeter = cv2.arcLength(hull, True)
+    quad = None
+    for fraction in POLY_EPSILONS:
+        approx = cv2.approxPolyDP(hull, fraction * perimeter, True)
+        if len(approx) == 4:
+            quad = approx.reshape(4, 2).astype(float)
+            break
+    if quad is None:
+        raise FieldNotFoundError('the felt region is not a quadrilateral')
+    # The hull densely (a point every pixel), each point given to the side it lies on.
+    vertices = hull.reshape(-1, 2).astype(float)
+    dense = np.concatenate([a + np.linspace(0, 1, max(2, int(np.linalg.norm(b - a))),
+                                            endpoint=False)[:, None] * (b - a)
+                            for a, b in zip(vertices, np.roll(vertices, -1, axis=0),
+                                            strict=True)])
+    lines = []
+    for index in range(4):
+        a, b = quad[index], quad[(index + 1) % 4]
+        length = float(np.linalg.norm(b - a))
+        direction = (b - a) / length
+        normal = np.array((-direction[1], direction[0]))
+        along = (dense - a) @ direction
+        off = np.abs((dense - a) @ normal)
+        near = ((along > SIDE_TRIM * length) & (along < (1 - SIDE_TRIM) * length)
+                & (off < max(3.0, 0.02 * length)))
+        points = dense[near] if near.sum() >= 2 else np.array([a, b])
+        lines.append(_line_through(points))
+    return _corners_of(lines)
+
+
+def _corners_of(lines: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    corners = []
+    for index in range(4):
+        point = _intersect(lines[index - 1], lines[index])
+        if point is None:
+            raise FieldNotFoundError('two field edges are parallel')
+        corners.append(point)
+    return np.array(corners)
+
+
+def order_field_corners(corners: np.ndarray, length_sides: int,
+                        home_end: str | None = None) -> np.ndarray:
+    """The quadrilateral's corners in calibration order (0,0), (L,0), (L,W), (0,W).
+
+    `length_sides` (0 or 1) says which pair of opposite sides runs along the table: sides
+    (0-1, 2-3) or (1-2, 3-0) of the corners as given. The home end (x = 0) is `home_end` of
+    the picture; by default the left end when the table lies across the picture, the bottom
+    end when it runs up it (a camera above a goal end is taken to be above the home end). A
+    camera above the table sees (0,0), (L,0), (L,W) turn anticlockwise on the screen."""
+    corners = np.asarray(corners, float).reshape(4, 2)
+    if length_sides not in (0, 1):
+        raise ValueError(f'length_sides must be 0 or 1, got {length_sides!r}')
+    start = 1 if length_sides == 0 else 0  # the ends: sides start-(start+1) and the opposite
+    ends = [corners[[start, (start + 1) % 4]], corners[[(start + 2) % 4, (start + 3) % 4]]]
+    middles = [end.mean(axis=0) for end in ends]
+    along = middles[1] - middles[0]
+    if home_end is None:
+        home_end = 'left' if abs(along[0]) >= abs(along[1]) else 'bottom'
+    if home_end not in HOME_ENDS:
+        raise ValueError(f'home_end must be one of {HOME_ENDS}, got {home_end!r}')
+    key = {'left': lambda m: m[0], 'right': lambda m: -m[0],
+           'top': lambda m: m[1], 'bottom': lambda m: -m[1]}[home_end]
+    home, away = ends if key(middles[0]) <= key(middles[1]) else ends[::-1]
+    x_axis = away.mean(axis=0) - home.mean(axis=0)
+    origin, far_side = home[0], home[1]
+    y_axis = far_side - origin
+    if x_axis[0] * y_axis[1] - x_axis[1] * y_axis[0] > 0:  # a mirror image: the other one
+        origin, far_side = far_side, origin
+    distances = np.linalg.norm(away - origin, axis=1)
+    length_end, width_end = away[np.argmin(distances)], away[np.argmax(distances)]
+    return np.array([origin, length_end, width_end, far_side])
+
+
+def refine_edges(distance: np.ndarray, corners: np.ndarray, threshold: float,
+                 search_px: float, edge_offset_px: float = 0.0
+                 ) -> tuple[np.ndarray, int, tuple[bool, ...]]:
+    """Corners to a fraction of a pixel from the felt/wall step across each edge of the
+    quadrilateral (felt distance, felt inside), each line moved `edge_offset_px` into the
+    field (a picture whose felt is drawn larger than it is: SYNTHETIC_EDGE_OFFSET_PX):
+    (corners, points fitted, per edge whether it was refined). An edge that shows no clear
+    step (hidden behind a rod or a wall) keeps the rough line."""
+    corners = np.asarray(corners, float).reshape(4, 2)
+    centre = corners.mean(axis=0)
+    lines, used, refined_edges = [], 0, []
+    for index in range(4):
+        a, b = corners[index], corners[(index + 1) % 4]
+        fitted = _fit_edge(distance, a, b, centre, search_px, threshold)
+        if fitted is None:
+            lines.append((a, (b - a) / np.linalg.norm(b - a)))
+            refined_edges.append(False)
+            continue
+        point, unit, count = fitted
+        outward = np.array((-unit[1], unit[0]))
+        if np.dot(outward, point - centre) < 0:
+            outward = -outward
+        lines.append((point - edge_offset_px * outward, unit))
+        used += count
+        refined_edges.append(True)
+    refined = _corners_of(lines)
+    if np.abs(refined - corners).max() > 4 * search_px:
+        raise FieldNotFoundError('refined field corners moved too far from the rough ones')
+    return refined, used, tuple(refined_edges)
+
+
+def edge_step_points(distance: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
+                     search_px: float, threshold: float, samples: int = EDGE_SAMPLES,
+                     trim: float = 0.08) -> np.ndarray:
+    """(N, 2) pixels of the felt/wall step across the segment a-b (felt on the `centre` side):
+    per profile across it, of the clear felt-to-not-felt steps the one nearest the segment,
+    at the half-way level between the felt inside and the wall outside; profiles with no
+    clear step (a player, a goal mouth, felt on both sides) give none."""
+    direction = (b - a) / np.linalg.norm(b - a)
+    normal = np.array((-direction[1], direction[0]))
+    if np.dot(normal, (a + b) / 2 - centre) < 0:
+        normal = -normal  # pointing out of the field
+    length = float(np.linalg.norm(b - a))
+    along = np.linspace(trim * length, (1 - trim) * length, samples)
+    step = max(0.25, search_px / 40)
+    across = np.arange(-search_px, search_px + 1e-9, step)
+    points = a + along[:, None, None] * direction + across[None, :, None] * normal
+    profiles = cv2.remap(distance, points[:, :, 0].astype(np.float32),
+                         points[:, :, 1].astype(np.float32), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+    window = max(2, round(EDGE_WINDOW_PX / step))
+    kernel = np.ones(window) / window
+    least = max(MIN_STEP, STEP_SHARE * threshold)
+    found = []
+    for row, profile in enumerate(profiles):
+        means = np.convolve(profile, kernel, mode='valid')  # means[i]: profile[i:i + window]
+        contrast = means[window:] - means[:-window]  # a step at k = i + window
+        best = None
+        for k in np.nonzero(contrast >= least)[0]:
+            if 0 < k < len(contrast) - 1 and not (contrast[k] >= contrast[k - 1]
+                                                  and contrast[k] >= contrast[k + 1]):
+                continue
+            at = k + window
+            inner = float(np.median(profile[at - window:at]))
+            outer = float(np.median(profile[at:at + window]))
+            # The step nearest the rough edge: the hull holds the felt that a rod along an
+            # end hides but for a thin strip.
+            if inner <= threshold < outer and (best is None
+                                               or abs(across[at]) < abs(across[best[0]])):
+                best = (at, inner, outer)
+        if best is None:
+            continue
+        at, inner, outer = best
+        level = 0.5 * (inner + outer)
+        crossing = None
+        for k in range(max(at - window, 1), min(at + window, len(across) - 1)):
+            if profile[k - 1] <= level < profile[k] and (
+                    crossing is None or abs(k - at) < abs(crossing - at)):
+                crossing = k
+        if crossing is None:
+            continue
+        p0, p1 = profile[crossing - 1], profile[crossing]
+        offset = across[crossing - 1] + (level - p0) / (p1 - p0) * step
+        found.append(a + along[row] * direction + offset * normal)
+    return np.array(found).reshape(-1, 2)
+
+
+def _fit_edge(distance: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
+              search_px: float, threshold: float
+              ) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """(point, unit direction, points kept) of the line through the edge's step points
+    (points off it dropped: players, goal mouths); None without enough of them."""
+    edges = edge_step_points(distance, a, b, centre, search_px, threshold)
+    if len(edges) < MIN_EDGE_POINTS:
+        return None
+    keep = np.ones(len(edges), bool)
+    for _ in range(4):  # fit, drop points far off the line, refit
+        point, unit = _line_through(edges[keep])
+        residual = np.abs((edges - point) @ np.array((-unit[1], unit[0])))
+        limit = max(0.3, 3.0 * 1.4826 * float(np.median(residual[keep])))
+        keep = residual <= limit
+        if keep.sum() < MIN_EDGE_POINTS:
+            return None
+    point, unit = _line_through(edges[keep])
+    return point, unit, int(keep.sum())
+
+
+def _line_through(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    centre = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
+    return centre, vt[0]
+
+
+def _intersect(first: tuple[np.ndarray, np.ndarray],
+               second: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
+    (p, r), (q, s) = first, second
+    cross = r[0] * s[1] - r[1] * s[0]
+    if abs(cross) < 1e-9:
+        return None
+    t = ((q[0] - p[0]) * s[1] - (q[1] - p[1]) * s[0]) / cross
+    return p + t * r
+
+
+def detect_field(image: np.ndarray, length_sides: int | None = None,
+                 home_end: str | None = None, refine: bool = True,
+                 edge_offset_px: float = 0.0) -> FieldDetection:
+    """The field in a BGR picture: corners in calibration order (the module's steps).
+
+    `length_sides` (0 or 1, order_field_corners) says which pair of the quadrilateral's
+    sides runs along the table; None: the longer pair (detect_field_corners asks the rods)."""
+    if image is None or image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 32:
+        raise FieldNotFoundError('expected a BGR colour image of at least 32 x 32 pixels')
+    mask, felt_colour, threshold = felt_mask(image)
+    if not mask.any():
+        raise FieldNotFoundError('no felt-coloured region around the image centre')
+    rough = rough_quadrilateral(mask)
+    height, width = image.shape[:2]
+    corners, used, refined = rough, 0, (False,) * 4
+    if refine:
+        distance, _ = felt_distance(image, felt_colour)
+        corners, used, refined = refine_edges(distance, rough, threshold,
+                                              EDGE_SEARCH * math.hypot(width, height),
+                                              edge_offset_px)
+    if length_sides is None:
+        sides = [np.linalg.norm(corners[(i + 1) % 4] - corners[i]) for i in range(4)]
+        length_sides = 0 if sides[0] + sides[2] >= sides[1] + sides[3] else 1
+    ordered = order_field_corners(corners, length_sides, home_end)
+    index = [int(np.argmin(np.linalg.norm(corners - corner, axis=1))) for corner in ordered]
+    # Ordered edge k (ordered[k] to ordered[k + 1]) is the found edge between index[k] and
+    # index[k + 1], numbered by the lower end of the pair (mod 4).
+    edges = tuple(refined[index[k]] if (index[k] + 1) % 4 == index[(k + 1) % 4]
+                  else refined[index[(k + 1) % 4]] for k in range(4))
+    return FieldDetection(ordered, felt_colour, threshold, mask, rough[index], used, edges)
+
+
+def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
+                         lens=None, edge_offset_px: float = 0.0) -> FieldDetection:
+    """detect_field with the table's orientation settled by its rods: both ways the table
+    could lie along the quadrilateral are checked (foosball_vision.calibration_check), and
+    the one whose rods are found is kept (a quadrilateral seen end-on is nearly square).
+
+    With a `lens` (foosball_core.calibration.LensDistortion) the field is found in the
+    undistorted picture: the corners returned are ideal (undistorted) pixels."""
+    from foosball_core.calibration import Calibration, field_corners
+    from foosball_vision.calibration_check import check_calibration
+
+    height, width = image.shape[:2]
+    size = (table.field.length, table.field.width)
+    ideal = image
+    if lens is not None:
+        k = lens.camera_matrix
+        ideal = cv2.undistort(image, k, np.array(lens.coefficients), None, k)
+    best, best_key = None, None
+    for length_sides in (0, 1):
+        detection = detect_field(ideal, length_sides, home_end, edge_offset_px=edge_offset_px)
+        calibration = Calibration.from_correspondences(field_corners(table), detection.corners,
+                                                       width, height, size)
+        if lens is not None:
+            calibration = Calibration(calibration.homography, width, height, size, lens)
+        check = check_calibration(image, calibration, table)
+        corners = detection.corners
+        sides = [np.linalg.norm(corners[(i + 1) % 4] - corners[i]) for i in range(4)]
+        along = sides[0] + sides[2] - sides[1] - sides[3]  # (0,0)-(L,0) and (L,W)-(0,W)
+        key = (len(check.rod_errors_mm), along)
+        if best_key is None or key > best_key:
+            best, best_key = detection, key
+    return best
