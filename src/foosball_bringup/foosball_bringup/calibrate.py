@@ -2,10 +2,13 @@
 through the four corners of the field, written as YAML (the format of
 foosball_core.calibration.Calibration, docs/camera.md).
 
-The corners are found automatically (the green field's quadrilateral, each edge refined to a
-fraction of a pixel), or given on the command line in calibration order: the field corners
-(0, 0), (L, 0), (L, W), (0, W) of the table frame, i.e. with the home goal on the left of the
-image, bottom-left, bottom-right, top-right, top-left.
+The corners are found automatically (foosball_vision.field_detection: the felt is the dominant
+colour around the image centre, whatever its colour; its quadrilateral, each edge refined to a
+fraction of a pixel on the felt/wall step, the table's direction settled by its rods; the home
+end is the left or bottom end of the picture unless --home-end says otherwise), or given
+on the command line in calibration order: the field corners (0, 0), (L, 0), (L, W), (0, W)
+of the table frame, i.e. with the home goal on the left of the image, bottom-left,
+bottom-right, top-right, top-left.
 
   foosball calibrate frame.png -o config/real_camera_calibration.yaml
   foosball calibrate frame.png --corners 31,350 610,347 607,14 35,12 -o my_calibration.yaml
@@ -25,6 +28,16 @@ undistorted picture and stores the lens in it, so that the tracker undistorts wh
 
   foosball calibrate --intrinsics board*.png --board 9x6 --square 0.025 -o camera_info.yaml
   foosball calibrate frame.png --camera-info camera_info.yaml -o real_camera_calibration.yaml
+
+Without a checkerboard, `--lens plumb-line` estimates the lens from the picture itself
+(foosball_vision.plumb_line): the felt edges, the rods and the centre line are straight, so
+k1 (and k2 where the picture determines it) of the radial model are fitted to make them so,
+with the principal point at the image centre and the focal length the image diagonal. It
+prints k1, k2 and how far the features' points lie off straight lines before and after (px
+rms), finds (or takes) the corners in the undistorted picture and stores the lens in the
+calibration as --camera-info does.
+
+  foosball calibrate frame.png --lens plumb-line -o real_camera_calibration.yaml
 
 `--ball CLIP` learns the ball's colour instead (foosball_vision.ball_colour): from a clip
 of the ball rolling on the table (a video or a directory of frames; or one frame and
@@ -71,6 +84,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--camera-info', metavar='YAML',
                         help='the lens (camera_info YAML from --intrinsics): the field is found '
                              'in the undistorted picture and the lens stored in the calibration')
+    parser.add_argument('--lens', choices=('none', 'plumb-line'), default='none',
+                        help="the lens without a checkerboard: 'plumb-line' fits the radial "
+                             "distortion that makes the field's edges, rods and centre line "
+                             'straight in this picture and stores it in the calibration '
+                             "(default 'none': an ideal lens, or --camera-info)")
+    parser.add_argument('--home-end', choices=('left', 'right', 'top', 'bottom'),
+                        help='automatic corners: the end of the picture the home goal '
+                             '(table x = 0) is at (default: left when the table lies across '
+                             'the picture, bottom when it runs up it)')
     parser.add_argument('--intrinsics', nargs='+', metavar='IMAGE',
                         help='instead: compute the lens from checkerboard pictures and write '
                              'a camera_info YAML (default output config/camera_info.yaml)')
@@ -127,9 +149,10 @@ def run(args: argparse.Namespace) -> int:
     from foosball_vision.detector import (
         SYNTHETIC_EDGE_OFFSET_PX,
         FieldNotFoundError,
-        detect_field_corners,
         refine_field_corners,
     )
+    from foosball_vision.field_detection import FieldNotFoundError as FeltNotFoundError
+    from foosball_vision.field_detection import detect_field_corners
 
     def fail(message: str) -> int:
         print(f'foosball calibrate: {message}', file=sys.stderr)
@@ -164,6 +187,18 @@ def run(args: argparse.Namespace) -> int:
         edge_offset = args.edge_offset or 0.0
     height, width = image.shape[:2]
     lens = None
+    if args.lens == 'plumb-line':
+        if args.camera_info:
+            return fail('give --camera-info FILE or --lens plumb-line, not both')
+        try:
+            lens = estimate_plumb_line_lens(image, table, args, edge_offset)
+        except (FieldNotFoundError, FeltNotFoundError) as error:
+            return fail(f'{error}; give the corners with --corners U,V U,V U,V U,V')
+        except ValueError as error:
+            return fail(f'--lens plumb-line: {error}')
+        original = image
+        k = lens.camera_matrix
+        image = cv2.undistort(original, k, np.array(lens.coefficients), None, k)
     if args.camera_info:
         from foosball_core.calibration import load_camera_info
 
@@ -185,12 +220,13 @@ def run(args: argparse.Namespace) -> int:
                 corners = refine_field_corners(image, corners, edge_offset)
             method = 'given corners' + (', refined' if args.refine else '')
         else:
-            corners = detect_field_corners(image, edge_offset_px=edge_offset)
+            corners = detect_field_corners(image, table, args.home_end,
+                                           edge_offset_px=edge_offset).corners
             method = 'detected corners'
         field_size = (table.field.length, table.field.width)
         calibration = Calibration.from_correspondences(
             field_corners(table), corners, width, height, field_size)
-    except FieldNotFoundError as error:
+    except (FieldNotFoundError, FeltNotFoundError) as error:
         return fail(f'{error}; give the corners with --corners U,V U,V U,V U,V')
     except ValueError as error:
         return fail(str(error))
@@ -232,6 +268,24 @@ def run(args: argparse.Namespace) -> int:
               f'mm, mean {error.mean() * 1000:.3f} mm over the field')
     print(f'wrote {output}')
     return 0
+
+
+def estimate_plumb_line_lens(image, table, args: argparse.Namespace, edge_offset: float):
+    """--lens plumb-line: the lens from the picture's straight features (the corners given,
+    or detected in the picture as it is), printed with how straight they are before/after."""
+    import numpy as np
+
+    from foosball_vision.field_detection import detect_field_corners
+    from foosball_vision.plumb_line import estimate_lens
+
+    if args.corners:
+        corners = np.array([parse_corner(text) for text in args.corners])
+    else:
+        corners = detect_field_corners(image, table, args.home_end,
+                                       edge_offset_px=edge_offset).corners
+    estimate = estimate_lens(image, corners, table)
+    print(f'lens (plumb-line): {estimate.summary()}')
+    return estimate.lens
 
 
 def run_ball(args: argparse.Namespace, fail) -> int:

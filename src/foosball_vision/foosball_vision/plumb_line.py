@@ -26,6 +26,7 @@ No rclpy, no simulator: `foosball calibrate --lens plumb-line` and the tests cal
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from itertools import pairwise
 
@@ -141,7 +142,8 @@ def rod_features(image: np.ndarray, calibration: Calibration,
         points = []
         for y0, y1 in pairwise(strips):
             rows = slice(max(round(view.row(y0)), 0), round(view.row(y1)))
-            with np.errstate(all='ignore'):
+            with warnings.catch_warnings():  # a strip off the picture: all NaN
+                warnings.simplefilter('ignore', RuntimeWarning)
                 column = np.nanmedian(view.distance[rows, low:high], axis=0)
             if np.all(np.isnan(column)):
                 continue
@@ -150,7 +152,8 @@ def rod_features(image: np.ndarray, calibration: Calibration,
             if not 0 < peak < len(column) - 1 or column[peak] < level + ROD_CONTRAST * spread:
                 continue
             a, b, c = column[peak - 1], column[peak], column[peak + 1]
-            at = low + peak + (0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c < 0 else 0.0)
+            curved = np.isfinite(a) and np.isfinite(c) and a - 2 * b + c < 0
+            at = low + peak + (0.5 * (a - c) / (a - 2 * b + c) if curved else 0.0)
             points.append((view.x0 + at * view.step, 0.5 * (y0 + y1)))
         if len(points) >= MIN_FEATURE_POINTS:
             features.append(calibration.table_to_pixel(np.array(points)))
@@ -242,7 +245,11 @@ def estimate_lens(image: np.ndarray, corners: np.ndarray, table: Table,
         if len(features) < 2:
             raise ValueError(f'only {len(features)} straight features of the field found: '
                              'are the corners right?')
-        k, _ = fit_radial(features, width, height, with_k2=False)
+        try:
+            k, _ = fit_radial(features, width, height, with_k2=False)
+        except np.linalg.LinAlgError as error:
+            raise ValueError(f'the straight features do not fit ({error}): are the corners '
+                             'right?') from error
         k1, k2 = float(k[0]), 0.0
         k2_fitted = False
         if number == passes - 1 and len(features) >= 3:
