@@ -39,8 +39,8 @@ def test_a_patch_carries_its_ball_where_it_is_drawn():
     assert checked >= 20
 
 
-def test_real_labels_are_read_as_pixels(tmp_path):
-    """A YOLO label's normalised centre becomes the patch ball's position (scale included)."""
+def _labelled_frame(tmp_path) -> RealSource:
+    """A directory with one frame: a white ball at (150, 80) and a player box."""
     images, labels = tmp_path / 'pictures', tmp_path / 'labels'
     images.mkdir()
     labels.mkdir()
@@ -49,22 +49,31 @@ def test_real_labels_are_read_as_pixels(tmp_path):
     cv2.imwrite(str(images / '7.png'), frame)
     (labels / '7.txt').write_text(f'1 0.2 0.2 0.05 0.05\n0 {150.5 / 300} {80.5 / 200} '
                                   f'{20 / 300} {20 / 200}\n')
-    patches = real_patches(_tiny(), RealSource(str(images), str(labels), copies=3),
-                           np.random.default_rng(0))
-    assert len(patches.images) == 6 and patches.balls[::2, 2].all()
+    return RealSource(str(images), str(labels), copies=3)
+
+
+def test_real_labels_are_read_as_pixels(tmp_path):
+    """A YOLO label's normalised centre becomes the patch ball's position (scale included);
+    per copy a patch on the ball, one at random and one on the player."""
+    patches = real_patches(_tiny(), _labelled_frame(tmp_path), np.random.default_rng(0))
+    assert len(patches.images) == 9 and patches.balls[::3, 2].all()
 
 
 def test_foosball_train_writes_a_model_the_detector_loads(tmp_path, one_torch_thread):
     run_dir = tmp_path / 'run'
+    source = _labelled_frame(tmp_path)
     model = train({'algorithm': 'ball_detector', 'sim_frames': 30, 'footage_clips': 1,
-                   'footage_frames': 2, 'steps': 4, 'batch_size': 8}, run_dir, progress=False)
+                   'footage_frames': 2, 'steps': 4, 'batch_size': 8, 'mining_every': 2,
+                   'real': [{'images': source.images, 'labels': source.labels, 'copies': 1}]},
+                  run_dir, progress=False)
     assert model == run_dir / 'ball_detector.onnx'
     net = BallNet(model)
     score, du, dv = net(np.zeros((64, 80, 3), np.uint8))
     assert score.shape == du.shape == dv.shape == (16, 20)
     log = (run_dir / 'log.csv').read_text().splitlines()
     assert log[0].startswith('step,') and log[-1].startswith('4,')
-    assert (run_dir / 'patches.npz').is_file()
+    assert {p.name for p in run_dir.glob('patches_*.npz')} == {
+        'patches_sim.npz', 'patches_footage.npz', 'patches_real0.npz'}
 
 
 def _tiny():

@@ -53,7 +53,8 @@ class BallDetectorTraining:
     algorithm: str = 'ball_detector'
     seed: int = 1
     ball_diameter: float = 8.0  # network px across the ball
-    channels: tuple[int, ...] = (16, 16, 24, 24)  # of the four 3x3 layers (strides 2, 2, 1, 1)
+    channels: tuple[int, ...] = (16, 32, 32, 32, 32)  # of the 3x3 layers: strides 2, 2, 1...
+    dilations: tuple[int, ...] = (1, 2, 4)  # of the layers after the two strided ones
     sim_frames: int = 1500  # simulator camera frames (a patch with and one without the ball)
     footage_clips: int = 24  # independent footage clips ...
     footage_frames: int = 25  # ... frames used of each
@@ -66,15 +67,20 @@ class BallDetectorTraining:
     heat_sigma: float = 0.6  # cells: the gaussian of the score target
     offset_weight: float = 1.0
     validation_share: float = 0.05
+    mining_every: int = 4000  # steps between rounds of hard-negative mining (0: none): ...
+    mining_per_frame: int = 4  # ... the network's best false peaks in each real frame ...
+    mining_copies: int = 2  # ... each cut this many times into the training patches
     threads: int = 2  # torch threads
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'channels', tuple(int(c) for c in self.channels))
+        object.__setattr__(self, 'dilations', tuple(int(d) for d in self.dilations))
         object.__setattr__(self, 'real', tuple(
             r if isinstance(r, RealSource) else config_from_mapping(RealSource, r, 'real')
             for r in self.real))
-        if len(self.channels) != 4:
-            raise ValueError(f'channels must list 4 layer widths, got {self.channels}')
+        if len(self.channels) != 2 + len(self.dilations):
+            raise ValueError(f'channels ({self.channels}) must list two strided layers and one '
+                             f'per dilation ({self.dilations})')
 
 
 # --- patches --------------------------------------------------------------------------------
@@ -286,8 +292,10 @@ def footage_patches(cfg: BallDetectorTraining, rng: np.random.Generator) -> Patc
     return cutter.result()
 
 
-def yolo_frames(source: RealSource) -> Iterator[tuple[np.ndarray, list[tuple[float, ...]]]]:
-    """(frame, ball boxes (u, v, w, h) in px) of a labelled directory, frames in name order."""
+def yolo_frames(source: RealSource) -> Iterator[tuple[np.ndarray, list[tuple[float, ...]],
+                                                      list[tuple[float, ...]]]]:
+    """(frame, ball boxes, other boxes (players)) of a labelled directory, each box (u, v, w,
+    h) in pixels, frames in name order."""
     images = Path(source.images)
     paths = sorted((p for p in images.iterdir() if p.suffix.lower() in ('.jpg', '.png')),
                    key=lambda p: (len(p.stem), p.stem))
@@ -299,32 +307,39 @@ def yolo_frames(source: RealSource) -> Iterator[tuple[np.ndarray, list[tuple[flo
             continue
         frame = cv2.imread(str(path), cv2.IMREAD_COLOR)
         height, width = frame.shape[:2]
-        boxes = []
+        balls, others = [], []
         for line in label.read_text().split('\n'):
             parts = line.split()
-            if len(parts) == 5 and int(parts[0]) == source.ball_class:
+            if len(parts) == 5:
                 cu, cv_, w, h = (float(p) for p in parts[1:])
-                boxes.append((cu * width - 0.5, cv_ * height - 0.5, w * width, h * height))
-        yield frame, boxes
+                box = (cu * width - 0.5, cv_ * height - 0.5, w * width, h * height)
+                (balls if int(parts[0]) == source.ball_class else others).append(box)
+        yield frame, balls, others
 
 
 def real_patches(cfg: BallDetectorTraining, source: RealSource,
                  rng: np.random.Generator) -> PatchSet:
-    """Patches of labelled real frames: each ball `copies` times, and as many elsewhere."""
+    """Patches of labelled real frames: each ball `copies` times, as many at random places
+    and as many on the labelled players (the hard look-alikes: heads, feet)."""
     frames = list(yolo_frames(source))
-    sizes = [math.sqrt(w * h) for _, boxes in frames for _, _, w, h in boxes]
+    sizes = [math.sqrt(w * h) for _, balls, _ in frames for _, _, w, h in balls]
     if not sizes:
         raise ValueError(f'no ball labels (class {source.ball_class}) in {source.labels}')
     diameter = float(np.median(sizes))  # the camera's ball size (labels are training data)
     cutter = PatchCutter(cfg.ball_diameter, rng)
-    for frame, boxes in frames:
+    spread = 0.3 * PATCH / cfg.ball_diameter * diameter / 2
+    for frame, balls, others in frames:
         height, width = frame.shape[:2]
-        ball = boxes[0][:2] if boxes else None
+        ball = balls[0][:2] if balls else None
         for _ in range(source.copies):
             if ball is not None:
-                jitter = rng.normal(0, 0.3 * PATCH / cfg.ball_diameter * diameter / 2, 2)
+                jitter = rng.normal(0, spread, 2)
                 cutter.cut(frame, (ball[0] + jitter[0], ball[1] + jitter[1]), diameter, ball)
             cutter.cut(frame, (rng.uniform(0, width), rng.uniform(0, height)), diameter, ball)
+            if others:
+                u, v, w, h = others[int(rng.integers(len(others)))]
+                cutter.cut(frame, (u + rng.uniform(-w, w) / 2, v + rng.uniform(-h, h) / 2),
+                           diameter, ball)
     return cutter.result()
 
 
@@ -332,17 +347,20 @@ def real_patches(cfg: BallDetectorTraining, source: RealSource,
 
 
 def make_network(cfg: BallDetectorTraining):
-    """Four 3x3 convolutions (strides 2, 2, 1, dilated 1) and a 1x1 head: score, du, dv."""
+    """3x3 convolutions with batch norm: two of stride 2, then dilated ones (the context of
+    a few ball diameters), and a 1x1 head: score, du, dv."""
     import torch.nn as nn
 
-    c1, c2, c3, c4 = cfg.channels
-    return nn.Sequential(
-        nn.Conv2d(3, c1, 3, stride=2, padding=1), nn.ReLU(),
-        nn.Conv2d(c1, c2, 3, stride=2, padding=1), nn.ReLU(),
-        nn.Conv2d(c2, c3, 3, padding=1), nn.ReLU(),
-        nn.Conv2d(c3, c4, 3, padding=2, dilation=2), nn.ReLU(),
-        nn.Conv2d(c4, 3, 1),
-    )
+    layers, width = [], 3
+    for index, channels in enumerate(cfg.channels):
+        stride = 2 if index < 2 else 1
+        dilation = 1 if index < 2 else cfg.dilations[index - 2]
+        layers += [nn.Conv2d(width, channels, 3, stride=stride, padding=dilation,
+                             dilation=dilation, bias=False),
+                   nn.BatchNorm2d(channels), nn.ReLU()]
+        width = channels
+    layers.append(nn.Conv2d(width, 3, 1))
+    return nn.Sequential(*layers)
 
 
 STRIDE = 4
@@ -412,7 +430,7 @@ def focal_loss(logits, heat):
 
 def train(config: Mapping[str, Any], run_dir: Path, resume: bool = False,
           progress: bool = True, address: str | None = None) -> Path:
-    """The whole run: patches (cached in run_dir/patches.npz), training, the ONNX model."""
+    """The whole run: patches (cached in run_dir/patches_*.npz), training, the ONNX model."""
     import torch
 
     del resume, address  # a run of minutes: it starts over
@@ -422,7 +440,7 @@ def train(config: Mapping[str, Any], run_dir: Path, resume: bool = False,
     cv2.setNumThreads(1)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / 'config.yaml').write_text(_yaml(asdict(cfg)))
-    patches = load_or_make_patches(cfg, run_dir / 'patches.npz', progress)
+    patches = load_or_make_patches(cfg, run_dir, progress)
     rng = np.random.default_rng(cfg.seed)
     order = rng.permutation(len(patches.images))
     held = max(1, int(len(order) * cfg.validation_share))
@@ -438,6 +456,15 @@ def train(config: Mapping[str, Any], run_dir: Path, resume: bool = False,
     log.write('step,seconds,loss,val_loss,val_found,val_false,val_error_px\n')
     started = time.time()
     for step in range(1, cfg.steps + 1):
+        if cfg.mining_every and step % cfg.mining_every == 0 and cfg.real:
+            mined = mine_hard_negatives(network, cfg, rng)
+            first = len(images)
+            images = torch.cat((images, torch.from_numpy(mined.images).permute(0, 3, 1, 2)))
+            balls = torch.cat((balls, torch.from_numpy(mined.balls)))
+            training = np.concatenate((training, np.arange(first, len(images))))
+            if progress:
+                print(f'step {step}: {len(mined.images)} patches mined at false peaks',
+                      flush=True)
         batch = torch.from_numpy(rng.choice(training, cfg.batch_size))
         loss = _loss(network, images[batch], balls[batch], cells, cfg)
         optimiser.zero_grad()
@@ -460,6 +487,48 @@ def train(config: Mapping[str, Any], run_dir: Path, resume: bool = False,
     return export_onnx(network, cfg, run_dir / 'ball_detector.onnx', about)
 
 
+def mine_hard_negatives(network, cfg: BallDetectorTraining, rng: np.random.Generator
+                        ) -> PatchSet:
+    """Patches where the network, run over whole real frames, scores its best peaks away
+    from the labelled ball (white spots, hands, rod ends): the look-alikes random patches
+    rarely show it."""
+    import torch
+
+    cutter = PatchCutter(cfg.ball_diameter, rng)
+    network.eval()
+    for source in cfg.real:
+        frames = list(yolo_frames(source))
+        diameter = float(np.median([math.sqrt(w * h) for _, balls, _ in frames
+                                    for _, _, w, h in balls]))
+        factor = cfg.ball_diameter / diameter
+        for frame, balls, _ in frames:
+            height, width = frame.shape[:2]
+            size = (max(PATCH, round(width * factor)), max(PATCH, round(height * factor)))
+            small = cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+            with torch.no_grad():
+                logits = network(normalise(torch.from_numpy(small).permute(2, 0, 1)[None]))
+                logits = logits[0, 0]
+                peaks = logits == torch.nn.functional.max_pool2d(
+                    logits[None, None], 3, stride=1, padding=1)[0, 0]
+            rows, cols = torch.nonzero(peaks & (logits > -1.5), as_tuple=True)
+            order = torch.argsort(logits[rows, cols], descending=True)
+            ball = balls[0][:2] if balls else None
+            taken = 0
+            for index in order.tolist():
+                u = (int(cols[index]) * STRIDE + 0.5) * width / size[0] - 0.5
+                v = (int(rows[index]) * STRIDE + 0.5) * height / size[1] - 0.5
+                if ball is not None and math.hypot(u - ball[0], v - ball[1]) < 1.5 * diameter:
+                    continue
+                for _ in range(cfg.mining_copies):
+                    jitter = rng.normal(0, 0.2 * PATCH / cfg.ball_diameter * diameter / 2, 2)
+                    cutter.cut(frame, (u + jitter[0], v + jitter[1]), diameter, ball)
+                taken += 1
+                if taken == cfg.mining_per_frame:
+                    break
+    network.train()
+    return cutter.result()
+
+
 def _loss(network, images, balls, cells, cfg):
     import torch
 
@@ -475,6 +544,7 @@ def evaluate_patches(network, images, balls, cells, cfg) -> dict[str, float]:
     one ball diameter), false detections on ball-less patches, median error in network px."""
     import torch
 
+    network.eval()
     with torch.no_grad():
         output = network(normalise(images))
         heat = _targets(balls, cells, cfg.heat_sigma)[0]
@@ -489,6 +559,7 @@ def evaluate_patches(network, images, balls, cells, cfg) -> dict[str, float]:
         detected = best > 0
         visible = balls[:, 2] > 0
         found = detected & visible & (error < cfg.ball_diameter)
+        network.train()
         return {'loss': loss,
                 'found': found.float().sum().item() / max(1, visible.sum().item()),
                 'false': (detected & ~visible).float().sum().item() / max(1, (~visible).sum()
@@ -496,29 +567,33 @@ def evaluate_patches(network, images, balls, cells, cfg) -> dict[str, float]:
                 'error_px': error[found].median().item() if found.any() else math.nan}
 
 
-def load_or_make_patches(cfg: BallDetectorTraining, path: Path, progress: bool) -> PatchSet:
-    """The run's patches: from `path` if a run made them with these data settings."""
-    key = repr((cfg.seed, cfg.ball_diameter, cfg.sim_frames, cfg.footage_clips,
-                cfg.footage_frames, cfg.real, cfg.min_visible))
-    if path.is_file():
-        with np.load(path) as cached:
-            if str(cached['key']) == key:
-                return PatchSet(cached['images'], cached['balls'])
-    rng = np.random.default_rng(cfg.seed)
+def load_or_make_patches(cfg: BallDetectorTraining, directory: Path,
+                         progress: bool) -> PatchSet:
+    """The run's patches, one file per source in `directory`, each reused when a run made it
+    with the same settings."""
+    common = (cfg.seed, cfg.ball_diameter, cfg.min_visible)
+    sources = [('sim', (cfg.sim_frames,), sim_patches),
+               ('footage', (cfg.footage_clips, cfg.footage_frames), footage_patches)]
+    sources += [(f'real{index}', (source,),
+                 lambda cfg, rng, source=source: real_patches(cfg, source, rng))
+                for index, source in enumerate(cfg.real)]
     parts = []
-    for name, make in (('sim', lambda: sim_patches(cfg, rng)),
-                       ('footage', lambda: footage_patches(cfg, rng)),
-                       *((f'real {s.images}', lambda s=s: real_patches(cfg, s, rng))
-                         for s in cfg.real)):
+    for index, (name, settings, make) in enumerate(sources):
+        key = repr((*common, *settings))
+        path = directory / f'patches_{name}.npz'
+        if path.is_file():
+            with np.load(path) as cached:
+                if str(cached['key']) == key:
+                    parts.append(PatchSet(cached['images'], cached['balls']))
+                    continue
         started = time.time()
-        part = make()
+        part = make(cfg, np.random.default_rng((cfg.seed, index)))
+        np.savez(path, key=key, images=part.images, balls=part.balls)
         parts.append(part)
         if progress:
             print(f'patches: {name}: {len(part.images)} ({int(part.balls[:, 2].sum())} with '
                   f'the ball) in {time.time() - started:.0f} s', flush=True)
-    patches = PatchSet.join(parts)
-    np.savez(path, key=key, images=patches.images, balls=patches.balls)
-    return patches
+    return PatchSet.join(parts)
 
 
 def _yaml(mapping: dict) -> str:
