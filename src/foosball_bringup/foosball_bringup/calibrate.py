@@ -35,7 +35,8 @@ k1 (and k2 where the picture determines it) of the radial model are fitted to ma
 with the principal point at the image centre and the focal length the image diagonal. It
 prints k1, k2 and how far the features' points lie off straight lines before and after (px
 rms), finds (or takes) the corners in the undistorted picture and stores the lens in the
-calibration as --camera-info does.
+calibration as --camera-info does (a lens that straightens them by under 20 % is not stored: no
+measurable distortion).
 
   foosball calibrate frame.png --lens plumb-line -o real_camera_calibration.yaml
 
@@ -196,9 +197,10 @@ def run(args: argparse.Namespace) -> int:
             return fail(f'{error}; give the corners with --corners U,V U,V U,V U,V')
         except ValueError as error:
             return fail(f'--lens plumb-line: {error}')
-        original = image
-        k = lens.camera_matrix
-        image = cv2.undistort(original, k, np.array(lens.coefficients), None, k)
+        if lens is not None:
+            original = image
+            k = lens.camera_matrix
+            image = cv2.undistort(original, k, np.array(lens.coefficients), None, k)
     if args.camera_info:
         from foosball_core.calibration import load_camera_info
 
@@ -219,8 +221,9 @@ def run(args: argparse.Namespace) -> int:
             if args.refine:
                 corners = refine_field_corners(image, corners, edge_offset)
             method = 'given corners' + (', refined' if args.refine else '')
-        else:
-            corners = detect_field_corners(image, table, args.home_end,
+        else:  # found in the picture as it is (undistorted inside, through the lens)
+            corners = detect_field_corners(original if lens is not None else image, table,
+                                           args.home_end, lens=lens,
                                            edge_offset_px=edge_offset).corners
             method = 'detected corners'
         field_size = (table.field.length, table.field.width)
@@ -276,7 +279,7 @@ def estimate_plumb_line_lens(image, table, args: argparse.Namespace, edge_offset
     import numpy as np
 
     from foosball_vision.field_detection import detect_field_corners
-    from foosball_vision.plumb_line import estimate_lens
+    from foosball_vision.plumb_line import MIN_GAIN, estimate_lens
 
     if args.corners:
         corners = np.array([parse_corner(text) for text in args.corners])
@@ -285,6 +288,10 @@ def estimate_plumb_line_lens(image, table, args: argparse.Namespace, edge_offset
                                        edge_offset_px=edge_offset).corners
     estimate = estimate_lens(image, corners, table)
     print(f'lens (plumb-line): {estimate.summary()}')
+    if not estimate.significant:
+        print('warning: the lens straightens the features by under '
+              f'{MIN_GAIN:.0%}: no measurable distortion, calibrated without a lens')
+        return None
     return estimate.lens
 
 

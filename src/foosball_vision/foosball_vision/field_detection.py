@@ -30,7 +30,7 @@ No rclpy, no simulator: `foosball calibrate` and the tests call it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -410,13 +410,15 @@ def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
 
     height, width = image.shape[:2]
     size = (table.field.length, table.field.width)
-    ideal = image
+    ideal, to_lens = image, None
     if lens is not None:
-        k = lens.camera_matrix
-        ideal = cv2.undistort(image, k, np.array(lens.coefficients), None, k)
+        ideal, to_lens = undistorted_view(image, lens)
     best, best_key = None, None
     for length_sides in (0, 1):
         detection = detect_field(ideal, length_sides, home_end, edge_offset_px=edge_offset_px)
+        if to_lens is not None:
+            detection = replace(detection, corners=_apply(to_lens, detection.corners),
+                                rough_corners=_apply(to_lens, detection.rough_corners))
         calibration = Calibration.from_correspondences(field_corners(table), detection.corners,
                                                        width, height, size)
         if lens is not None:
@@ -429,3 +431,29 @@ def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
         if best_key is None or key > best_key:
             best, best_key = detection, key
     return best
+
+
+def undistorted_view(image: np.ndarray, lens) -> tuple[np.ndarray, np.ndarray]:
+    """(the picture undistorted, scaled down about its centre so that all of it stays in
+    view (a barrel lens' picture grows when undistorted), the 3x3 matrix from that view's
+    pixels to the lens' ideal pixels)."""
+    height, width = image.shape[:2]
+    k = lens.camera_matrix
+    border = np.concatenate([np.stack((np.linspace(0, width - 1, 50), np.full(50, v)), 1)
+                             for v in (0, height - 1)]
+                            + [np.stack((np.full(50, u), np.linspace(0, height - 1, 50)), 1)
+                               for u in (0, width - 1)])
+    ideal = lens.undistort(border) - k[:2, 2]
+    scale = min(1.0, float(np.min(np.abs(np.array([width, height]) / 2
+                                         / np.maximum(np.abs(ideal).max(axis=0), 1e-9)))))
+    view = k.copy()
+    view[0, 0] *= scale
+    view[1, 1] *= scale
+    view[0, 1] *= scale
+    picture = cv2.undistort(image, k, np.array(lens.coefficients), None, view)
+    return picture, k @ np.linalg.inv(view)
+
+
+def _apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    mapped = np.column_stack((points, np.ones(len(points)))) @ matrix.T
+    return mapped[:, :2] / mapped[:, 2:]

@@ -53,6 +53,7 @@ ROBUST_SCALE_PX = 1.0  # soft_l1's f_scale: residuals beyond a pixel count less
 PASSES = 3
 K2_GAIN = 0.03  # k2 is kept when it lowers the rms this much (share) ...
 K2_SIGMA = 3.0  # ... and is this many standard errors from 0
+MIN_GAIN = 0.2  # share of the rms a lens must take off to be worth using
 K1_BOUNDS = (-3.0, 3.0)  # with f the diagonal: a fisheye-ish k1 of -0.6 at f = w/2 is -2.4
 
 
@@ -82,6 +83,12 @@ class PlumbLineEstimate:
                 f'{self.features} straight features ({self.points} points): '
                 f'{self.rms_before_px:.2f} px rms off their lines without the lens, '
                 f'{self.rms_after_px:.2f} px with it')
+
+    @property
+    def significant(self) -> bool:
+        """Whether the lens straightens the features clearly (by MIN_GAIN): a picture whose
+        lens bends them less than their own noise gives no trustworthy k1."""
+        return self.rms_after_px <= (1 - MIN_GAIN) * self.rms_before_px
 
     @property
     def focal(self) -> float:

@@ -1,0 +1,112 @@
+"""Automatic field detection (foosball_vision.field_detection): the felt found as the centre's
+dominant colour, its corners within 2 px of the true ones per kind of view (the simulator's
+camera top-down, the independent footage's camera top-down, end-on, turned and tilted, and
+through a wide lens when the lens is known), at 640x360 and 1280x720, in calibration order.
+The real Leonhart frames (not committable, /work/data) are measured in the report, not here:
+the detection does not reach 5 px on them yet."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from vision_support import camera
+
+from foosball_core.calibration import LensDistortion
+from foosball_core.table import Table, load_table
+from foosball_evaluation.footage import FootageConfig, render_footage
+from foosball_sim.physics import TablePhysics
+from foosball_vision.detector import SYNTHETIC_EDGE_OFFSET_PX
+from foosball_vision.field_detection import (
+    FieldNotFoundError,
+    detect_field,
+    detect_field_corners,
+    order_field_corners,
+)
+
+NO_LENS = {'k1': 0.0, 'k2': 0.0}
+VIEWS = {
+    'top-down': dict(NO_LENS),
+    # Camera above the away end looking along the table: x runs down the picture.
+    'end-on': {'tilt': 0.45, 'tilt_direction': math.pi, 'yaw': math.pi / 2,
+               'camera_height': 0.9, **NO_LENS},
+    'tilted and turned': {'tilt': 0.2, 'tilt_direction': 4.0, 'yaw': 0.25, **NO_LENS},
+}
+HOME_END = {'end-on': 'top'}
+TOLERANCE_PX = 2.0
+
+
+@pytest.fixture(scope='module')
+def table() -> Table:
+    return load_table()
+
+
+def footage_frame(table: Table, width: int, height: int, **view):
+    footage = render_footage(table, FootageConfig(width=width, height=height, **view),
+                             seconds=0.02, seed=3)
+    frame, _ = next(iter(footage))
+    return frame, footage
+
+
+@pytest.mark.parametrize(('width', 'height'), [(640, 360), (1280, 720)])
+def test_the_simulator_camera_field(table, width, height):
+    cam = camera(table, width, height, noise=3.0)
+    frame = cam.capture(TablePhysics(table))
+    found = detect_field_corners(frame, table, edge_offset_px=SYNTHETIC_EDGE_OFFSET_PX)
+    error = np.linalg.norm(found.corners - cam.calibration.field_corners_px, axis=1)
+    assert error.max() < TOLERANCE_PX, error
+    assert all(found.refined_edges)
+
+
+@pytest.mark.parametrize('view', sorted(VIEWS))
+@pytest.mark.parametrize(('width', 'height'), [(640, 360), pytest.param(
+    1280, 720, marks=pytest.mark.slow)])
+def test_views_of_the_independent_camera(table, view, width, height):
+    frame, footage = footage_frame(table, width, height, **VIEWS[view])
+    found = detect_field_corners(frame, table, HOME_END.get(view))
+    error = np.linalg.norm(found.corners - footage.corners_px, axis=1)
+    assert error.max() < TOLERANCE_PX, (view, error)
+
+
+def test_the_table_direction_comes_from_the_rods(table):
+    """End-on the field is nearly square in the picture: the rods say which way it lies. With
+    the default home end (the bottom of the picture) the order is the true one turned by
+    half a turn (the table is the same both ways round)."""
+    frame, footage = footage_frame(table, 640, 360, **VIEWS['end-on'])
+    found = detect_field_corners(frame, table)
+    error = np.linalg.norm(found.corners - footage.corners_px[[2, 3, 0, 1]], axis=1)
+    assert error.max() < TOLERANCE_PX, error
+
+
+def test_a_wide_lens_field_is_found_in_the_undistorted_picture(table):
+    """With the lens known (a checkerboard, or foosball_vision.plumb_line) the corners are
+    found in the undistorted picture: distorted back they are the true ones."""
+    frame, footage = footage_frame(table, 640, 360, k1=-0.15, k2=0.02, camera_height=0.9)
+    lens = LensDistortion(footage.camera.camera_matrix, footage.camera.distortion)
+    found = detect_field_corners(frame, table, lens=lens)
+    error = np.linalg.norm(lens.distort(found.corners) - footage.corners_px, axis=1)
+    assert error.max() < TOLERANCE_PX, error
+
+
+def test_calibration_order_turns_like_a_camera_above(table):
+    """Whatever order the quadrilateral's corners come in, (0,0), (L,0), (L,W) turn
+    anticlockwise on the screen, the home end at the left of a table across the picture."""
+    square = np.array([(100.0, 300.0), (500.0, 300.0), (500.0, 100.0), (100.0, 100.0)])
+    expected = square.copy()
+    for shift in range(4):
+        for corners in (np.roll(square, shift, axis=0), np.roll(square[::-1], shift, axis=0)):
+            length_sides = 0 if abs(corners[1, 0] - corners[0, 0]) > 100 else 1
+            assert np.allclose(order_field_corners(corners, length_sides), expected)
+    assert np.allclose(order_field_corners(square, 0, 'right'), expected[[2, 3, 0, 1]])
+    with pytest.raises(ValueError, match='home_end'):
+        order_field_corners(square, 0, 'up')
+
+
+def test_no_field_is_an_error():
+    rng = np.random.default_rng(0)
+    noise = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
+    with pytest.raises(FieldNotFoundError):
+        detect_field(noise)
+    with pytest.raises(FieldNotFoundError, match='BGR'):
+        detect_field(np.zeros((360, 640), np.uint8))
