@@ -93,8 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                       help='--detector net: the ONNX model file (default: the vision '
                            "config's, else models/ball_detector.onnx)")
     real.add_argument('--vision-config', default=None, metavar='FILE',
-                      help='tracker/detector parameters (default: config/vision.yaml; '
-                           'config/vision_white_ball.yaml for a white ball)')
+                      help='tracker/detector parameters, for every kind of footage '
+                           '(default: config/vision.yaml; for the synthetic white ball '
+                           'config/vision_white_ball.yaml)')
     real.add_argument('--calibration', default=None, metavar='FILE',
                       help="the footage camera's calibration (foosball calibrate): gives mm "
                            'errors, the rods (near: within 10 mm of one in table x), the ball '
@@ -253,9 +254,11 @@ def bench_tracker(args: argparse.Namespace) -> int:
                   ' alone, or labelled directories', file=sys.stderr)
             return 2
         from foosball_evaluation.tracker_benchmark import print_report
+        from foosball_vision.tracking import load_vision_config
 
+        config = load_vision_config(args.vision_config) if args.vision_config else None
         print_report(load_table(args.table), args.seconds, args.seed, args.noise,
-                     args.occlusions, footage[0], args.corner_plane, args.lens)
+                     args.occlusions, footage[0], args.corner_plane, args.lens, config)
         return 0
     from foosball_bringup.footage_bench import report
 

@@ -314,29 +314,36 @@ TARGETS = {  # the issue's targets, checked on the 640 x 360 run
 
 def print_report(table: Table, seconds: float = 30.0, seed: int = 0, noise_stddev: float = 3.0,
                  occlusions_per_second: float = 1.0, footage: str = 'both',
-                 corner_plane: str = 'ball',
-                 lens: bool = True) -> list[TrackerBenchmark | FootageBenchmark]:
+                 corner_plane: str = 'ball', lens: bool = True,
+                 config: VisionConfig | None = None
+                 ) -> list[TrackerBenchmark | FootageBenchmark]:
     """Run the benchmarks and print them (what `foosball bench tracker` shows): footage 'sim'
-    (the simulator's camera), 'independent' (foosball_evaluation.footage) or 'both'."""
+    (the simulator's camera), 'independent' (foosball_evaluation.footage) or 'both';
+    `config`: the tracker's (default: config/vision.yaml, for a white ball
+    config/vision_white_ball.yaml)."""
     if footage not in FOOTAGE_KINDS:
         raise ValueError(f'footage must be one of {FOOTAGE_KINDS}, got {footage!r}')
     results: list[TrackerBenchmark | FootageBenchmark] = []
     if footage in ('sim', 'both'):
-        results += print_sim_report(table, seconds, seed, noise_stddev, occlusions_per_second)
+        results += print_sim_report(table, seconds, seed, noise_stddev, occlusions_per_second,
+                                    config)
     if footage in ('independent', 'both'):
-        results += print_footage_report(table, seconds, seed, corner_plane, lens)
+        results += print_footage_report(table, seconds, seed, corner_plane, lens, config)
     return results
 
 
 def print_sim_report(table: Table, seconds: float = 30.0, seed: int = 0,
                      noise_stddev: float = 3.0,
-                     occlusions_per_second: float = 1.0) -> list[TrackerBenchmark]:
+                     occlusions_per_second: float = 1.0,
+                     config: VisionConfig | None = None) -> list[TrackerBenchmark]:
     """The benchmark on the simulator's camera at both sizes, printed."""
     print(f'tracker: {seconds:g} s of a simulated game per image size (ScriptedPolicy vs '
           f'TrackingBlocker, seed {seed}), synthetic camera with noise {noise_stddev:g}, '
           f'motion blur, {occlusions_per_second:g} occlusions/s of 2-12 frames; one core, '
           'OpenCV single-threaded')
-    results = benchmark_tracker(table, seconds, seed, noise_stddev, True, occlusions_per_second)
+    results = benchmark_tracker(table, seconds, seed, noise_stddev, True, occlusions_per_second,
+                                config=config)
+    print(f'ball detector: {(config or load_vision_config()).ball_detector}')
     print(f'{"image":<10}{"frames":>7}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}'
           '   whole-image searches: frames, p50 ms')
     for r in results:
@@ -385,7 +392,8 @@ FOOTAGE_TARGETS = (
 
 
 def print_footage_report(table: Table, seconds: float = 30.0, seed: int = 0,
-                         corner_plane: str = 'ball', lens: bool = True) -> list[FootageBenchmark]:
+                         corner_plane: str = 'ball', lens: bool = True,
+                         config: VisionConfig | None = None) -> list[FootageBenchmark]:
     """The benchmark on independent footage, per size and ball colour, printed."""
     cfg = FootageConfig()
     plane = 'at ball-centre height' if corner_plane == 'ball' else 'on the felt'
@@ -403,7 +411,11 @@ def print_footage_report(table: Table, seconds: float = 30.0, seed: int = 0,
              if lens else ', without the lens')
           + f'; white ball: config/{WHITE_BALL_CONFIG} (HSV {list(low)} to {list(high)}, '
           f'area >= {white.min_area_ratio:g}); one core, OpenCV single-threaded')
-    results = benchmark_footage(table, seconds, seed, corner_plane=corner_plane, lens=lens)
+    results = benchmark_footage(table, seconds, seed, corner_plane=corner_plane, lens=lens,
+                                config=config)
+    if config is not None:
+        print(f'every ball colour: the given vision config (ball detector: '
+              f'{config.ball_detector})')
     print(f'{"image":<10}{"ball":<8}{"frames":>7}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}')
     for r in results:
         print(f'{f"{r.width}x{r.height}":<10}{r.ball_colour:<8}{r.frames:>7}{r.p50_ms:>9.3f}'

@@ -74,14 +74,16 @@ class NetDetectorConfig:
     """`detector: {kind: net, ...}` in a vision config."""
 
     model: str = ''  # the .npz file; '' is models/ball_detector.npz
-    threshold: float = 0.5  # ball score (probability) at least this
+    threshold: float = 0.5  # ball score (probability) at least this ...
+    tracked_threshold: float = 0.0  # ... next to a live track's prediction; 0: threshold
     roi_margin_px: int = 6  # pixels added around the tracker's region of interest
     context_diameters: float = 2.0  # ball diameters of picture around a region searched
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.threshold < 1.0:
-            raise ValueError(f'net threshold must be a probability in (0, 1), got '
-                             f'{self.threshold!r}')
+        for name in ('threshold', 'tracked_threshold'):
+            value = getattr(self, name)
+            if not 0.0 < value < 1.0 and not (name == 'tracked_threshold' and value == 0):
+                raise ValueError(f'net {name} must be a probability in (0, 1), got {value!r}')
         if self.roi_margin_px < 0 or self.context_diameters < 0:
             raise ValueError('net roi_margin_px and context_diameters must be >= 0')
 
@@ -101,7 +103,8 @@ class NetDetector:
         self.net = net if net is not None else BallNet(self.config.model or None)
         self.radius_px = float(ball_radius_px)
         self.factor = self.net.ball_diameter / (2.0 * self.radius_px)  # network px per px
-        self._logit = math.log(self.config.threshold / (1.0 - self.config.threshold))
+        self._logit = _logit(self.config.threshold)
+        self._tracked_logit = _logit(self.config.tracked_threshold or self.config.threshold)
         self._context = math.ceil(self.config.context_diameters * 2.0 * self.radius_px)
         self._field: np.ndarray | None = None
         self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
@@ -130,10 +133,12 @@ class NetDetector:
         threshold the best scored wins (`near` breaks no ties: the score is calibrated)."""
         margin = self.config.roi_margin_px
         u0, v0, u1, v1 = roi
-        return self._search(frame, (u0 - margin, v0 - margin, u1 + margin, v1 + margin), near)
+        return self._search(frame, (u0 - margin, v0 - margin, u1 + margin, v1 + margin), near,
+                            self._tracked_logit)
 
     def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
-                near: tuple[float, float] | None) -> Detection | None:
+                near: tuple[float, float] | None, least: float | None = None
+                ) -> Detection | None:
         height, width = frame.shape[:2]
         u0, v0, u1, v1 = box
         # The picture around the box too: the network needs context at the box's edges.
@@ -162,9 +167,13 @@ class NetDetector:
         index = int(np.argmax(scores))
         row, col = divmod(index, scores.shape[1])
         best = float(scores[row, col])
-        if not best >= self._logit:
+        if not best >= (self._logit if least is None else least):
             return None
         u = cu0 + ((col + du[row, col]) * stride + 0.5) / sx - 0.5
         v = cv0 + ((row + dv[row, col]) * stride + 0.5) / sy - 0.5
         score = 1.0 / (1.0 + math.exp(-best))
         return Detection(float(u), float(v), math.pi * self.radius_px**2, 1.0, score=score)
+
+
+def _logit(probability: float) -> float:
+    return math.log(probability / (1.0 - probability))
