@@ -54,6 +54,11 @@ MIN_EDGE_POINTS = 12
 MIN_STEP = 6.0  # distance units: the least felt/wall step an edge point is taken from
 STEP_SHARE = 0.4  # of the felt threshold: the same, relative
 HOME_ENDS = ('left', 'right', 'top', 'bottom')
+# Contrast refinement (real felt too pale for a colour step: the Leonhart table's):
+CONTRAST_SEARCHES = (0.018, 0.003)  # of the image diagonal: the band searched, coarse then fine
+CONTRAST_SAMPLES = 160  # points along each candidate line
+CONTRAST_TRIM = 0.1  # of the edge's length at each end: corners (walls, goals) not scored
+CONTRAST_CAP = 60.0  # grey levels per pixel: one glint does not make a line
 
 
 class FieldNotFoundError(ValueError):
@@ -273,6 +278,68 @@ def refine_edges(distance: np.ndarray, corners: np.ndarray, threshold: float,
     return refined, used, tuple(refined_edges)
 
 
+def _oriented_gradient(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(d/du, d/dv) of the grey picture smoothed over a pixel: grey levels per pixel."""
+    smooth = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), 1.0)
+    return (cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3) / 8.0,
+            cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
+
+
+def _contrast_line(gradient: tuple[np.ndarray, np.ndarray], a: np.ndarray, b: np.ndarray,
+                   outward: np.ndarray, search_px: float
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The strongest line (its end points) within search_px of the segment a-b: every line
+    through a + d0 n and b + d1 n (d0, d1 over the band, a pixel
+    apart) scored by the mean brightening towards `outward` n along it (the felt is darker
+    than the white wall face, the wall's lit top edge and the rod over the near end); None
+    where nothing brightens outward."""
+    gx, gy = gradient
+    length = float(np.linalg.norm(b - a))
+    direction = (b - a) / length
+    t = np.linspace(CONTRAST_TRIM, 1 - CONTRAST_TRIM, CONTRAST_SAMPLES)
+    across = np.arange(-search_px, search_px + 1e-9, 1.0)
+    points = a + (t * length)[:, None, None] * direction + across[None, :, None] * outward
+    u, v = points[..., 0].astype(np.float32), points[..., 1].astype(np.float32)
+    brightening = (cv2.remap(gx, u, v, cv2.INTER_LINEAR) * outward[0]
+                   + cv2.remap(gy, u, v, cv2.INTER_LINEAR) * outward[1])
+    profile = np.clip(brightening, 0.0, CONTRAST_CAP)
+    count = len(across)
+    start, end = np.arange(count)[:, None, None], np.arange(count)[None, :, None]
+    index = np.rint(start + (end - start) * t[None, None, :]).astype(int)
+    score = profile[np.arange(len(t))[None, None, :], index].mean(axis=2)
+    i0, i1 = np.unravel_index(int(np.argmax(score)), score.shape)
+    if score[i0, i1] <= 0:
+        return None
+    return a + across[i0] * outward, b + across[i1] * outward
+
+
+def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Corners from the field's edges found as lines of local contrast, not colour distance
+    (a pale, nearly neutral felt differs from white walls and a grey floor by its own noise):
+    per edge the strongest straight line brightening outward within a band about it
+    (_contrast_line), over a band of CONTRAST_SEARCHES[0] of the diagonal, then again over
+    CONTRAST_SEARCHES[1] about the lines found. An edge with no such line keeps its line."""
+    corners = np.asarray(corners, float).reshape(4, 2)
+    gradient = _oriented_gradient(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+    diagonal = math.hypot(*image.shape[:2])
+    for share in CONTRAST_SEARCHES:
+        centre = corners.mean(axis=0)
+        lines = []
+        for index in range(4):
+            a, b = corners[index], corners[(index + 1) % 4]
+            direction = (b - a) / np.linalg.norm(b - a)
+            outward = np.array((-direction[1], direction[0]))
+            if np.dot(outward, (a + b) / 2 - centre) < 0:
+                outward = -outward
+            found = _contrast_line(gradient, a, b, outward, max(2.0, share * diagonal))
+            if found is None:
+                lines.append((a, direction))
+                continue
+            p0, p1 = found
+            lines.append((p0, (p1 - p0) / np.linalg.norm(p1 - p0)))
+        corners = _corners_of(lines)
+    return corners
+
 def edge_step_points(distance: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
                      search_px: float, threshold: float, samples: int = EDGE_SAMPLES,
                      trim: float = 0.08) -> np.ndarray:
@@ -367,7 +434,7 @@ def _intersect(first: tuple[np.ndarray, np.ndarray],
 
 def detect_field(image: np.ndarray, length_sides: int | None = None,
                  home_end: str | None = None, refine: bool = True,
-                 edge_offset_px: float = 0.0) -> FieldDetection:
+                 edge_offset_px: float = 0.0, contrast: bool = True) -> FieldDetection:
     """The field in a BGR picture: corners in calibration order (the module's steps).
 
     `length_sides` (0 or 1, order_field_corners) says which pair of the quadrilateral's
@@ -382,9 +449,13 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
     corners, used, refined = rough, 0, (False,) * 4
     if refine:
         distance, _ = felt_distance(image, felt_colour)
-        corners, used, refined = refine_edges(distance, rough, threshold,
-                                              EDGE_SEARCH * math.hypot(width, height),
+        search = EDGE_SEARCH * math.hypot(width, height)
+        corners, used, refined = refine_edges(distance, rough, threshold, search,
                                               edge_offset_px)
+        if contrast and not all(refined):  # a felt too pale for its colour step: by contrast
+            rough = refine_edges_by_contrast(image, rough)
+            corners, used, refined = refine_edges(distance, rough, threshold, search,
+                                                  edge_offset_px)
     if length_sides is None:
         sides = [np.linalg.norm(corners[(i + 1) % 4] - corners[i]) for i in range(4)]
         length_sides = 0 if sides[0] + sides[2] >= sides[1] + sides[3] else 1
