@@ -2,13 +2,15 @@
 dominant colour, its corners within 2 px of the true ones per kind of view (the simulator's
 camera top-down, the independent footage's camera top-down, end-on, turned and tilted, and
 through a wide lens when the lens is known), at 640x360 and 1280x720, in calibration order.
-The real Leonhart frames (not committable, /work/data) are measured in the report, not here:
-the detection does not reach 5 px on them yet."""
+The real Leonhart frames (not committable, /work/data; skipped without them) against corners
+read by hand, one frame per camera position of clip 01 (clip 02 is held out)."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from vision_support import camera
@@ -35,6 +37,19 @@ VIEWS = {
 }
 HOME_END = {'end-on': 'top'}
 TOLERANCE_PX = 2.0
+
+LEONHART_FRAMES = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
+# Hand corners (1920x1080, calibration order, home end at the bottom): the felt's edge at the
+# white wall face on the sides and the far end, its visible end (the near wall's top edge)
+# at the near end. One frame per camera position of clip 01 (frames 156-234, 241-367,
+# 374-459). Frame 300's near-left corner is behind a rod's bumper: on the side line, +-4 px.
+LEONHART_HAND_CORNERS = {
+    156: [(1297, 889), (1276, 222), (635, 219), (541, 889)],
+    300: [(1244, 886), (1216, 212), (577, 212), (485, 884)],
+    420: [(1259, 884), (1235, 217), (597, 215), (502, 888)],
+}
+REAL_TARGET_PX = 5.0  # issue 25: automatic calibration within 5 px of hand corners
+REAL_REGRESSION_PX = 10.0  # what the contrast edges reach on frame 156
 
 
 @pytest.fixture(scope='module')
@@ -110,3 +125,27 @@ def test_no_field_is_an_error():
         detect_field(noise)
     with pytest.raises(FieldNotFoundError, match='BGR'):
         detect_field(np.zeros((360, 640), np.uint8))
+
+
+def leonhart_frame(number: int) -> np.ndarray:
+    path = LEONHART_FRAMES / f'{number}.jpg'
+    if not path.exists():
+        pytest.skip(f'real Leonhart footage not on disk ({path})')
+    return cv2.imread(str(path))
+
+
+def test_the_pale_real_felt_edges_are_found_by_contrast(table):
+    """Leonhart frame 156: the pale felt differs from the walls by its own noise (no colour
+    step is found); the contrast edges bring every corner within REAL_REGRESSION_PX."""
+    found = detect_field_corners(leonhart_frame(156), table)
+    error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[156]), axis=1)
+    assert error.max() < REAL_REGRESSION_PX, error
+
+
+@pytest.mark.xfail(strict=True, reason='issue 25 target not reached on the Leonhart felt: '
+                   'frame 156 8.6 px, 300 and 420 a corner 30-440 px off (rough region)')
+@pytest.mark.parametrize('number', sorted(LEONHART_HAND_CORNERS))
+def test_real_frames_reach_the_issue_target(table, number):
+    found = detect_field_corners(leonhart_frame(number), table)
+    error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[number]), axis=1)
+    assert error.max() < REAL_TARGET_PX, error

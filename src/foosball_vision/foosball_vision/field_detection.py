@@ -18,7 +18,10 @@ The felt is the dominant colour around the image centre, not a fixed green band:
 5. each edge refined on the actual felt/wall step nearest the rough line (the half-way
    point of the felt distance across it, points off the line dropped), as
    detector.refine_field_corners does on the green synthetic field, here on the felt
-   distance. An edge without a clear step (hidden behind a rod) keeps the rough line.
+   distance. An edge without a clear step (hidden behind a rod) keeps the rough line;
+6. where not every edge shows that step (pale, nearly neutral felt: the Leonhart table's),
+   the rough edges are first moved to the strongest straight line brightening outward near
+   each (refine_edges_by_contrast: local contrast, not colour distance), then step 5 again.
 
 A felt end hidden behind the near wall (a camera above one goal end, the real Leonhart
 footage) is found where the felt shows: its visible end, the wall's top edge, with the side
