@@ -34,6 +34,7 @@ import numpy as np
 from foosball_core.config import config_from_mapping
 
 PATCH = 48  # network pixels a side of a training patch
+PATCHES_VERSION = 2  # of the patch cutting: cached patches of another version are cut again
 
 
 @dataclass(frozen=True)
@@ -317,20 +318,29 @@ def yolo_frames(source: RealSource) -> Iterator[tuple[np.ndarray, list[tuple[flo
         yield frame, balls, others
 
 
+def ball_sizes(frames: list, source: RealSource) -> list[float]:
+    """The ball's diameter (px) in each labelled frame: its own box's, else the nearest
+    frame's with a ball (a clip may cut between a close-up and the overhead shot, so one
+    size per clip would cut the close-ups at the wrong scale; labels are training data)."""
+    sizes = [math.sqrt(balls[0][2] * balls[0][3]) if balls else math.nan
+             for _, balls, _ in frames]
+    known = np.flatnonzero(np.isfinite(sizes))
+    if not len(known):
+        raise ValueError(f'no ball labels (class {source.ball_class}) in {source.labels}')
+    return [sizes[known[np.abs(known - index).argmin()]] for index in range(len(sizes))]
+
+
 def real_patches(cfg: BallDetectorTraining, source: RealSource,
                  rng: np.random.Generator) -> PatchSet:
     """Patches of labelled real frames: each ball `copies` times, as many at random places
     and as many on the labelled players (the hard look-alikes: heads, feet)."""
     frames = list(yolo_frames(source))
-    sizes = [math.sqrt(w * h) for _, balls, _ in frames for _, _, w, h in balls]
-    if not sizes:
-        raise ValueError(f'no ball labels (class {source.ball_class}) in {source.labels}')
-    diameter = float(np.median(sizes))  # the camera's ball size (labels are training data)
     cutter = PatchCutter(cfg.ball_diameter, rng)
-    spread = 0.3 * PATCH / cfg.ball_diameter * diameter / 2
-    for frame, balls, others in frames:
+    for (frame, balls, others), diameter in zip(frames, ball_sizes(frames, source),
+                                                strict=True):
         height, width = frame.shape[:2]
         ball = balls[0][:2] if balls else None
+        spread = 0.3 * PATCH / cfg.ball_diameter * diameter / 2
         for _ in range(source.copies):
             if ball is not None:
                 jitter = rng.normal(0, spread, 2)
@@ -498,10 +508,9 @@ def mine_hard_negatives(network, cfg: BallDetectorTraining, rng: np.random.Gener
     network.eval()
     for source in cfg.real:
         frames = list(yolo_frames(source))
-        diameter = float(np.median([math.sqrt(w * h) for _, balls, _ in frames
-                                    for _, _, w, h in balls]))
-        factor = cfg.ball_diameter / diameter
-        for frame, balls, _ in frames:
+        for (frame, balls, _), diameter in zip(frames, ball_sizes(frames, source),
+                                               strict=True):
+            factor = cfg.ball_diameter / diameter
             height, width = frame.shape[:2]
             size = (max(PATCH, round(width * factor)), max(PATCH, round(height * factor)))
             small = cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
@@ -571,7 +580,7 @@ def load_or_make_patches(cfg: BallDetectorTraining, directory: Path,
                          progress: bool) -> PatchSet:
     """The run's patches, one file per source in `directory`, each reused when a run made it
     with the same settings."""
-    common = (cfg.seed, cfg.ball_diameter, cfg.min_visible)
+    common = (PATCHES_VERSION, cfg.seed, cfg.ball_diameter, cfg.min_visible)
     sources = [('sim', (cfg.sim_frames,), sim_patches),
                ('footage', (cfg.footage_clips, cfg.footage_frames), footage_patches)]
     sources += [(f'real{index}', (source,),
