@@ -44,7 +44,8 @@ def test_camera_config_errors_name_the_file_and_the_field(tmp_path, text, parts)
     ('detector: {hue: 3}\n', ['detector', "unknown options ['hue']; valid options:"]),
     ('filter: {gate_sigma: wide}\n', ['filter', "gate_sigma must be a number, not 'wide'"]),
     ('detector: {ball_hsv_low: 5}\n', ['detector', 'ball_hsv_low must be a list, not 5']),
-    ('tracker: {}\n', ["unknown options ['tracker']; valid options: camera, detector, filter"]),
+    ('tracker: {}\n', ["unknown options ['tracker']; valid options: ball_detector, camera, "
+                          'detector, filter, net']),
 ])
 def test_vision_config_errors_name_the_file_the_section_and_the_field(tmp_path, text, parts):
     path = tmp_path / 'vision.yaml'

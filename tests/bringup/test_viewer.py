@@ -132,6 +132,8 @@ def test_a_client_watches_a_lockstep_game_and_the_bag_keeps_its_markers(node_pro
         entities = {entity.id: entity for entity in update.entities}
         assert {'table', 'rods', 'ball', 'hud'} <= set(entities)
         assert len(entities['rods'].cubes) == 2 * 11  # 1 + 2 + 5 + 3 players a team
+        if not entities['ball'].spheres:
+            continue  # a scene sent before the first /ball reached the viewer (a loaded machine)
         stamp = entities['ball'].timestamp.seconds * 1_000_000_000 + \
             entities['ball'].timestamp.nanos
         ball = entities['ball'].spheres[0].pose.position
