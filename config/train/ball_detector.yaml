@@ -9,14 +9,14 @@
 # trained or tuned on; `foosball bench tracker --footage` reports on it.
 algorithm: ball_detector
 seed: 1
-ball_diameter: 8.0
+ball_diameter: 10.0
 channels: [16, 24, 24, 24, 24]
 dilations: [1, 2, 4]
 sim_frames: 3000
 footage_clips: 36
 footage_frames: 30
 min_visible: 0.4
-steps: 14000
+steps: 18000
 batch_size: 128
 learning_rate: 0.003
 threads: 1
@@ -24,13 +24,13 @@ real:
   # Leonhart table, white ball on pale green felt, 1920x1080 (clip 01 only).
   - images: data/foosball-dataset/data/leonhart/black-green/01/pictures
     labels: data/foosball-dataset/data/leonhart/black-green/01/out/YOLO_darknet
-    copies: 10
+    copies: 16
   # Vector table, yellow ball: small crops around the ball.
   - images: data/foosball-dataset/data/vector/black-white/01/pictures
     labels: data/foosball-dataset/data/vector/black-white/01/out/YOLO_darknet
     copies: 2
 weight_decay: 0.0005
-# Hard negatives: every 3500 steps the network's 4 best false peaks of each real frame.
-mining_every: 3500
+# Hard negatives: every 3000 steps the network's 4 best false peaks of each real frame.
+mining_every: 3000
 mining_per_frame: 4
 mining_copies: 2
