@@ -549,7 +549,7 @@ def refine_field_corners(image: np.ndarray, corners: Any, edge_offset_px: float 
         lines.append((point - edge_offset_px * outward, unit))
     refined = []
     for index in range(4):
-        point = _intersect(lines[index - 1], lines[index])
+        point = intersect_lines(lines[index - 1], lines[index])
         if point is None:
             raise FieldNotFoundError('two field edges are parallel')
         refined.append(point)
@@ -593,23 +593,25 @@ def _fit_edge(greenness: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.nd
     edges = np.array(edges)
     keep = np.ones(len(edges), bool)
     for _ in range(3):  # fit, drop points far off the line, refit
-        point, unit = _line_through(edges[keep])
+        point, unit = line_through(edges[keep])
         residual = np.abs((edges - point) @ np.array((-unit[1], unit[0])))
         threshold = max(0.3, 3.0 * np.median(residual[keep]))
         keep = residual <= threshold
         if keep.sum() < 10:
             raise FieldNotFoundError('a field edge is not straight')
-    return (*_line_through(edges[keep]), normal)
+    return (*line_through(edges[keep]), normal)
 
 
-def _line_through(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def line_through(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The total-least-squares line through (N, 2) points: (a point on it, its unit direction)."""
     centre = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
     return centre, vt[0]
 
 
-def _intersect(first: tuple[np.ndarray, np.ndarray],
-               second: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
+def intersect_lines(first: tuple[np.ndarray, np.ndarray],
+                    second: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
+    """Where two (point, direction) lines cross; None for parallel ones."""
     (p, r), (q, s) = first, second
     cross = r[0] * s[1] - r[1] * s[0]
     if abs(cross) < 1e-9:

@@ -38,6 +38,8 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
+from foosball_vision.detector import intersect_lines, line_through
+
 CHROMA_SCALE = 300.0  # chromaticity differences to about Lab units
 DARK_SHARE = 0.2  # of the felt's brightness: darker pixels are not felt (a goal mouth)
 DARK_PENALTY = 100.0  # added to their distance
@@ -203,14 +205,14 @@ def rough_quadrilateral(mask: np.ndarray) -> np.ndarray:
         near = ((along > SIDE_TRIM * length) & (along < (1 - SIDE_TRIM) * length)
                 & (off < max(3.0, 0.02 * length)))
         points = dense[near] if near.sum() >= 2 else np.array([a, b])
-        lines.append(_line_through(points))
+        lines.append(line_through(points))
     return _corners_of(lines)
 
 
 def _corners_of(lines: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     corners = []
     for index in range(4):
-        point = _intersect(lines[index - 1], lines[index])
+        point = intersect_lines(lines[index - 1], lines[index])
         if point is None:
             raise FieldNotFoundError('two field edges are parallel')
         corners.append(point)
@@ -409,30 +411,14 @@ def _fit_edge(distance: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.nda
         return None
     keep = np.ones(len(edges), bool)
     for _ in range(4):  # fit, drop points far off the line, refit
-        point, unit = _line_through(edges[keep])
+        point, unit = line_through(edges[keep])
         residual = np.abs((edges - point) @ np.array((-unit[1], unit[0])))
         limit = max(0.3, 3.0 * 1.4826 * float(np.median(residual[keep])))
         keep = residual <= limit
         if keep.sum() < MIN_EDGE_POINTS:
             return None
-    point, unit = _line_through(edges[keep])
+    point, unit = line_through(edges[keep])
     return point, unit, int(keep.sum())
-
-
-def _line_through(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    centre = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
-    return centre, vt[0]
-
-
-def _intersect(first: tuple[np.ndarray, np.ndarray],
-               second: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
-    (p, r), (q, s) = first, second
-    cross = r[0] * s[1] - r[1] * s[0]
-    if abs(cross) < 1e-9:
-        return None
-    t = ((q[0] - p[0]) * s[1] - (q[1] - p[1]) * s[0]) / cross
-    return p + t * r
 
 
 def detect_field(image: np.ndarray, length_sides: int | None = None,
