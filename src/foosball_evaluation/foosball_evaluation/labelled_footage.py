@@ -180,15 +180,15 @@ def _clips_under(directory: Path, root: Path, ball_class: int, player_class: int
         '/'.join(directory.resolve().parts[-3:])
     kickertech = directory / 'out' / 'YOLO_darknet'
     if (directory / 'pictures').is_dir() and kickertech.is_dir():
-        return [_yolo_clip(directory / 'pictures', kickertech, name, ball_class, player_class)]
+        return [yolo_clip(directory / 'pictures', kickertech, name, ball_class, player_class)]
     if (directory / 'images').is_dir() and (directory / 'labels').is_dir():
-        return [_yolo_clip(directory / 'images', directory / 'labels', name, ball_class,
+        return [yolo_clip(directory / 'images', directory / 'labels', name, ball_class,
                            player_class)]
     clips = []
     entries = sorted(directory.iterdir(), key=lambda p: natural_key(p.name))
     images = [p for p in entries if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES]
     if any(p.with_suffix('.txt').is_file() for p in images):
-        clips.append(_yolo_clip(directory, directory, name, ball_class, player_class,
+        clips.append(yolo_clip(directory, directory, name, ball_class, player_class,
                                 recursive=False))
     for path in entries:
         if path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES:
@@ -216,8 +216,10 @@ def _csv_for(video: Path) -> Path | None:
 # --- YOLO -------------------------------------------------------------------------------------
 
 
-def _yolo_clip(images: Path, labels: Path, name: str, ball_class: int,
-               player_class: int | None, recursive: bool = True) -> LabelledClip:
+def yolo_clip(images: Path, labels: Path, name: str, ball_class: int,
+              player_class: int | None, recursive: bool = True) -> LabelledClip:
+    """The frames under `images` whose YOLO label lies at the same relative path under
+    `labels` (.txt), in natural order."""
     found = images.rglob('*') if recursive else images.iterdir()
     files = sorted((p for p in found if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES),
                    key=lambda p: natural_key(str(p.relative_to(images))))

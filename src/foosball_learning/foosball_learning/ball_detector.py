@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,7 @@ class RealSource:
     images: str  # directory of .jpg/.png frames
     labels: str  # directory of .txt YOLO labels named like the frames
     ball_class: int = 0
+    player_class: int = 1  # the labelled players: hard negatives
     copies: int = 4  # augmented patches per labelled ball (and as many without)
 
 
@@ -293,29 +294,20 @@ def footage_patches(cfg: BallDetectorTraining, rng: np.random.Generator) -> Patc
     return cutter.result()
 
 
-def yolo_frames(source: RealSource) -> Iterator[tuple[np.ndarray, list[tuple[float, ...]],
-                                                      list[tuple[float, ...]]]]:
-    """(frame, ball boxes, other boxes (players)) of a labelled directory, each box (u, v, w,
-    h) in pixels, frames in name order."""
+def yolo_frames(source: RealSource) -> list[tuple[np.ndarray, list[tuple[float, ...]],
+                                                  list[tuple[float, ...]]]]:
+    """(frame, ball boxes, player boxes) of a labelled directory, each box (u, v, w, h) in
+    pixels, frames in natural order (foosball_evaluation.labelled_footage reads them)."""
+    from foosball_evaluation.labelled_footage import yolo_clip
+
     images = Path(source.images)
-    paths = sorted((p for p in images.iterdir() if p.suffix.lower() in ('.jpg', '.png')),
-                   key=lambda p: (len(p.stem), p.stem))
-    if not paths:
-        raise FileNotFoundError(f'no .jpg or .png frames in {images}')
-    for path in paths:
-        label = Path(source.labels) / f'{path.stem}.txt'
-        if not label.is_file():
-            continue
-        frame = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        height, width = frame.shape[:2]
-        balls, others = [], []
-        for line in label.read_text().split('\n'):
-            parts = line.split()
-            if len(parts) == 5:
-                cu, cv_, w, h = (float(p) for p in parts[1:])
-                box = (cu * width - 0.5, cv_ * height - 0.5, w * width, h * height)
-                (balls if int(parts[0]) == source.ball_class else others).append(box)
-        yield frame, balls, others
+    clip = yolo_clip(images, Path(source.labels), str(images), source.ball_class,
+                     source.player_class, recursive=False)
+    if not clip.frames:
+        raise FileNotFoundError(f'no labelled .jpg or .png frames in {images}')
+    return [(image, [(*frame.ball, *frame.ball_size)] if frame.ball is not None else [],
+             [(box.u, box.v, box.width, box.height) for box in frame.players])
+            for frame, image in clip.images()]
 
 
 def ball_sizes(frames: list, source: RealSource) -> list[float]:

@@ -506,17 +506,21 @@ def find_field_quadrilateral(image: np.ndarray, colour: FieldColour | None = Non
     if cv2.contourArea(contour) < 0.05 * image_area:
         raise FieldNotFoundError(
             'the largest field-coloured region covers under 5 % of the image')
-    hull = cv2.convexHull(contour)
-    perimeter = cv2.arcLength(hull, True)
-    quad = None
-    for fraction in (0.01, 0.02, 0.03, 0.05, 0.08):
-        approx = cv2.approxPolyDP(hull, fraction * perimeter, True)
-        if len(approx) == 4:
-            quad = approx.reshape(4, 2).astype(float)
-            break
+    quad = hull_quadrilateral(cv2.convexHull(contour), (0.01, 0.02, 0.03, 0.05, 0.08))
     if quad is None:
         raise FieldNotFoundError('the field region is not a quadrilateral')
     return order_corners(quad)
+
+
+def hull_quadrilateral(hull: np.ndarray, fractions: tuple[float, ...]) -> np.ndarray | None:
+    """(4, 2) corners of a convex hull simplified (approxPolyDP) with the first tolerance,
+    as a share of its perimeter, that leaves four; None if none does."""
+    perimeter = cv2.arcLength(hull, True)
+    for fraction in fractions:
+        approx = cv2.approxPolyDP(hull, fraction * perimeter, True)
+        if len(approx) == 4:
+            return approx.reshape(4, 2).astype(float)
+    return None
 
 
 def order_corners(points: Any) -> np.ndarray:

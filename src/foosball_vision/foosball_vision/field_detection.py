@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from foosball_vision.detector import intersect_lines, line_through
+from foosball_vision.detector import hull_quadrilateral, intersect_lines, line_through
 
 CHROMA_SCALE = 300.0  # chromaticity differences to about Lab units
 DARK_SHARE = 0.2  # of the felt's brightness: darker pixels are not felt (a goal mouth)
@@ -179,13 +179,7 @@ def rough_quadrilateral(mask: np.ndarray) -> np.ndarray:
         raise FieldNotFoundError(f'the felt region around the centre covers under '
                                  f'{MIN_FIELD_AREA:.0%} of the image')
     hull = cv2.convexHull(contour)
-    perimeter = cv2.arcLength(hull, True)
-    quad = None
-    for fraction in POLY_EPSILONS:
-        approx = cv2.approxPolyDP(hull, fraction * perimeter, True)
-        if len(approx) == 4:
-            quad = approx.reshape(4, 2).astype(float)
-            break
+    quad = hull_quadrilateral(hull, POLY_EPSILONS)
     if quad is None:
         raise FieldNotFoundError('the felt region is not a quadrilateral')
     # The hull densely (a point every pixel), each point given to the side it lies on.
