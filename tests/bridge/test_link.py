@@ -13,8 +13,8 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
-from foosball_bridge.bridge_node import BridgeController, BridgeSettings, TeamState
 from foosball_bridge.calibration import load_hardware
+from foosball_bridge.controller import BridgeController, BridgeSettings, TeamState
 from foosball_bridge.emulator import EmulatorServer, Firmware
 from foosball_bridge.link import LinkEvent, LinkState, Reply, SerialLink
 from foosball_bridge.protocol import Heartbeat, Hello, Status

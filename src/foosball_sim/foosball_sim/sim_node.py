@@ -30,13 +30,10 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from foosball_core.loop_monitor import LoopMonitor
 from foosball_core.messages import (
-    InvalidTargetsError,
     ball_state_msg,
     game_state_msg,
     joint_names,
     joint_state_msg,
-    out_of_range,
-    rod_targets_from_msg,
     stamp_from_seconds,
 )
 from foosball_core.node_runner import (
@@ -50,6 +47,7 @@ from foosball_core.node_runner import (
     run_node,
     spin_until,
 )
+from foosball_core.rod_target_validation import check_rod_targets
 from foosball_core.table import Team, load_table
 from foosball_core.topics import (
     BALL,
@@ -302,17 +300,13 @@ class SimNode(FoosballNode):
         count its answer."""
         if not self._step_ok(team, int(msg.step)):
             return
-        try:
-            targets = rod_targets_from_msg(msg, team)
-        except InvalidTargetsError as problem:
+        verdict = check_rod_targets(self.table, team, msg.team, msg.slide, msg.spin)
+        if verdict.warning:
+            self._warn(verdict.warning_key, verdict.warning)
+        if verdict.rejected:
             self.rejected[team] += 1
-            self._warn((team, problem.kind),
-                       f'rejected {team.label} targets, holding the last valid ones: {problem}')
             return
-        problems = out_of_range(self.table, targets)
-        if problems:
-            self._warn((team, 'clamped'), f'{team.label} targets clamped: {"; ".join(problems)}')
-        self.game.set_targets(team, targets)
+        self.game.set_targets(team, verdict.targets)
         self._accepted_step[team] = int(msg.step)
         self._decision_time[team] = msg.decision_time
         if self.mode == 'lockstep':
