@@ -1,19 +1,23 @@
 """The package architecture, checked from the source (docs/architecture.md):
 
 - core logic never imports rclpy (only *_node modules and the few ROS tools do);
-- packages import each other one way only: core <- sim, agents, vision, bridge <- evaluation
-  <- learning <- bringup (no import of a sibling or of a higher layer);
+- packages import each other one way only: core <- sim, agents, vision, bridge, bag <- viewer,
+  evaluation <- learning <- bringup (no import of a sibling or of a higher layer), counting
+  imports written as strings (`'foosball_x.module'`, `'foosball_x.module:function'`: the
+  command table, entry points, trainers) as imports;
 - no import cycle between modules, counting imports inside functions too, so a function-local
   import cannot hide one;
 - foosball_core imports none of pymunk, numba, torch or OpenCV, and the real-table packages
   (vision, bridge) load with pymunk unimportable;
 - every package.xml lists, as exec_depend, what its code imports (and no foosball package
-  that it does not import).
+  that it does not import), and foosball_bringup every package its launch files start nodes of;
+- `foosball --help` imports no subcommand module.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
@@ -29,9 +33,8 @@ SRC = REPO_ROOT / 'src'
 # Modules that are ROS processes or ROS plumbing by nature, besides the *_node modules.
 ROS_TOOL_MODULES = {
     ('foosball_bringup', 'demo.py'),
-    ('foosball_bringup', 'launcher.py'),
-    ('foosball_bringup', 'recorder.py'),
-    ('foosball_bringup', 'replay.py'),
+    ('foosball_bag', 'recorder.py'),
+    ('foosball_bag', 'replay.py'),
     ('foosball_core', 'node_runner.py'),
 }
 
@@ -43,12 +46,15 @@ ALLOWED_IMPORTS: dict[str, set[str]] = {
     'foosball_agents': {'foosball_core'},
     'foosball_vision': {'foosball_core'},
     'foosball_bridge': {'foosball_core'},
+    'foosball_bag': {'foosball_core'},
+    'foosball_viewer': {'foosball_core', 'foosball_bag'},
     'foosball_evaluation': {'foosball_core', 'foosball_sim', 'foosball_agents',
                             'foosball_vision'},
     'foosball_learning': {'foosball_core', 'foosball_sim', 'foosball_agents',
                           'foosball_evaluation'},
     'foosball_bringup': {'foosball_core', 'foosball_sim', 'foosball_agents', 'foosball_vision',
-                         'foosball_bridge', 'foosball_evaluation', 'foosball_learning'},
+                         'foosball_bridge', 'foosball_bag', 'foosball_viewer',
+                         'foosball_evaluation', 'foosball_learning'},
 }
 FORBIDDEN_IN_CORE = {'pymunk', 'numba', 'torch', 'cv2'}
 
@@ -97,12 +103,21 @@ def module_name(path: Path) -> str:
     return '.'.join(names)
 
 
-def imported_modules(path: Path) -> Iterator[str]:
-    """Every module an import statement anywhere in the file names (functions included);
-    `from a import b` yields a.b as well as a, so that a submodule counts. (The project uses
-    no relative imports; a relative one fails this test suite loudly.)"""
+# A module named in a string: 'foosball_x.a.b' or an entry point 'foosball_x.a.b:function'.
+MODULE_STRING = re.compile(r'(foosball_[a-z_]+(?:\.[a-z_0-9]+)*)(?::[A-Za-z_][A-Za-z_0-9]*)?')
+
+
+def imported_modules(path: Path, strings: bool = True) -> Iterator[str]:
+    """Every module an import statement anywhere in the file names (functions included), and
+    every module a string constant names whole (importlib's way: the command table, trainers,
+    entry points, `python -m` lines) unless `strings` is False; `from a import b` yields a.b as
+    well as a, so that a submodule counts. (The project uses no relative imports; a relative
+    one fails this test suite loudly.)"""
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
+        if strings and isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if match := MODULE_STRING.fullmatch(node.value):
+                yield match.group(1)
+        elif isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
@@ -158,12 +173,13 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 def module_graph() -> dict[str, set[str]]:
-    """module -> the project modules it imports (a package's __init__ only where it is the
-    module named, not for every submodule import)."""
+    """module -> the project modules it imports with an import statement (a package's __init__
+    only where it is the module named, not for every submodule import)."""
     modules = all_modules()
     graph = {}
     for name, path in modules.items():
-        targets = {target for target in imported_modules(path) if target in modules}
+        targets = {target for target in imported_modules(path, strings=False)
+                   if target in modules}
         # `from pkg.mod import X` also yields pkg.mod.X; keep only real modules, and drop the
         # parent package when a submodule of it was named.
         graph[name] = {t for t in targets if t != name and not any(
@@ -181,6 +197,12 @@ def test_only_node_modules_import_rclpy():
         if not allowed and imports_rclpy(path.read_text()):
             offenders.append(str(path.relative_to(REPO_ROOT)))
     assert not offenders, f'core modules importing rclpy: {offenders}'
+
+
+def test_the_ros_tool_list_names_only_modules_that_import_rclpy():
+    stale = sorted(f'{package}/{name}' for package, name in ROS_TOOL_MODULES
+                   if not imports_rclpy((SRC / package / package / name).read_text()))
+    assert not stale, f'ROS_TOOL_MODULES lists modules that never import rclpy: {stale}'
 
 
 def test_checker_detects_both_import_forms():
@@ -208,6 +230,16 @@ def test_no_import_cycle_between_modules_even_inside_functions():
 def test_cycle_finder_finds_a_cycle_and_passes_a_tree():
     assert find_cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']
     assert find_cycle({'a': {'b', 'c'}, 'b': {'c'}, 'c': set()}) is None
+
+
+def test_modules_named_in_strings_count(tmp_path):
+    module = tmp_path / 'foosball_x' / 'foosball_x' / 'm.py'
+    module.parent.mkdir(parents=True)
+    module.write_text("COMMANDS = {'a': ('foosball_y.n', 'help')}\n"
+                      "ENTRY = 'foosball_z.m:main'\nTEXT = 'foosball_w is a word here'\n")
+    named = set(imported_modules(module))
+    assert {'foosball_y.n', 'foosball_z.m'} <= named
+    assert not any(name.startswith('foosball_w') for name in named)
 
 
 def test_function_local_imports_count(tmp_path):
@@ -265,5 +297,39 @@ def test_package_xml_lists_what_the_code_imports(package):
     declared = exec_depends(package)
     missing = sorted(needed - declared)
     assert not missing, f'{package}/package.xml lacks exec_depend {missing}'
-    stale = sorted(d for d in declared - needed if d.startswith('foosball_'))
+    launched = launch_packages() if package == 'foosball_bringup' else set()
+    stale = sorted(declared - needed - launched)
     assert not stale, f'{package}/package.xml depends on {stale}, which its code never imports'
+
+
+def launch_packages() -> set[str]:
+    """The packages whose nodes foosball_bringup's launch files start (`pkg:`)."""
+    packages = set()
+    for path in sorted((REPO_ROOT / 'config' / 'launch').glob('*.launch.yaml')):
+        packages |= set(re.findall(r'^\s*-?\s*pkg:\s*([A-Za-z_0-9]+)', path.read_text(), re.M))
+    return packages
+
+
+def test_bringup_depends_on_every_package_its_launch_files_start():
+    started = launch_packages()
+    assert {'foosball_sim', 'foosball_agents', 'foosball_bag'} <= started  # the finder works
+    missing = sorted(started - exec_depends('foosball_bringup'))
+    assert not missing, f'foosball_bringup/package.xml lacks exec_depend {missing} (launch files)'
+
+
+def test_foosball_help_imports_no_subcommand():
+    script = (
+        'import contextlib, io, sys\n'
+        'from foosball_bringup import cli\n'
+        'with contextlib.redirect_stdout(io.StringIO()) as out:\n'
+        '    try:\n'
+        '        cli.main(["--help"])\n'
+        '    except SystemExit:\n'
+        '        pass\n'
+        'assert "tournament" in out.getvalue(), out.getvalue()\n'
+        'print(sorted(m for m in sys.modules if m.startswith("foosball_")))\n'
+    )
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "['foosball_bringup', 'foosball_bringup.cli']"

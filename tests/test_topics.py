@@ -44,7 +44,7 @@ def test_the_brief_topics_in_order_with_their_types():
                                   '/camera/image_raw/compressed', '/table/markers',
                                   '/table/view'}
     # /table/view is a viewer feed: recording it would make sim_node publish it all game.
-    from foosball_bringup.bag import RECORDED_TOPICS
+    from foosball_bag.bag import RECORDED_TOPICS
 
     assert set(RECORDED_TOPICS) == set(topics.TOPICS) - {'/table/view'}
     with pytest.raises(TypeError):

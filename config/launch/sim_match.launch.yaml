@@ -48,7 +48,7 @@ launch:
 # The recorder first, so that it is subscribed before the first step is taken.
 - node:
     if: $(var record)
-    pkg: foosball_bringup
+    pkg: foosball_bag
     exec: recorder_node
     name: recorder
     param:

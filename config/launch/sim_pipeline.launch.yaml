@@ -70,7 +70,7 @@ launch:
         value: '$(var wait_for); recorder subscribes $(var recorded_topics)'}
 - node:
     if: $(var record)
-    pkg: foosball_bringup
+    pkg: foosball_bag
     exec: recorder_node
     name: recorder
     param:

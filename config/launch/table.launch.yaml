@@ -78,7 +78,7 @@ launch:
         value: '$(var recorded_topics) /camera/image_raw /camera/camera_info'}
 - node:
     if: $(var record)
-    pkg: foosball_bringup
+    pkg: foosball_bag
     exec: recorder_node
     name: recorder
     param:

@@ -14,7 +14,7 @@ launch:
 - arg: {name: rate, default: '30.0', description: 'scene updates per second (wall time)'}
 
 - node:
-    pkg: foosball_bringup
+    pkg: foosball_viewer
     exec: viewer_node
     name: viewer
     param:

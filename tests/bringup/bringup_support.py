@@ -29,8 +29,8 @@ def write_bag(path: Path, messages: list[tuple[str, str, object, int]],
               custom_data: dict[str, str] | None = None) -> None:
     """A rosbag2 MCAP bag of (topic, msgtype, rosbags message, bag time ns), written with the
     project's typestore and the recorder's writer (chunks of 0.5 s of bag time, CRCs)."""
-    from foosball_bringup.bag import local_typestore, message_definition
-    from foosball_bringup.bag_storage import bag_writer
+    from foosball_bag.bag import local_typestore, message_definition
+    from foosball_bag.bag_storage import bag_writer
 
     store = local_typestore()
     writer = bag_writer(path, fsync=False)

@@ -11,8 +11,8 @@ import struct
 import pytest
 from bringup_support import run_foosball, write_bag
 
-from foosball_bringup.bag import Bag, BagError, format_info, local_typestore
-from foosball_bringup.bag_storage import CHUNK_PERIOD_NS, read_index
+from foosball_bag.bag import Bag, BagError, format_info, local_typestore
+from foosball_bag.bag_storage import CHUNK_PERIOD_NS, read_index
 
 STEP_NS = 8_333_333
 

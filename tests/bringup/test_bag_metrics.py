@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from bringup_support import match_messages, run_foosball, write_bag
 
-from foosball_bringup.bag import BagError, local_typestore
+from foosball_bag.bag import BagError, local_typestore
 from foosball_bringup.bag_metrics import game_metrics, recorded_games
 from foosball_core.table import Team, load_table
 from foosball_evaluation.metrics import team_metrics

@@ -47,7 +47,7 @@ def test_sim_match_plan():
                                                  'away_agent']
     assert sim.cmd[0] == package_executable('foosball_sim', 'sim_node')
     assert home.cmd[0] == package_executable('foosball_agents', 'agent_node')
-    assert recorder.cmd[0] == package_executable('foosball_bringup', 'recorder_node')
+    assert recorder.cmd[0] == package_executable('foosball_bag', 'recorder_node')
     # The params file first, then the inline parameters (later ones win), typed as ros2
     # launch types them: time_limit is a double even when given as 3.
     assert ros_args(sim) == ['-r', '__node:=sim_node', '--params-file', str(SIM_PARAMS),

@@ -17,7 +17,7 @@ from bringup_support import LAUNCH_DIR, foosball_command, run_foosball
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
 from foosball_agents.registry import load_agent_params, make_agent
-from foosball_bringup.bag import Bag
+from foosball_bag.bag import Bag
 from foosball_bringup.bag_metrics import recorded_games
 from foosball_core.table import Team, load_table
 from foosball_evaluation.metrics import team_metrics

@@ -20,7 +20,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from test_launch_ros import spin_until, start_launch
 
-from foosball_bringup.bag import Bag
+from foosball_bag.bag import Bag
 from foosball_bringup.bag_metrics import recorded_games
 from foosball_bringup.launch_file import plan_launch, resolve_launch_file
 from foosball_interfaces.msg import BallState, GameState

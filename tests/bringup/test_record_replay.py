@@ -28,7 +28,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from foosball_bringup.bag import Bag
+from foosball_bag.bag import Bag
 from foosball_interfaces.msg import BallState, GameState
 
 pytestmark = pytest.mark.ros

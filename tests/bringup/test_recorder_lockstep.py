@@ -16,7 +16,7 @@ from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from test_launch_ros import Output as Lines
 
-from foosball_bringup.bag import Bag
+from foosball_bag.bag import Bag
 from foosball_bringup.bag_metrics import recorded_games
 from foosball_interfaces.msg import BallState, GameState, RodTargets
 
@@ -28,7 +28,7 @@ RATE = 120
 
 
 def start_recorder(ros_node, test_node, bag) -> Lines:
-    recorder = Lines(ros_node('foosball_bringup', 'recorder_node', output=str(bag),
+    recorder = Lines(ros_node('foosball_bag', 'recorder_node', output=str(bag),
                               custom_data=['mode=lockstep', 'home_agent=sb',
                                            'away_agent=ib']))
     spin_until(test_node, lambda: recorder.has('recording to'), timeout=60,

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from bringup_support import foosball_command
 
-from foosball_bringup.bag import Bag
+from foosball_bag.bag import Bag
 
 pytestmark = pytest.mark.ros
 
@@ -182,7 +182,7 @@ def mcap_marker_balls(bag) -> list[tuple[int, float, float]]:
 
 
 def test_a_non_loopback_address_is_refused_unless_allowed(ros_domain):
-    viewer = [sys.executable, '-m', 'foosball_bringup.viewer_node', '--ros-args',
+    viewer = [sys.executable, '-m', 'foosball_viewer.viewer_node', '--ros-args',
               '-p', 'port:=0']
     refused = subprocess.run([*viewer, '-p', 'host:=0.0.0.0'], capture_output=True,
                              text=True, timeout=60)
@@ -204,7 +204,7 @@ def test_every_thread_of_the_viewer_yields_to_the_game(node_process):
     import os
     from pathlib import Path
 
-    viewer = node_process([sys.executable, '-m', 'foosball_bringup.viewer_node', '--ros-args',
+    viewer = node_process([sys.executable, '-m', 'foosball_viewer.viewer_node', '--ros-args',
                            '-p', 'port:=0'])
     lines: list[str] = []
     thread = reader_thread(viewer, lines)
@@ -278,7 +278,7 @@ def ball_stamp(entity) -> int:
 def test_foosball_view_serves_a_bag_with_playback_controls(node_process, tmp_path):
     from bringup_support import match_messages, write_bag
 
-    from foosball_bringup.bag import local_typestore
+    from foosball_bag.bag import local_typestore
     from foosball_core.table import load_table
     from foosball_sim.match import run_match
     from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
@@ -326,9 +326,9 @@ def test_foosball_view_serves_a_bag_with_playback_controls(node_process, tmp_pat
 
 def test_the_committed_foxglove_layout_is_the_generated_one():
     """config/foxglove/foosball.json is what viewer_layout builds (rewrite it with
-    `python -m foosball_bringup.viewer_layout`), and it shows the scene the viewer serves."""
-    from foosball_bringup import viewer_layout
-    from foosball_bringup.scene_messages import SCENE_CHANNEL
+    `python -m foosball_viewer.viewer_layout`), and it shows the scene the viewer serves."""
+    from foosball_viewer import viewer_layout
+    from foosball_viewer.scene_messages import SCENE_CHANNEL
 
     committed = viewer_layout.layout_path().read_text()
     assert committed == viewer_layout.layout_json()

@@ -4,7 +4,7 @@
   foosball metrics DIR --json
   foosball metrics DIR --allow-incomplete   exit 0 even if a game lacks steps
 
-Each game is first checked step by step (foosball_bringup.bag_steps): every state topic
+Each game is first checked step by step (foosball_bag.bag_steps): every state topic
 (/game/state, /ball or /ball/truth, /rods/state, /clock) has every step from 0 to the last
 recorded, and in lockstep (the bag's custom_data mode=lockstep, or --lockstep) every team
 answered every step. A game that fails is printed with what it lacks, and the exit code is 1
@@ -61,7 +61,7 @@ class RecordedGame:
     missing_states: int  # steps between first and last without a recorded state
     missing_ball: int  # recorded steps without a ball message
     ball_topic: str
-    steps: object = None  # foosball_bringup.bag_steps.GameSteps: the per-step check
+    steps: object = None  # foosball_bag.bag_steps.GameSteps: the per-step check
 
     @property
     def complete(self) -> bool:
@@ -74,8 +74,8 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
     """Every game recorded in the bag at `path`, each with its per-step check (bag_steps;
     `lockstep` None: as the bag's custom_data mode says); BagError when it holds none, or
     when the bag is damaged (its CRCs are verified first)."""
-    from foosball_bringup.bag import Bag, BagError
-    from foosball_bringup.bag_steps import STEP_TOPICS, StepCollector, check_games
+    from foosball_bag.bag import Bag, BagError
+    from foosball_bag.bag_steps import STEP_TOPICS, StepCollector, check_games
 
     with Bag(path) as bag:
         info = bag.info
@@ -259,7 +259,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from foosball_bringup.bag import BagError
+    from foosball_bag.bag import BagError
     from foosball_core.table import load_table
 
     try:

@@ -1,7 +1,8 @@
 """The `foosball` command line: one entry point whose subcommands run the project's tools.
 
-Each subcommand lives in its own module exposing `add_arguments(parser)` and `run(args) -> int`;
-heavy imports stay inside `run` so that `foosball --help` answers at once.
+Each subcommand lives in its own module exposing `add_arguments(parser)` and `run(args) -> int`.
+Only the module of the subcommand that runs is imported: `foosball --help` imports none, so it
+answers at once and works on a table computer without the laboratory's libraries.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 COMMANDS: dict[str, tuple[str, ...]] = {
     'demo': ('foosball_bringup.demo', 'the main job: a recorded, filmed match over ROS 2'),
     'video': ('foosball_bringup.video', 'MP4 of a recorded match from the synthetic camera'),
-    'view': ('foosball_bringup.view', 'serve a recorded bag to Foxglove (3D table, playback)'),
+    'view': ('foosball_viewer.view', 'serve a recorded bag to Foxglove (3D table, playback)'),
     'bench': ('foosball_bringup.bench', 'benchmarks: simulator, agents, tracker'),
     'calibrate': ('foosball_bringup.calibrate', 'camera-to-table calibration (field corners)'),
     'match': ('foosball_bringup.match', 'play seeded games in-process and print the metrics'),
@@ -30,22 +31,26 @@ COMMANDS: dict[str, tuple[str, ...]] = {
              'add_plot_arguments', 'run_plot'),
     'train': ('foosball_bringup.train', 'train a learning agent from a YAML config (DQN, DAgger)'),
     'launch': ('foosball_bringup.launcher', 'run a ROS 2 YAML launch file (config/launch/)'),
-    'record': ('foosball_bringup.recorder', 'record topics into a rosbag2 bag (MCAP)'),
-    'bag': ('foosball_bringup.bag', 'inspect a recorded bag: topics, counts, duration'),
-    'replay': ('foosball_bringup.replay', 'republish a recorded bag with its timing'),
+    'record': ('foosball_bag.recorder', 'record topics into a rosbag2 bag (MCAP)'),
+    'bag': ('foosball_bag.bag', 'inspect a recorded bag: topics, counts, duration'),
+    'replay': ('foosball_bag.replay', 'republish a recorded bag with its timing'),
     'metrics': ('foosball_bringup.bag_metrics', "thesis metrics of the games in a bag"),
     'mcu-emulator': ('foosball_bridge.emulator', 'emulate the table microcontroller on a pty'),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the top-level parser with one subparser per subcommand."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """Return the top-level parser with one subparser per subcommand; only `command`'s module
+    is imported and adds its arguments (the others are listed with their one-line help)."""
     parser = argparse.ArgumentParser(
         prog='foosball',
         description='Automated foosball table: simulator, agents, evaluation and ROS 2 tools.',
     )
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, (module_name, help_text, *functions) in COMMANDS.items():
+        if name != command:
+            subparsers.add_parser(name, help=help_text)
+            continue
         module = importlib.import_module(module_name)
         add_arguments, run = functions or ('add_arguments', 'run')
         subparser = subparsers.add_parser(
@@ -56,8 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def command_of(argv: list[str]) -> str | None:
+    """The subcommand named on the command line (the first word that is one), or None."""
+    return next((word for word in argv if word in COMMANDS), None)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(command_of(argv)).parse_args(argv)
     try:
         return args.run(args)
     except KeyboardInterrupt:

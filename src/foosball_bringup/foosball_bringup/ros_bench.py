@@ -103,8 +103,8 @@ def play_over_ros(home: str, away: str, seed: int, seconds: float, record: bool 
     """The game as `foosball launch sim_match` plays it; figures from sim_node's log."""
     import threading
 
-    from foosball_bringup.foxglove_client import WatchingClient
-    from foosball_bringup.scene_messages import SCENE_CHANNEL
+    from foosball_viewer.foxglove_client import WatchingClient
+    from foosball_viewer.scene_messages import SCENE_CHANNEL
 
     with tempfile.TemporaryDirectory(prefix='foosball-bench-ros-') as directory:
         command = launch_command(home, away, seed, seconds, record,

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from foosball_bringup.bag import BagError
+    from foosball_bag.bag import BagError
 
     output = Path(args.output) if args.output else Path(args.bag) / 'match.mp4'
     try:
@@ -44,7 +44,7 @@ def recorded_states(path):
     stamp order; steps lacking one of the three are skipped."""
     import numpy as np
 
-    from foosball_bringup.bag import Bag, BagError
+    from foosball_bag.bag import Bag, BagError
 
     balls, rods, games = {}, {}, {}
     with Bag(path) as bag:
@@ -71,7 +71,7 @@ def render_bag_video(path, output: Path, fps: int = 60, width: int = 960,
     """Write the match in the bag at `path` as an MP4; return the number of frames."""
     import cv2
 
-    from foosball_bringup.bag import Bag
+    from foosball_bag.bag import Bag
     from foosball_core.table import ROD_COUNT, Team, load_table
     from foosball_sim.drawing import MatchDrawing, score_caption
     from foosball_sim.physics import TablePhysics

@@ -42,14 +42,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from foosball_bringup.bag import (
+from foosball_bag.bag import (
     HIDDEN_TOPICS,
     RECORDED_TOPICS,
     BagError,
     local_typestore,
     message_definition,
 )
-from foosball_bringup.bag_storage import bag_writer
+from foosball_bag.bag_storage import bag_writer
 from foosball_core.node_runner import LeanExecutor, MessageTypeError, message_class, qos_profile
 from foosball_core.topics import TOPICS, Topic
 

@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from foosball_bringup.bag import Bag, BagError
+    from foosball_bag.bag import Bag, BagError
 
     if args.rate <= 0:
         print('foosball replay: --rate must be positive', file=sys.stderr)
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _select_connections(bag, args: argparse.Namespace) -> list:
-    from foosball_bringup.bag import BagError
+    from foosball_bag.bag import BagError
 
     connections = list(bag.connections)
     topics = {c.topic for c in connections}
@@ -87,7 +87,7 @@ def publisher_qos(connection):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.interfaces import QosDurability, QosReliability
 
-    from foosball_bringup.bag import BRIEF_TOPICS
+    from foosball_bag.bag import BRIEF_TOPICS
 
     offered = list(getattr(connection.ext, 'offered_qos_profiles', []) or [])
     reliable = not offered or all(q.reliability != QosReliability.BEST_EFFORT
@@ -109,7 +109,7 @@ def _replay(bag, args: argparse.Namespace) -> int:
     from rclpy.executors import ExternalShutdownException
     from rosgraph_msgs.msg import Clock
 
-    from foosball_bringup.bag import BagError
+    from foosball_bag.bag import BagError
     from foosball_core.node_runner import MessageTypeError, message_class, qos_profile
 
     connections = _select_connections(bag, args)

@@ -28,8 +28,8 @@ from foxglove.messages import (
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
 
-from foosball_bringup.scene import Label, Line, Scene, Shape
 from foosball_core.table import TABLE_FRAME
+from foosball_viewer.scene import Label, Line, Scene, Shape
 
 # The Foxglove channel of the scene (viewer_node live, foosball view from a bag, the layout).
 SCENE_CHANNEL = '/table/scene'

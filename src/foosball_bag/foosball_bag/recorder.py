@@ -39,8 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
-    from foosball_bringup.bag import BagError
-    from foosball_bringup.recorder_node import RecorderNode, StopRequest, ignore_signals, record
+    from foosball_bag.bag import BagError
+    from foosball_bag.recorder_node import RecorderNode, StopRequest, ignore_signals, record
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()

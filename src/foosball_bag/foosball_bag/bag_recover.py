@@ -24,7 +24,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from foosball_bringup.bag_storage import (
+from foosball_bag.bag_storage import (
     CUSTOM_DATA_RECORD,
     ROSBAG2_RECORD,
     BagError,
@@ -154,7 +154,7 @@ def _unused(path: Path) -> Path:
 
 def recover(path: str | Path) -> Recovery:
     """Rebuild the bag at `path` (see the module docstring); BagError if nothing can be."""
-    from foosball_bringup.bag_storage import bag_writer, scan, scanned_messages
+    from foosball_bag.bag_storage import bag_writer, scan, scanned_messages
 
     directory, mcap = find_mcap(Path(path))
     metadata = directory / 'metadata.yaml'

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
-from foosball_bringup.bag_steps import STEP_TOPICS, GameSteps, StepCollector, check_games
-from foosball_bringup.bag_storage import (  # BAG_VERSION, MCAP_MAGIC: also known from here
+from foosball_bag.bag_steps import STEP_TOPICS, GameSteps, StepCollector, check_games
+from foosball_bag.bag_storage import (  # BAG_VERSION, MCAP_MAGIC: also known from here
     BAG_VERSION,  # noqa: F401
     MCAP_MAGIC,  # noqa: F401
     BagError,
@@ -214,7 +214,7 @@ class Bag:
     def open(self) -> None:
         from rosbags.rosbag2 import Reader, ReaderError
 
-        from foosball_bringup.bag_storage import read_index
+        from foosball_bag.bag_storage import read_index
 
         metadata = self._metadata()
         info = metadata.get('rosbag2_bagfile_information') or {}
@@ -330,7 +330,7 @@ class Bag:
         order (file order among equal times), as rosbags yields them."""
         import heapq
 
-        from foosball_bringup.bag_storage import chunk_messages
+        from foosball_bag.bag_storage import chunk_messages
 
         by_key = {(c.topic, c.msgtype): c for c in connections}
         channels = {cid: by_key[key] for cid, key in index.channels.items() if key in by_key}
@@ -359,7 +359,7 @@ class Bag:
     def verify(self) -> int:
         """Read every .mcap whole: every chunk's CRC and records, and the data section's CRC
         (DataEnd). Returns the number of chunks checked."""
-        from foosball_bringup.bag_storage import verify_data
+        from foosball_bag.bag_storage import verify_data
 
         self.verified_chunks = sum(verify_data(index).chunks
                                    for index in self._indexes.values())
@@ -459,7 +459,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.verb in ('recover', 'reindex'):
-        from foosball_bringup.bag_recover import run_recover
+        from foosball_bag.bag_recover import run_recover
 
         return run_recover(args)
     steps: list[GameSteps] = []

@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from foosball_bringup.bag import Bag, BagError
+    from foosball_bag.bag import Bag, BagError
     from foosball_core.addresses import is_loopback
 
     if not args.speed > 0:
@@ -107,8 +107,8 @@ class BagScenes:
     """The scene of a bag's states as they are played: decodes the snapshot topics only."""
 
     def __init__(self, bag, table) -> None:
-        from foosball_bringup.bag import bag_typestore
-        from foosball_bringup.scene import SNAPSHOT_TOPICS, SnapshotReader, TableScene
+        from foosball_bag.bag import bag_typestore
+        from foosball_viewer.scene import SNAPSHOT_TOPICS, SnapshotReader, TableScene
 
         self.store = bag_typestore(bag.connections)
         self.topics = {topic.name for topic in SNAPSHOT_TOPICS}
@@ -140,8 +140,8 @@ def serve(bag, args: argparse.Namespace) -> int:
     from foxglove.channels import SceneUpdateChannel
     from foxglove.websocket import Capability
 
-    from foosball_bringup.scene_messages import SCENE_CHANNEL
     from foosball_core.table import load_table
+    from foosball_viewer.scene_messages import SCENE_CHANNEL
 
     info = bag.info
     if not info.message_count:
@@ -175,7 +175,7 @@ def serve(bag, args: argparse.Namespace) -> int:
 def play(bag, table, playback: Playback, server, channels, scene_channel, loop: bool) -> None:
     """Publish the bag's messages at their recorded pace (scaled by the speed) until Ctrl-C,
     following pause, seek and speed changes."""
-    from foosball_bringup.scene_messages import scene_update
+    from foosball_viewer.scene_messages import scene_update
 
     scenes = BagScenes(bag, table)
     scene_period_ns = int(1e9 / SCENE_RATE)
@@ -220,8 +220,8 @@ def play(bag, table, playback: Playback, server, channels, scene_channel, loop: 
 def write_snapshot(bag, output: Path, at: float | None, table_path: str | None) -> int:
     """The scene once the game clock reaches `at` seconds (default: the bag's end), as a
     PNG."""
-    from foosball_bringup.scene_image import render_scene
     from foosball_core.table import load_table
+    from foosball_viewer.scene_image import render_scene
 
     scenes = BagScenes(bag, load_table(table_path))
     scene = None

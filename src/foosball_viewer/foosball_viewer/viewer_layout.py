@@ -1,7 +1,7 @@
 """The Foxglove layout of a running or recorded match (config/foxglove/foosball.json), built
 with the SDK's layout types so that its topics and fields are the project's own.
 
-  python -m foosball_bringup.viewer_layout [PATH]     rewrite the committed layout
+  python -m foosball_viewer.viewer_layout [PATH]     rewrite the committed layout
 
 Panels: the 3D table (/table/scene; /table/markers, the same scene, off), the ball's velocity,
 the agents' decision times, the score and game state, /diagnostics, and the raw /ball.
@@ -13,7 +13,6 @@ import json
 import sys
 from pathlib import Path
 
-from foosball_bringup.scene_messages import SCENE_CHANNEL
 from foosball_core.table import TABLE_FRAME, config_dir, load_table
 from foosball_core.topics import (
     AWAY_ROD_TARGETS,
@@ -22,6 +21,7 @@ from foosball_core.topics import (
     HOME_ROD_TARGETS,
     TABLE_MARKERS,
 )
+from foosball_viewer.scene_messages import SCENE_CHANNEL
 
 
 def layout_path() -> Path:

@@ -39,9 +39,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 
-from foosball_bringup.bag import HIDDEN_TOPICS, local_typestore, message_definition
-from foosball_bringup.scene import SNAPSHOT_TOPICS, SnapshotReader, TableScene
-from foosball_bringup.scene_messages import SCENE_CHANNEL, MarkerArrayBuilder, scene_update
+from foosball_bag.bag import HIDDEN_TOPICS, local_typestore, message_definition
 from foosball_core.addresses import is_loopback
 from foosball_core.node_runner import (
     FoosballNode,
@@ -63,6 +61,8 @@ from foosball_core.topics import (
     TABLE_VIEW,
     QosSpec,
 )
+from foosball_viewer.scene import SNAPSHOT_TOPICS, SnapshotReader, TableScene
+from foosball_viewer.scene_messages import SCENE_CHANNEL, MarkerArrayBuilder, scene_update
 
 INTEREST_PERIOD = 0.25  # s between looks at who watches (clients, marker subscribers, graph)
 TRACKER_STATUS = 'tracker_node: frames'  # the tracker's /diagnostics status the scene shows

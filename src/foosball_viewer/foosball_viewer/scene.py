@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from foosball_bringup.bag_steps import stamp_ns
+from foosball_bag.bag_steps import stamp_ns
 from foosball_core.messages import joint_names
 from foosball_core.table import ROD_COUNT, Table, Team, forward_sign_x, slide_sign_y
 from foosball_core.topics import (

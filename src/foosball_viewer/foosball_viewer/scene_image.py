@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from foosball_bringup.scene import Scene, Shape
+from foosball_viewer.scene import Scene, Shape
 
 # The unit cube's corners and faces (indices into the corners).
 _CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])

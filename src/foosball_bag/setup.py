@@ -1,0 +1,5 @@
+"""Package metadata, entry points and data files: setup.cfg."""
+
+from setuptools import setup
+
+setup()
