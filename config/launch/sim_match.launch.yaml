@@ -16,7 +16,7 @@ launch:
 - arg: {name: seed, default: '0', description: 'seed of the game (kickoffs) and of the agents'}
 - arg: {name: time_limit, default: '0', description: 'game seconds; 0 = the table rule (120 s)'}
 - arg: {name: goal_limit, default: '0', description: 'goals that end the game; 0 = the table rule (10)'}
-- arg: {name: mode, default: lockstep, choices: [lockstep, realtime],
+- arg: {name: mode, default: lockstep, choice: [{value: lockstep}, {value: realtime}],
         description: 'clock of sim_node: lockstep (waits for both agents) or realtime (120 Hz)'}
 - arg: {name: record, default: 'true', description: 'record the match into a bag'}
 - arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}

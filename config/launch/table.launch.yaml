@@ -41,7 +41,7 @@ launch:
 - arg: {name: bridge_rods_topic, default: /rods/state,
         description: "where bridge_node publishes its rod state (the agent reads /rods/state)"}
 # The robot's agent
-- arg: {name: robot_team, default: away, choices: [home, away],
+- arg: {name: robot_team, default: away, choice: [{value: home}, {value: away}],
         description: 'the side the motors drive and the agent plays'}
 - arg: {name: driven, default: '[$(var robot_team)]',
         description: "rods bridge_node drives (YAML list: [away], [all], [away_attack, ...])"}

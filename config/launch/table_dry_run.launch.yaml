@@ -19,7 +19,7 @@
 #
 # The launch ends with the game (sim_node: on_exit shutdown) or at Ctrl-C, exit code 0.
 launch:
-- arg: {name: robot_team, default: away, choices: [home, away],
+- arg: {name: robot_team, default: away, choice: [{value: home}, {value: away}],
         description: 'the side bridge_node drives and the robot agent plays'}
 - arg: {name: agent, default: ea, description: "the robot's agent: sb, ib, rs, ea, rhea, ..."}
 - arg: {name: agent_config, default: '', description: "robot agent's config YAML ('' = defaults)"}
@@ -59,12 +59,16 @@ launch:
 # The microcontroller: a pty at `port`, speaking docs/protocol.md. At Ctrl-C every process
 # gets SIGINT at once; like the real microcontroller, the emulator stays up for
 # `emulator_linger` seconds more, so that it still acknowledges bridge_node's emergency stop.
+# The script is one quoted piece without substitutions: ros2 launch splits the text between
+# substitutions with shlex on its own, and passes each substitution's value as one argument.
+# So the script takes the linger as $1 and splits the rest ($@ unquoted): the emulator options
+# arrive as one argument, the log option as one (or an empty one).
 - executable:
     name: mcu_emulator
     cmd: >-
-      sh -c '"$0" mcu-emulator "$@" & pid=$!;
-      trap "sleep $(var emulator_linger); kill -INT $pid" INT TERM; wait $pid; wait $pid'
-      $(find-pkg-prefix foosball_bringup)/lib/foosball_bringup/foosball
+      sh -c 'linger=$1; shift; "$0" mcu-emulator $@ & pid=$!;
+      trap "sleep $linger; kill -INT $pid" INT TERM; wait $pid; wait $pid'
+      $(find-pkg-prefix foosball_bringup)/lib/foosball_bringup/foosball $(var emulator_linger)
       --link $(var port) $(var emulator_options) $(var emulator_log_option)
 
 # The real table's processes: tracker, bridge, the robot's agent, the recorder. No camera_node

@@ -88,7 +88,7 @@ def test_launch_files_are_found_by_path_or_name(tmp_path):
 def test_arguments_defaults_choices_and_unknown_names(tmp_path):
     path = write(tmp_path, """
         launch:
-        - arg: {name: colour, default: red, choices: [red, blue]}
+        - arg: {name: colour, default: red, choice: [{value: red}, {value: blue}]}
         - arg: {name: size}
         - let: {name: label, value: '$(var colour)-$(var size)'}
         - executable: {cmd: 'echo $(var label)', name: show}
@@ -117,8 +117,8 @@ def test_substitutions(tmp_path, monkeypatch):
         - executable:
             cmd: >-
               echo $(env FOOSBALL_TEST_VALUE) $(env FOOSBALL_TEST_UNSET fallback)
-              x$(optenv FOOSBALL_TEST_UNSET)x $(dirname) $(filename)
-              $(find-pkg-share foosball_sim) "$(eval '$(var n) * 2.5')" \\$(var n)
+              x$(env FOOSBALL_TEST_UNSET '')x $(dirname) $(filename)
+              $(find-pkg-share foosball_sim) $(eval '$(var n) * 2.5') \\$(var n)
         """)
     (process,) = plan_launch(path).processes
     share = str(Path(package_executable('foosball_sim', 'sim_node')).parents[2] / 'share'

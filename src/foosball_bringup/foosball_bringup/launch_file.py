@@ -3,7 +3,7 @@
 The subset of the ROS 2 YAML launch format that `foosball launch` runs (docs/usage.md):
 
   launch:                               the root: a list of actions
-  - arg: {name, default, description, choices}
+  - arg: {name, default, description, choice: [{value}]}
   - let: {name, value}
   - log: {message}
   - set_env: {name, value}  /  unset_env: {name}
@@ -17,9 +17,15 @@ The subset of the ROS 2 YAML launch format that `foosball launch` runs (docs/usa
   - executable: {cmd, name, cwd, env, output, on_exit}
 
 Every action takes `if:` / `unless:`. Substitutions: $(var NAME), $(env NAME [DEFAULT]),
-$(optenv NAME [DEFAULT]), $(find-pkg-share PKG), $(find-pkg-prefix PKG), $(find-exec NAME),
-$(dirname), $(filename), $(anon NAME), $(eval EXPR). Anything else is refused with an error
-that names it, never ignored.
+$(find-pkg-share PKG), $(find-pkg-prefix PKG), $(find-exec NAME), $(dirname), $(filename),
+$(anon NAME), $(eval EXPR). Anything else is refused with an error that names it, never ignored.
+
+Every file is first checked against what the ROS 2 Jazzy YAML launch frontend accepts
+(JAZZY_ACTIONS, recorded from its source): what `ros2 launch` would refuse (an unknown key,
+an unknown substitution, a command line shlex cannot split) is refused here too, so the same
+files run under both. Command lines (`cmd`, `args`, `ros_args`) are split as ros2 launch splits
+them: the literal text between substitutions with shlex, each piece on its own; a
+substitution's value is one argument (or part of one), never split.
 
 Evaluation follows `ros2 launch`: actions are evaluated in file order, an `arg` takes the value
 given on the command line or by an including file, else its default; an included file sees
@@ -51,6 +57,72 @@ class LaunchError(Exception):
 
 class UnsupportedConstructError(LaunchError):
     """A construct of the ROS 2 launch format that this launcher does not implement."""
+
+
+class FrontendError(LaunchError):
+    """What the ROS 2 Jazzy YAML launch frontend refuses: `ros2 launch` could not run it."""
+
+
+# --- what the ROS 2 Jazzy YAML launch frontend accepts ------------------------------------------
+# The keys each entity's parse method reads, in launch 3.4.3 (ros2/launch) and launch_ros 0.26.6
+# (ros2/launch_ros). launch_yaml's Entity.assert_entity_completely_parsed refuses any other key
+# ("Unexpected key(s) found in `arg`: {'choices'}"). tests/bringup/test_launch_frontend.py
+# records them with the source file of each and checks this table against that record.
+
+_ACTION_KEYS = frozenset({'if', 'unless'})  # launch/action.py Action.parse
+# launch/actions/execute_process.py ExecuteProcess.parse (node reads them too, cmd aside)
+_PROCESS_KEYS = frozenset({
+    'cwd', 'name', 'on_exit', 'launch-prefix', 'output', 'respawn', 'respawn_max_retries',
+    'respawn_delay', 'sigkill_timeout', 'sigterm_timeout', 'shell', 'emulate_tty', 'env'})
+JAZZY_ACTIONS: dict[str, frozenset[str]] = {
+    kind: _ACTION_KEYS | keys for kind, keys in {
+        'arg': frozenset({'name', 'default', 'description', 'choice'}),
+        'let': frozenset({'name', 'value'}),
+        'log': frozenset({'message'}),
+        'set_env': frozenset({'name', 'value'}),
+        'unset_env': frozenset({'name'}),
+        'append_env': frozenset({'name', 'value', 'prepend', 'separator'}),
+        'reset_env': frozenset(),
+        'reset': frozenset({'keep'}),
+        'shutdown': frozenset({'reason'}),
+        'group': frozenset({'scoped', 'forwarding', 'keep', 'children'}),
+        'timer': frozenset({'period', 'cancel_on_shutdown', 'children'}),
+        'include': frozenset({'file', 'arg'}),
+        'executable': _PROCESS_KEYS | {'cmd'},
+        'node': _PROCESS_KEYS | {'pkg', 'exec', 'name', 'node-name', 'exec_name', 'namespace',
+                                 'args', 'ros_args', 'param', 'remap'},
+        'push-ros-namespace': frozenset({'namespace'}),
+        'push_ros_namespace': frozenset({'namespace'}),
+    }.items()}
+# Actions the Jazzy frontend also has (launch_ros), which `foosball launch` refuses as unsupported.
+JAZZY_OTHER_ACTIONS = frozenset({
+    'set_parameter', 'set_parameters_from_file', 'set_remap', 'set_use_sim_time',
+    'set_ros_log_dir', 'ros_timer', 'node_container', 'load_composable_node'})
+# The entities inside an entity's list attribute; None: Jazzy does not check their keys.
+JAZZY_SUB_ENTITIES: dict[tuple[str, str], frozenset[str] | None] = {
+    ('arg', 'choice'): None,  # declare_launch_argument.py reads `value` only
+    ('include', 'arg'): frozenset({'name', 'value'}),
+    ('group', 'keep'): frozenset({'name', 'value'}),
+    ('reset', 'keep'): frozenset({'name', 'value'}),
+    ('executable', 'env'): frozenset({'name', 'value'}),
+    ('node', 'env'): frozenset({'name', 'value'}),
+    ('node', 'remap'): frozenset({'from', 'to'}),
+}
+# launch_ros/actions/node.py parse_nested_parameters: a parameters file, or a named parameter
+# (nested ones under `param` take the same keys, less `from` and `allow_substs`).
+JAZZY_PARAM_FILE_KEYS = frozenset({'from', 'allow_substs'})
+JAZZY_PARAM_KEYS = frozenset({'name', 'type', 'value', 'param'})
+# Substitutions exposed by launch (launch/substitutions/) and launch_ros (substitutions/).
+JAZZY_SUBSTITUTIONS = frozenset({
+    'var', 'env', 'dirname', 'filename', 'find-exec', 'eval', 'anon', 'command',
+    'file-content', 'if', 'not', 'and', 'or', 'any', 'all', 'equals', 'not-equals',
+    'launch_log_dir', 'log_dir', 'find-pkg-prefix', 'find-pkg-share', 'exec-in-pkg', 'param'})
+# Attributes the frontend takes as plain text, without substitutions.
+_PLAIN_TEXT_KEYS = frozenset({'description'})
+_COMMAND_LINE_KEYS = frozenset({'cmd', 'args', 'ros_args'})
+_HINTS = {
+    ('arg', 'choices'): 'write the allowed values as choice: [{value: A}, {value: B}]',
+}
 
 
 # --- substitutions --------------------------------------------------------------------------
@@ -120,6 +192,136 @@ def _parse_substitution(text: str, i: int) -> tuple[Substitution, int]:
         else:
             arg, i = _parse_text(text, i, stop=' \t\n)')
         args.append(tuple(arg))
+
+
+# --- the Jazzy frontend's checks ---------------------------------------------------------------
+
+
+def check_frontend(document: dict, file_name: str) -> None:
+    """Refuse what ros2 launch's Jazzy YAML frontend refuses when it parses the file (every
+    action, whatever its condition; included files are checked when they are read)."""
+    _check_actions(document.get('launch') or [], f'{file_name}: launch')
+
+
+def _check_actions(actions, where: str) -> None:
+    if not isinstance(actions, list):
+        return  # the evaluator says what is wrong
+    for index, action in enumerate(actions):
+        if not isinstance(action, dict) or len(action) != 1:
+            continue
+        ((kind, entity),) = action.items()
+        here = f'{where}[{index}].{kind}'
+        if kind in JAZZY_OTHER_ACTIONS:
+            continue  # known to ros2 launch; the evaluator refuses it as unsupported
+        if kind not in JAZZY_ACTIONS:
+            raise FrontendError(f'{here}: {kind!r} is no action of the ROS 2 Jazzy YAML launch '
+                                'frontend (ros2 launch refuses the file)')
+        if isinstance(entity, dict):
+            _check_entity(kind, entity, JAZZY_ACTIONS[kind], here)
+            if kind in ('group', 'timer'):
+                _check_actions(entity.get('children'), f'{here}.children')
+
+
+def _check_entity(kind: str, entity: dict, allowed: frozenset[str], where: str) -> None:
+    unknown = sorted(set(entity) - allowed)
+    if unknown:
+        hint = _HINTS.get((kind, unknown[0]))
+        raise FrontendError(
+            f'{where}: key {unknown[0]!r} is not accepted by the ROS 2 Jazzy YAML launch '
+            f'frontend, so ros2 launch refuses the file (`{kind}` takes: '
+            f'{", ".join(sorted(allowed))})' + (f'; {hint}' if hint else ''))
+    for key, value in entity.items():
+        here = f'{where}.{key}'
+        if key == 'param' or (kind, key) in JAZZY_SUB_ENTITIES:
+            items = _entity_list(value, kind, key, here)
+            for i, item in enumerate(items):
+                if key == 'param':
+                    _check_param(item, f'{here}[{i}]', top=kind == 'node')
+                elif JAZZY_SUB_ENTITIES[(kind, key)] is not None:
+                    _check_entity(key, item, JAZZY_SUB_ENTITIES[(kind, key)], f'{here}[{i}]')
+        elif key != 'children' and key not in _PLAIN_TEXT_KEYS:
+            _check_text(value, here, command_line=key in _COMMAND_LINE_KEYS)
+
+
+def _entity_list(value, kind: str, key: str, where: str) -> list[dict]:
+    """launch_yaml's Entity.get_attr(data_type=List[Entity]): a list whose first item is a
+    mapping (anything else is a TypeError there)."""
+    if not (isinstance(value, list) and value and all(isinstance(v, dict) for v in value)):
+        raise FrontendError(f'{where}: `{kind}` takes {key!r} as a non-empty list of mappings '
+                            'in the ROS 2 Jazzy YAML launch frontend')
+    return value
+
+
+def _check_param(param: dict, where: str, *, top: bool) -> None:
+    allowed = JAZZY_PARAM_FILE_KEYS if top and 'from' in param else JAZZY_PARAM_KEYS
+    _check_entity('param', param, allowed, where)  # nested `param` items: top=False
+
+
+def _check_text(value, where: str, *, command_line: bool) -> None:
+    """Substitutions the frontend knows; command lines that its shlex split takes."""
+    if isinstance(value, list):
+        for item in value:
+            _check_text(item, where, command_line=False)
+        return
+    if not isinstance(value, str):
+        return
+    try:
+        parts = parse_substitutions(value)
+    except LaunchError as error:
+        raise LaunchError(f'{where}: {error}') from None
+    _check_substitution_names(parts, where)
+    if command_line:
+        split_command_line(parts, where)
+
+
+def _check_substitution_names(parts, where: str) -> None:
+    for part in parts:
+        if isinstance(part, Substitution):
+            if part.name not in JAZZY_SUBSTITUTIONS:
+                hint = " (write $(env NAME '') for an optional variable)" \
+                    if part.name == 'optenv' else ''
+                raise FrontendError(f'{where}: $({part.name} ...) is no substitution of the ROS 2 '
+                                    f'Jazzy launch frontend (ros2 launch refuses the file){hint}')
+            for arg in part.args:
+                _check_substitution_names(arg, where)
+
+
+def split_command_line(parts: list[str | Substitution],
+                       where: str) -> list[list[str | Substitution]]:
+    """Command-line arguments as ros2 launch forms them (ExecuteProcess._parse_cmdline): the
+    text between substitutions split with shlex, each piece on its own; a substitution joins
+    the text it touches and its value is never split."""
+    arguments: list[list[str | Substitution]] = []
+    argument: list[str | Substitution] = []
+    for part in parts:
+        if isinstance(part, Substitution):
+            argument.append(part)
+            continue
+        try:
+            tokens = shlex.split(part)
+        except ValueError as error:
+            raise FrontendError(
+                f'{where}: shlex cannot split {part!r} ({error}); ros2 launch splits the text '
+                'between substitutions on its own, so a quote must open and close within it'
+            ) from None
+        if not tokens:
+            arguments.append(argument)
+            argument = []
+            continue
+        if part[0].isspace() and argument:
+            arguments.append(argument)
+            argument = []
+        argument.append(tokens[0])
+        if len(tokens) > 1:
+            arguments.append(argument)
+            arguments.extend([token] for token in tokens[1:-1])
+            argument = [tokens[-1]]
+        if part[-1].isspace():
+            arguments.append(argument)
+            argument = []
+    if argument:
+        arguments.append(argument)
+    return arguments
 
 
 # --- the plan: what to run --------------------------------------------------------------------
@@ -276,6 +478,17 @@ class _Evaluator:
             raise LaunchError(f'{where}: {error}') from None
         return self._evaluate(parts, ctx, where)
 
+    def command_line(self, value, ctx: _Context, where: str) -> list[str]:
+        """Evaluate a `cmd`, `args` or `ros_args` attribute into arguments, as ros2 launch."""
+        if not isinstance(value, str):
+            value = self.substitute(value, ctx, where)
+        try:
+            parts = parse_substitutions(value)
+        except LaunchError as error:
+            raise LaunchError(f'{where}: {error}') from None
+        return [self._evaluate(argument, ctx, where)
+                for argument in split_command_line(parts, where)]
+
     def _evaluate(self, parts, ctx: _Context, where: str) -> str:
         out = []
         for part in parts:
@@ -298,14 +511,12 @@ class _Evaluator:
                 raise LaunchError(f'{where}: $(var {args[0]}): no launch argument or variable '
                                   f'{args[0]!r} (declare it with `arg` or `let`)')
             return ctx.configurations[args[0]]
-        if name in ('env', 'optenv'):
+        if name == 'env':
             need(1, 2)
             value = ctx.env[args[0]] if args[0] in ctx.env else os.environ.get(args[0])
             if value is None:
                 if len(args) == 2:
                     return args[1]
-                if name == 'optenv':
-                    return ''
                 raise LaunchError(f'{where}: $(env {args[0]}): environment variable not set')
             return value
         if name == 'find-pkg-share':
@@ -337,7 +548,7 @@ class _Evaluator:
             except Exception as error:
                 raise LaunchError(f'{where}: $(eval {args[0]!r}) failed: {error}') from None
         raise UnsupportedConstructError(
-            f'{where}: unsupported substitution $({name} ...); supported: var, env, optenv, '
+            f'{where}: unsupported substitution $({name} ...); supported: var, env, '
             'find-pkg-share, find-pkg-prefix, find-exec, dirname, filename, anon, eval')
 
     # -- helpers --
@@ -389,7 +600,9 @@ class _Evaluator:
                               'mapping with the key `launch`)')
         extra = sorted(set(document) - {'launch'})
         if extra:
-            raise UnsupportedConstructError(f'{path}: unsupported top-level keys {extra}')
+            raise FrontendError(f'{path}: unsupported top-level keys {extra} (the ROS 2 Jazzy '
+                                'YAML launch frontend takes one root, `launch`)')
+        check_frontend(document, path.name)
         self.run_actions(document['launch'] or [], ctx, f'{path.name}: launch')
 
     def run_actions(self, actions, ctx: _Context, where: str) -> None:
@@ -409,19 +622,23 @@ class _Evaluator:
             getattr(self, handler)(entity, ctx, f'{here}.{kind}')
 
     def action_arg(self, entity, ctx: _Context, where: str) -> None:
-        entity = self.attributes(entity, 'arg', {'name', 'default', 'description', 'choices'},
+        entity = self.attributes(entity, 'arg', {'name', 'default', 'description', 'choice'},
                                  where)
         name = self.substitute(self.required(entity, 'name', 'arg', where), ctx, where)
         default = (self.substitute(entity['default'], ctx, where) if 'default' in entity
                    else None)
         choices = None
-        if 'choices' in entity:
-            raw = entity['choices']
-            if isinstance(raw, str):
-                raw = raw.split('|')
-            if not isinstance(raw, list):
-                raise LaunchError(f'{where}: choices must be a list')
-            choices = [self.substitute(choice, ctx, where) for choice in raw]
+        if 'choice' in entity:
+            # As declare_launch_argument.py: `choice: [{value: A}, ...]`, plain text values.
+            choices = []
+            for i, choice in enumerate(entity['choice']):
+                here = f'{where}.choice[{i}]'
+                choice = self.attributes(choice, 'choice', {'value'}, here)
+                choices.append(str(self.required(choice, 'value', 'choice', here)))
+            if default is not None and '$(' not in str(entity['default']) \
+                    and default not in choices:
+                raise LaunchError(f'{where}: the default {default!r} of {name!r} is not one of '
+                                  f'its choices {choices}')
         self.plan.arguments.append(Argument(name, default, str(entity.get('description', '')),
                                             choices, ctx.file))
         if not self.condition(entity, ctx, where):
@@ -562,7 +779,7 @@ class _Evaluator:
         path = node_executable(package, executable) if self.resolve else executable
         cmd = [path]
         if 'args' in entity:
-            cmd += shlex.split(self.substitute(entity['args'], ctx, where))
+            cmd += self.command_line(entity['args'], ctx, f'{where}.args')
         ros_args: list[str] = []
         name = self.substitute(entity['name'], ctx, where) if 'name' in entity else None
         if name:
@@ -581,7 +798,7 @@ class _Evaluator:
             target = self.substitute(self.required(remap, 'to', 'remap', here), ctx, here)
             ros_args += ['-r', f'{source}:={target}']
         if 'ros_args' in entity:
-            ros_args += shlex.split(self.substitute(entity['ros_args'], ctx, where))
+            ros_args += self.command_line(entity['ros_args'], ctx, f'{where}.ros_args')
         if ros_args:
             cmd += ['--ros-args', *ros_args]
         label = self.substitute(entity['exec_name'], ctx, where) if 'exec_name' in entity \
@@ -645,8 +862,8 @@ class _Evaluator:
                                  where)
         if not self.condition(entity, ctx, where):
             return
-        cmd = shlex.split(self.substitute(self.required(entity, 'cmd', 'executable', where),
-                                          ctx, where))
+        cmd = self.command_line(self.required(entity, 'cmd', 'executable', where), ctx,
+                                f'{where}.cmd')
         if not cmd:
             raise LaunchError(f'{where}: empty cmd')
         shutdown = self._process_options(entity, ctx, where)

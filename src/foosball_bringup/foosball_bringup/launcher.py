@@ -5,8 +5,9 @@
   foosball launch sim_match --print          (the commands, nothing started)
 
 FILE is a path or a name in config/launch/ (`sim_match` finds sim_match.launch.yaml).
-Arguments are name:=value. The supported subset of the format is in launch_file.py and
-docs/usage.md; anything else is refused with a message naming it.
+Arguments are name:=value; options may go anywhere (`sim_match --print bag:=x`). The supported
+subset of the format is in launch_file.py and docs/usage.md; anything else is refused with a
+message naming it, and so is anything ros2 launch's Jazzy YAML frontend would refuse.
 
 Ending: Ctrl-C or SIGTERM stops every process (SIGINT, then SIGTERM and SIGKILL after
 --sigint-timeout / --sigterm-timeout seconds) and exits 0 when all stopped cleanly. A process
@@ -48,11 +49,30 @@ CLEAN_SHUTDOWN_CODES = (0, -signal.SIGINT, -signal.SIGTERM)
 _PR_SET_PDEATHSIG = 1
 
 
+class _IntermixedOptions:
+    """A parser that takes options between its positionals (argparse's intermixed parsing):
+    `FILE --print name:=value` as `--print FILE name:=value`."""
+
+    _intermixing = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self._intermixing:  # parse_known_intermixed_args calls back here
+            return super().parse_known_args(args, namespace)
+        self._intermixing = True
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self._intermixing = False
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    if not isinstance(parser, _IntermixedOptions):
+        parser.__class__ = type(f'Intermixed{type(parser).__name__}',
+                                (_IntermixedOptions, type(parser)), {})
     parser.add_argument('file', metavar='FILE',
                         help='launch file: a path, or a name in config/launch/')
     parser.add_argument('arguments', nargs='*', metavar='name:=value',
-                        help='launch arguments (options go before FILE or after these)')
+                        help='launch arguments (options may go before, between or after)')
     parser.add_argument('-s', '--show-args', action='store_true',
                         help='list the launch arguments and their defaults, start nothing')
     parser.add_argument('-p', '--print', action='store_true', dest='print_only',
