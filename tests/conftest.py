@@ -180,3 +180,18 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+def wait_until(condition, timeout: float, step=None, interval: float = 0.01,
+               describe=None) -> None:
+    """Poll condition() until it holds (calling step() between polls, if given); fail after
+    `timeout` seconds with describe()'s text: a condition wait instead of a fixed sleep."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, (
+            f'timed out after {timeout:g} s' + (f': {describe()}' if describe else ''))
+        if step is not None:
+            step()
+        time.sleep(interval)

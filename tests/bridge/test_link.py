@@ -12,11 +12,12 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from conftest import wait_until
 
 from foosball_bridge.calibration import load_hardware
 from foosball_bridge.controller import BridgeController, BridgeSettings, TeamState
 from foosball_bridge.emulator import EmulatorServer, Firmware
-from foosball_bridge.link import LinkEvent, LinkState, Reply, SerialLink
+from foosball_bridge.link import LinkEvent, LinkState, Reply, SerialLink, open_serial
 from foosball_bridge.protocol import Heartbeat, Hello, Status
 from foosball_core.table import Team
 from foosball_core.types import RodTargets
@@ -87,13 +88,9 @@ def make_link() -> Iterator[Callable[..., SerialLink]]:
         link.close()
 
 
-def wait_for(condition, timeout: float = 10.0, step: Callable[[], None] | None = None) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, 'timed out'
-        if step is not None:
-            step()
-        time.sleep(0.01)
+def wait_for(condition, timeout: float = 10.0, **options) -> None:
+    """wait_until with this file's default timeout (ten seconds: ample under load)."""
+    wait_until(condition, timeout, **options)
 
 
 def test_the_link_greets_the_firmware_and_measures_the_round_trip(emulator, make_link):
@@ -125,13 +122,22 @@ def test_a_frame_is_written_in_order_before_send_returns(emulator, make_link):
 
 
 def test_a_missing_device_is_retried_with_growing_back_off(tmp_path, make_link):
-    link = make_link(str(tmp_path / 'nothing'), backoff_min=0.02, backoff_max=0.16)
-    time.sleep(0.6)
+    attempts: list[float] = []
+
+    def opener(port: str, baud: int, write_timeout: float):
+        attempts.append(time.monotonic())
+        return open_serial(port, baud, write_timeout)
+
+    link = make_link(str(tmp_path / 'nothing'), backoff_min=0.02, backoff_max=0.16,
+                     opener=opener)
+    wait_for(lambda: len(attempts) >= 5)  # the back-off has reached its cap and stayed there
     stats = link.stats()
     assert stats.state == LinkState.DOWN and 'cannot open' in stats.last_error
     assert link.send(Heartbeat()) is None  # nothing is queued while down
     # 0.02 + 0.04 + 0.08 + 0.16 + 0.16 ...: a handful of attempts, not hundreds.
     assert link._backoff == 0.16
+    gaps = np.diff(attempts[:5])  # each wait at least the back-off scheduled
+    assert (gaps >= np.array([0.02, 0.04, 0.08, 0.16]) - 1e-3).all(), gaps
 
 
 def test_a_vanished_device_is_reconnected(emulator, make_link):
@@ -156,8 +162,7 @@ def test_a_silent_device_is_detected_and_the_link_resumes(emulator, make_link):
     emu.request(emu.server.toggle_mute)
     wait_for(lambda: link.state != LinkState.UP, step=lambda: link.send(Heartbeat()))
     assert 'stopped answering' in link.stats().last_error
-    time.sleep(0.5)  # a few unanswered HELLOs
-    assert 'no answer to HELLO' in link.stats().last_error
+    wait_for(lambda: 'no answer to HELLO' in link.stats().last_error)  # unanswered HELLOs
     emu.request(emu.server.toggle_mute)
     wait_for(lambda: link.state == LinkState.UP)
     assert link.stats().connects == 2
@@ -172,7 +177,8 @@ def test_corrupted_replies_are_counted_and_the_link_stays_up(emulator, make_link
         link.send(Heartbeat())
         time.sleep(0.005)
         replies += [i for i in link.poll() if isinstance(i, Reply)]
-    time.sleep(0.6)
+    # Every request answered or timed out (reply_timeout), or the link dropped them all.
+    wait_for(lambda: not link._pending and not link._outbound)
     replies += [i for i in link.poll() if isinstance(i, Reply)]
     stats = link.stats()
     assert stats.crc_errors + stats.bad_frames > 10
@@ -184,14 +190,18 @@ def test_corrupted_replies_are_counted_and_the_link_stays_up(emulator, make_link
 # --- the bridge's control logic over the pty ------------------------------------------------
 
 
-def run_controller(controller: BridgeController, seconds: float, before_tick=None) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
+def run_controller_until(controller: BridgeController, condition, before_tick=None,
+                         timeout: float = 20.0, describe=None) -> None:
+    """Tick the controller at its send rate (calling before_tick(now) first) until
+    condition() holds."""
+
+    def tick() -> None:
         now = time.monotonic()
         if before_tick is not None:
             before_tick(now)
         controller.tick(now)
-        time.sleep(controller.dt)
+
+    wait_until(condition, timeout, step=tick, interval=controller.dt, describe=describe)
 
 
 def test_the_controller_homes_enables_streams_steps_then_holds_and_disables(emulator,
@@ -205,25 +215,39 @@ def test_the_controller_homes_enables_streams_steps_then_holds_and_disables(emul
     controller = BridgeController(hardware, link, settings,
                                   lambda level, key, text: reports.append(text))
     targets = RodTargets(np.array([0.1, -0.05, 0.02, 9.0]), np.array([0.5, -0.3, 0.0, 1.0]))
-    run_controller(controller, 1.5, lambda now: controller.set_targets(Team.AWAY, targets, now))
+    expected = hardware.targets_to_steps(Team.AWAY, targets)
+    away_measured = [0.1, -0.05, 0.02, 0.1275]
+
+    def at_the_targets() -> bool:
+        firmware = emu.server.firmware
+        position, _, source = controller.joint_state(time.monotonic())
+        return (firmware.homed == 0xF0 and firmware.enabled == 0xF0
+                and all(firmware.motors.steps(c) == steps for c, steps in expected.items())
+                and source == 'measured'
+                and np.allclose(position[Team.AWAY, :4], away_measured, rtol=0, atol=1e-4))
+
+    run_controller_until(controller, at_the_targets,
+                         lambda now: controller.set_targets(Team.AWAY, targets, now),
+                         describe=lambda: (emu.server.firmware.homed,
+                                           emu.server.firmware.enabled, reports[-3:]))
     firmware = emu.server.firmware
     assert firmware.homed == 0xF0 and firmware.enabled == 0xF0
-    expected = hardware.targets_to_steps(Team.AWAY, targets)
     assert expected[4] == (4650, -255)
     for channel, steps in expected.items():
         assert firmware.motors.steps(channel) == steps
     assert expected[7][0] == 100  # the attack rod's 9 m clamped to its travel
     position, _, source = controller.joint_state(time.monotonic())
     assert source == 'measured'
-    np.testing.assert_allclose(position[Team.AWAY, :4], [0.1, -0.05, 0.02, 0.1275], atol=1e-4)
+    np.testing.assert_allclose(position[Team.AWAY, :4], away_measured, atol=1e-4)
     assert controller.set_targets(Team.HOME, targets, time.monotonic()) is False
 
-    run_controller(controller, 0.4)  # stale: hold
-    assert controller.teams[Team.AWAY].state == TeamState.HOLDING
+    away = controller.teams[Team.AWAY]
+    run_controller_until(controller, lambda: away.state != TeamState.ACTIVE)  # stale: hold
+    assert away.state == TeamState.HOLDING
     assert firmware.enabled == 0xF0
-    run_controller(controller, 0.4)  # still stale: disabled
-    assert controller.teams[Team.AWAY].state == TeamState.DISABLED
-    assert firmware.enabled == 0
+    run_controller_until(controller, lambda: away.state != TeamState.HOLDING)  # still stale
+    assert away.state == TeamState.DISABLED
+    run_controller_until(controller, lambda: firmware.enabled == 0)  # disabled
     assert any('holding' in r for r in reports) and any('disabling' in r for r in reports)
 
     assert controller.emergency_stop()
@@ -243,11 +267,10 @@ def test_the_controller_sets_the_firmware_up_through_a_lossy_link(emulator, make
         return emu.server.firmware
 
     expected = hardware.targets_to_steps(Team.HOME, targets)[0]
-    deadline = time.monotonic() + 20
-    while not (firmware().homed & 1 and firmware().enabled == 1
-               and firmware().motors.steps(0) == expected):
-        assert time.monotonic() < deadline, (firmware().homed, firmware().enabled)
-        run_controller(controller, 0.1,
-                       lambda now: controller.set_targets(Team.HOME, targets, now))
+    run_controller_until(
+        controller, lambda: (firmware().homed & 1 and firmware().enabled == 1
+                             and firmware().motors.steps(0) == expected),
+        lambda now: controller.set_targets(Team.HOME, targets, now),
+        describe=lambda: (firmware().homed, firmware().enabled))
     assert firmware().motors.limits[0].maximum == hardware.rods[0].slide.limits_in_steps().maximum
     assert emu.server.counts['corrupted_tx'] + emu.server.counts['dropped_rx'] > 0
