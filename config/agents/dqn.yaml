@@ -3,4 +3,4 @@
 # agent_node's `checkpoint` parameter overrides the path.
 agent: dqn
 params:
-  checkpoint: models/learned.pt
+  checkpoint: models/learned.npz  # models/learned.pt exported: plays without torch

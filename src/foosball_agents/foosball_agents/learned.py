@@ -5,10 +5,12 @@ It builds the thesis' input (4.1.3) from each Observation with foosball_agents.e
 NetworkInput (frames stacked and restarted as in training, IB's targets appended for
 NetworkConfig.intercepts: `network_input`), and turns the four choices into rod targets with
 the checkpoint's action mode (ActionCodec). Any checkpoint of networks.save_checkpoint
-plays: the thesis DQN (foosball_learning.dqn) and the project's learned agent alike.
+plays: the thesis DQN (foosball_learning.dqn) and the project's learned agent alike. An
+exported checkpoint (.npz, foosball_agents.inference) plays without torch, as on the table
+computer; a torch checkpoint (.pt, as training writes it) needs torch.
 
     agent: dqn
-    params: {checkpoint: models/learned.pt}
+    params: {checkpoint: models/learned.npz}
 
 'learned' (CheckedAgent) proposes and checks: per rod the network's slide with the two other
 spin presets and Interpolated Block's slide with all three are rolled out beside the
@@ -20,7 +22,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,15 +33,13 @@ from foosball_agents.encoding import (
     ObservationEncoder,
 )
 from foosball_agents.forward_model import ForwardModel
+from foosball_agents.inference import InferencePolicy, NetworkConfig, load_exported
 from foosball_agents.planners import fitness
 from foosball_agents.reference import InterpolatedBlock
 from foosball_core.table import ROD_COUNT, Table, config_dir
 from foosball_core.types import Observation, RodTargets
 
-if TYPE_CHECKING:
-    from foosball_agents.networks import NetworkConfig
-
-DEFAULT_CHECKPOINT = 'models/learned.pt'
+DEFAULT_CHECKPOINT = 'models/learned.npz'  # the export of models/learned.pt
 INTERCEPT_BOUND = 1.5  # |intercept input| clip, in travels (IB may ask beyond the travel)
 
 
@@ -74,8 +73,9 @@ def network_input(table: Table, config: NetworkConfig) -> NetworkInput:
 
 @dataclass(frozen=True)
 class DQNAgentConfig:
-    """checkpoint: a networks checkpoint; a relative path is looked up in the working
-    directory, then in the project root (the folder holding config/)."""
+    """checkpoint: a networks checkpoint, exported (.npz, no torch needed) or torch's (.pt);
+    a relative path is looked up in the working directory, then in the project root (the
+    folder holding config/)."""
 
     checkpoint: str = DEFAULT_CHECKPOINT
 
@@ -94,25 +94,34 @@ def resolve_checkpoint(checkpoint: str | Path) -> Path:
                             f'{config_dir().parent}')
 
 
+def load_policy(path: Path) -> InferencePolicy:
+    """The inference of a checkpoint file: an export (.npz) with numpy alone, any other
+    file as a torch checkpoint (importing torch only then)."""
+    if path.suffix == '.npz':
+        return InferencePolicy(load_exported(path))
+    # Imported here: torch is heavy and absent on the table computer, which plays exports.
+    from foosball_agents import networks
+
+    loaded, metadata = networks.load_checkpoint(path)
+    return networks.InferencePolicy(loaded, metadata)
+
+
 class DQNAgent:
     """Greedy play of trained rod networks (the frame stack restarts at a new game and after
     every goal: encoding's reset rule)."""
 
     def __init__(self, table: Table, config: DQNAgentConfig | None = None,
                  seed: int = 0) -> None:
-        # Imported here: torch is heavy, and envs imports the registry that imports us.
-        from foosball_agents.networks import InferencePolicy, load_checkpoint
-
         self.config = config or DQNAgentConfig()
         self.path = resolve_checkpoint(self.config.checkpoint)
-        networks, self.metadata = load_checkpoint(self.path)
-        self.network_config = networks.config
-        self.policy = InferencePolicy(networks)
-        self.codec = ActionCodec(table, networks.config.action_mode)
-        if tuple(self.codec.nvec.tolist()) != networks.action_counts:
-            raise ValueError(f'{self.path}: its action counts {list(networks.action_counts)} '
-                             f'do not fit this table ({self.codec.nvec.tolist()})')
-        self.inputs = network_input(table, networks.config)
+        self.policy = load_policy(self.path)
+        self.metadata = self.policy.metadata
+        self.network_config = self.policy.config
+        self.codec = ActionCodec(table, self.network_config.action_mode)
+        if tuple(self.codec.nvec.tolist()) != self.policy.action_counts:
+            raise ValueError(f'{self.path}: its action counts {list(self.policy.action_counts)}'
+                             f' do not fit this table ({self.codec.nvec.tolist()})')
+        self.inputs = network_input(table, self.network_config)
         self.blocker = InterpolatedBlock(table)  # residual actions offset its targets
 
     def act(self, observation: Observation) -> RodTargets:

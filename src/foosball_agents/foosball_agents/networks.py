@@ -1,4 +1,6 @@
-"""The per-rod Q-networks of thesis chapter 4 (Figure 4.1), their checkpoints and fast inference.
+"""The per-rod Q-networks of thesis chapter 4 (Figure 4.1) as torch modules, and their
+checkpoints: what training uses. A table's agents play them without torch, through
+foosball_agents.inference (NetworkConfig, the exported .npz checkpoint, numpy inference).
 
 One network per rod, all fed the same state (4.1.3: 44 values per frame, `frames` frames):
 
@@ -16,16 +18,14 @@ per input value and pass four Conv1d -> batch norm -> ReLU layers (kernels 21, 1
 channels 32, 64, 128, 128; 'same' padding, so any frame count works) before the linear part.
 
 A checkpoint is one torch file: the NetworkConfig, the weights and free-form metadata (who
-trained it, how, for how many steps). `load_checkpoint` rebuilds the networks from it alone.
-`InferencePolicy` folds batch norm and the dueling sum into plain matrices and answers with
-numpy, which is several times faster than torch for one state (the 120 Hz loop's case).
+trained it, how, for how many steps). `load_checkpoint` rebuilds the networks from it alone
+(or from its export). `export_checkpoint` writes the torch-free .npz the agents load
+(inference.save_exported). `InferencePolicy` plays live networks as the agents play an export.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +33,19 @@ import numpy as np
 import torch
 from torch import nn
 
-from foosball_agents.encoding import ACTION_MODES, FRAME_SIZE, OWN_TARGET_INPUTS, ActionCodec
-from foosball_core.config import ConfigError, config_from_mapping
+from foosball_agents import inference
+from foosball_agents.encoding import FRAME_SIZE, ActionCodec
+from foosball_agents.inference import (
+    BATCH_NORM_EPS,
+    CHECKPOINT_FORMAT,
+    LAYOUTS,
+    SPIN_COUNT,
+    NetworkConfig,
+    NetworkWeights,
+    fold_rod,
+    load_exported,
+    save_exported,
+)
 from foosball_core.table import ROD_COUNT, Table
 
 __all__ = [
@@ -45,113 +56,13 @@ __all__ = [
     'QNetworks',
     'RodNetwork',
     'dueling_combine',
+    'export_checkpoint',
+    'fold_rod_network',
     'load_checkpoint',
+    'network_weights',
+    'networks_from_weights',
     'save_checkpoint',
 ]
-
-CHECKPOINT_FORMAT = 'foosball-qnetworks/1'
-OUTPUTS = ('q', 'regression')
-SPIN_COUNT = 3  # AVOID, BLOCK, SHOOT: absolute choice = SPIN_COUNT * position + spin
-INTERCEPT_INPUTS = 2 * ROD_COUNT  # NetworkConfig.intercepts: IB's slide and spin per rod
-
-# Thesis Table 4.3: the fully connected layouts of the neuron layer experiments, by index.
-LAYOUTS: dict[int, tuple[int, ...]] = {
-    1: (512,),
-    2: (1024,),
-    3: (512, 512),
-    4: (500, 400, 300, 200, 100),
-    5: (512, 512, 512),
-    6: (1024, 1024),
-    7: (512, 512, 512, 512),
-    8: (1024, 1024, 1024),
-    9: (1024, 1024, 1024, 1024),
-}
-
-
-@dataclass(frozen=True)
-class NetworkConfig:
-    """Architecture of the four rod networks; defaults are Table 4.2's experiment default
-    (layout 4, relative actions), with a single frame and no convolution.
-
-    layers: fully connected widths (Table 4.3), or use `layout` to pick one by index.
-    dueling: value and advantage streams combined by eq. 4.3 (else one linear Q head).
-    batch_norm: batch norm after every hidden layer (4.1.5 and 4.1.10).
-    frames: input frames of FRAME_SIZE values each (4.1.10: 1, 4, 30, 60, 120).
-    convolution: the 1-D convolution stack over the frames (4.1.10).
-    action_mode: 'relative' (15 choices per rod) or 'absolute' (1 cm positions x 3 spins).
-    output: 'q' (the thesis: a Q-value per choice) or 'regression' (absolute actions only:
-        a slide target and spin scores, expressed as choice scores).
-    own_targets: feed the team's current rod targets (4.1.3 added them for the DQN); False
-        zeroes those 8 inputs of every frame, so an imitating network cannot just repeat
-        its previous command (the "copycat" failure of behaviour cloning).
-    intercepts: append INTERCEPT_INPUTS values to the state: Interpolated Block's slide and
-        spin targets per rod (foosball_agents.learned.InterceptInputs): the straight-line,
-        wall-reflected interception and the spin zones, which a small network learns
-        poorly, so that it learns where to depart from them.
-    """
-
-    layers: tuple[int, ...] = LAYOUTS[4]
-    dueling: bool = True
-    batch_norm: bool = True
-    frames: int = 1
-    convolution: bool = False
-    conv_kernels: tuple[int, ...] = (21, 11, 5, 3)
-    conv_channels: tuple[int, ...] = (32, 64, 128, 128)
-    action_mode: str = 'relative'
-    output: str = 'q'
-    own_targets: bool = True
-    intercepts: bool = False
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, 'layers', tuple(int(width) for width in self.layers))
-        object.__setattr__(self, 'conv_kernels', tuple(int(k) for k in self.conv_kernels))
-        object.__setattr__(self, 'conv_channels', tuple(int(c) for c in self.conv_channels))
-        if not self.layers or min(self.layers) < 1:
-            raise ValueError(f'layers must be positive widths, not {self.layers!r}')
-        if not isinstance(self.frames, int) or self.frames < 1:
-            raise ValueError(f'frames must be an int >= 1, not {self.frames!r}')
-        if len(self.conv_kernels) != len(self.conv_channels):
-            raise ValueError('conv_kernels and conv_channels must have the same length')
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f'action_mode must be one of {ACTION_MODES}, not '
-                             f'{self.action_mode!r}')
-        if self.output not in OUTPUTS:
-            raise ValueError(f'output must be one of {OUTPUTS}, not {self.output!r}')
-        if self.output == 'regression' and self.action_mode != 'absolute':
-            raise ValueError("output 'regression' needs action_mode 'absolute'")
-        if self.intercepts and self.convolution:
-            raise ValueError('intercepts are not supported with convolution')
-
-    @classmethod
-    def from_dict(cls, values: Mapping[str, Any], where: str = 'network') -> NetworkConfig:
-        """From a YAML/checkpoint mapping; `layout: N` picks Table 4.3's layout N. Bad
-        options: ConfigError (a ValueError) naming `where` and the option."""
-        if not isinstance(values, Mapping):
-            raise ConfigError(f'{where}: expected a mapping, not {values!r}')
-        values = dict(values)
-        if 'layout' in values:
-            layout = values.pop('layout')
-            if not isinstance(layout, int) or layout not in LAYOUTS:
-                raise ConfigError(f'{where}: layout must be one of {sorted(LAYOUTS)}, not '
-                                  f'{layout!r}')
-            values.setdefault('layers', LAYOUTS[layout])
-        return config_from_mapping(cls, values, where)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {key: list(value) if isinstance(value, tuple) else value
-                for key, value in dataclasses.asdict(self).items()}
-
-    @property
-    def input_size(self) -> int:
-        return self.frames * FRAME_SIZE + (INTERCEPT_INPUTS if self.intercepts else 0)
-
-    def input_mask(self) -> np.ndarray:
-        """(input_size,) float32: 1 for every input the networks see, 0 for masked ones."""
-        mask = np.ones((self.frames, FRAME_SIZE), dtype=np.float32)
-        if not self.own_targets:
-            mask[:, OWN_TARGET_INPUTS] = 0.0
-        extra = np.ones(self.input_size - mask.size, dtype=np.float32)
-        return np.concatenate([mask.ravel(), extra])
 
 
 def dueling_combine(value: torch.Tensor, advantage: torch.Tensor) -> torch.Tensor:
@@ -162,7 +73,7 @@ def dueling_combine(value: torch.Tensor, advantage: torch.Tensor) -> torch.Tenso
 def _hidden(width_in: int, width_out: int, batch_norm: bool) -> list[nn.Module]:
     layers: list[nn.Module] = [nn.Linear(width_in, width_out)]
     if batch_norm:
-        layers.append(nn.BatchNorm1d(width_out))
+        layers.append(nn.BatchNorm1d(width_out, eps=BATCH_NORM_EPS))
     layers.append(nn.ReLU())
     return layers
 
@@ -183,7 +94,7 @@ class RodNetwork(nn.Module):
             for kernel, out in zip(config.conv_kernels, config.conv_channels, strict=True):
                 convolutions.append(nn.Conv1d(channels, out, kernel, padding='same'))
                 if config.batch_norm:
-                    convolutions.append(nn.BatchNorm1d(out))
+                    convolutions.append(nn.BatchNorm1d(out, eps=BATCH_NORM_EPS))
                 convolutions.append(nn.ReLU())
                 channels = out
         self.convolutions = nn.Sequential(*convolutions)
@@ -287,10 +198,14 @@ def save_checkpoint(path: str | Path, networks: QNetworks,
 
 
 def load_checkpoint(path: str | Path) -> tuple[QNetworks, dict[str, Any]]:
-    """(networks in eval mode, metadata) from a checkpoint file; ValueError if it is not one."""
+    """(networks in eval mode, metadata) from a checkpoint file, a torch one or its .npz
+    export; ValueError if it is neither."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'checkpoint {path} does not exist')
+    if path.suffix == '.npz':
+        weights = load_exported(path)
+        return networks_from_weights(weights), weights.metadata
     try:
         payload = torch.load(path, map_location='cpu', weights_only=True)
     except Exception as error:  # torch raises many types for a damaged file
@@ -303,83 +218,62 @@ def load_checkpoint(path: str | Path) -> tuple[QNetworks, dict[str, Any]]:
     return networks, payload.get('metadata', {})
 
 
-# --- inference ----------------------------------------------------------------------------
+# --- the torch-free form ------------------------------------------------------------------
 
 
-def _folded_linear(linear: nn.Linear, norm: nn.BatchNorm1d | None) -> tuple[np.ndarray, ...]:
-    """(W, b) of Linear followed by an eval-mode BatchNorm1d, as one affine map."""
-    weight = linear.weight.detach().double().numpy()
-    bias = linear.bias.detach().double().numpy()
-    if norm is not None:
-        scale = (norm.weight.detach().double() /
-                 torch.sqrt(norm.running_var.double() + norm.eps)).numpy()
-        shift = norm.bias.detach().double().numpy() - norm.running_mean.double().numpy() * scale
-        weight, bias = weight * scale[:, None], bias * scale + shift
-    return weight, bias
+def _numpy_state(module: nn.Module) -> dict[str, np.ndarray]:
+    """The module's state_dict as numpy copies (a snapshot: training goes on changing it)."""
+    return {name: tensor.detach().cpu().numpy().copy()
+            for name, tensor in module.state_dict().items()}
+
+
+def network_weights(networks: QNetworks,
+                    metadata: dict[str, Any] | None = None) -> NetworkWeights:
+    """The networks' arrays, as an export holds them."""
+    return NetworkWeights(networks.config, networks.action_counts,
+                          tuple(_numpy_state(rod) for rod in networks.rods),
+                          dict(metadata or {})).check()
+
+
+def networks_from_weights(weights: NetworkWeights) -> QNetworks:
+    """Torch networks in eval mode holding the weights (an export loaded for training)."""
+    networks = QNetworks(weights.config, weights.action_counts)
+    for rod, arrays in zip(networks.rods, weights.rods, strict=True):
+        rod.load_state_dict({name: torch.from_numpy(np.array(array))
+                             for name, array in arrays.items()})
+    networks.eval()
+    return networks
+
+
+def export_checkpoint(source: str | Path, target: str | Path | None = None) -> Path:
+    """Write the torch-free .npz of a checkpoint (default: beside it, suffix .npz), which the
+    agents load with torch absent; the same weights and metadata (metadata must be JSON)."""
+    source = Path(source)
+    networks, metadata = load_checkpoint(source)
+    target = source.with_suffix('.npz') if target is None else Path(target)
+    return save_exported(target, network_weights(networks, metadata))
 
 
 def fold_rod_network(rod: RodNetwork) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The rod network without convolutions as affine maps with ReLU between them."""
-    modules = list(rod.hidden)
-    affine = []
-    for index, module in enumerate(modules):
-        if isinstance(module, nn.Linear):
-            following = modules[index + 1] if index + 1 < len(modules) else None
-            norm = following if isinstance(following, nn.BatchNorm1d) else None
-            affine.append(_folded_linear(module, norm))
-    first_weight, first_bias = affine[0]  # masked inputs: zero columns
-    affine[0] = (first_weight * rod.input_mask.double().numpy(), first_bias)
-    if rod.config.output == 'regression':  # regression_scores is linear in the head
-        slide_weight, slide_bias = _folded_linear(rod.slide, None)
-        spin_weight, spin_bias = _folded_linear(rod.spin, None)
-        positions = rod.positions.double().numpy()
-        constant = np.repeat(-0.5 * positions ** 2, SPIN_COUNT)
-        by_position = np.repeat(positions, SPIN_COUNT)[:, None]
-        weight = by_position * slide_weight + np.tile(spin_weight, (len(positions), 1))
-        bias = (by_position[:, 0] * slide_bias[0] + np.tile(spin_bias, len(positions))
-                + constant)
-        affine.append((weight, bias))
-        return [(w.astype(np.float32), b.astype(np.float32)) for w, b in affine]
-    weight, bias = _folded_linear(rod.advantage, None)
-    if rod.value is not None:  # eq. 4.3 is linear in the last features: fold it in
-        value_weight, value_bias = _folded_linear(rod.value, None)
-        weight = weight - weight.mean(axis=0) + value_weight
-        bias = bias - bias.mean() + value_bias
-    affine.append((weight, bias))
-    return [(w.astype(np.float32), b.astype(np.float32)) for w, b in affine]
+    """The rod network without convolutions as affine maps with ReLU between them
+    (inference.fold_rod of its current weights)."""
+    return fold_rod(rod.config, _numpy_state(rod))
 
 
-class InferencePolicy:
-    """Greedy choices of trained networks for one state at a time, as fast as possible.
+class InferencePolicy(inference.InferencePolicy):
+    """inference.InferencePolicy of live torch networks (their weights now): fully connected
+    networks as folded numpy matrices; networks with convolutions in torch's inference mode
+    on one thread, as the networks compute them."""
 
-    Fully connected networks run as folded numpy matrices (batch norm and eq. 4.3 folded
-    in); networks with convolutions run in torch's inference mode on one thread.
-    """
-
-    def __init__(self, networks: QNetworks) -> None:
+    def __init__(self, networks: QNetworks, metadata: dict[str, Any] | None = None) -> None:
         networks.eval()
         self.networks = networks
-        self.config = networks.config
-        self._affine = None if self.config.convolution else [
-            fold_rod_network(rod) for rod in networks.rods]
+        super().__init__(network_weights(networks, metadata))
 
     def q_values(self, state: np.ndarray) -> list[np.ndarray]:
         """The Q-values of every rod for one flat float32 state."""
-        if self._affine is None:
-            with torch.inference_mode():
-                tensor = torch.from_numpy(np.asarray(state, dtype=np.float32))[None]
-                return [q[0].numpy() for q in self.networks(tensor)]
-        values = []
-        for layers in self._affine:
-            activation = state
-            for weight, bias in layers[:-1]:
-                activation = weight @ activation
-                activation += bias
-                np.maximum(activation, 0.0, out=activation)
-            weight, bias = layers[-1]
-            values.append(weight @ activation + bias)
-        return values
-
-    def choose(self, state: np.ndarray) -> np.ndarray:
-        """(4,) int64 greedy choices for one state."""
-        return np.array([int(np.argmax(q)) for q in self.q_values(state)], dtype=np.int64)
+        if not self.config.convolution:
+            return super().q_values(state)
+        with torch.inference_mode():
+            tensor = torch.from_numpy(np.asarray(state, dtype=np.float32))[None]
+            return [q[0].numpy() for q in self.networks(tensor)]
