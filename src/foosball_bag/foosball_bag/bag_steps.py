@@ -26,6 +26,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from foosball_core.messages import stamp_ns
+
 GAME_TOPIC = '/game/state'
 RODS_TOPIC = '/rods/state'
 CLOCK_TOPIC = '/clock'
@@ -42,10 +44,6 @@ TIMEOUT_NOTE = ('no lockstep timeout is in the bag (/diagnostics not recorded): 
 TIMEOUT_NOTE_RECORDED = ("sim_node's /diagnostics in the bag records no timeout for these "
                          'steps')
 SHOWN_RANGES = 5
-
-
-def stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 @dataclass

@@ -39,7 +39,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from foosball_bag.bag import (
@@ -51,7 +51,7 @@ from foosball_bag.bag import (
 )
 from foosball_bag.bag_storage import bag_writer
 from foosball_core.node_runner import LeanExecutor, MessageTypeError, message_class, qos_profile
-from foosball_core.topics import TOPICS, Topic
+from foosball_core.topics import TOPICS, QosSpec, Topic
 
 DISCOVERY_PERIOD = 0.5  # seconds between looks at the graph for topics not yet subscribed
 # Seconds at most to write what is queued once asked to stop: within the launcher's SIGINT
@@ -60,6 +60,7 @@ DRAIN_LIMIT = 4.0
 # The recorder closes its chunks more often than the file format's default: what a SIGKILL
 # loses is the open chunk plus what DDS delivered but a loaded recorder had not yet taken.
 RECORDER_CHUNK_PERIOD_NS = 250_000_000
+ADAPTED_DEPTH = 100  # queue of a topic outside the table whose publishers are not all reliable
 FLUSH_PERIOD = 0.1  # seconds between looks at the open chunk (closed once CHUNK_PERIOD old)
 
 
@@ -82,15 +83,14 @@ def subscription_qos(topic: Topic) -> QoSProfile:
 
 
 def adapted_qos(profiles: list[QoSProfile]) -> QoSProfile:
-    """As ros2 bag: reliable if every publisher is, transient local if every publisher is."""
+    """As ros2 bag: reliable (and keep all) if every publisher is, transient local if every
+    publisher is; otherwise best effort, keep the last ADAPTED_DEPTH."""
     reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE
                                       for p in profiles)
     latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                      for p in profiles)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST, depth=100,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return qos_profile(QosSpec(reliable=reliable, transient_local=latched, depth=ADAPTED_DEPTH),
+                       keep_all=reliable)
 
 
 def bag_qos(profile: QoSProfile):

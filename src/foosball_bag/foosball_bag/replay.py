@@ -83,11 +83,13 @@ def _select_connections(bag, args: argparse.Namespace) -> list:
 
 
 def publisher_qos(connection):
-    """The QoS to republish a recorded topic with: what its publishers offered."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    """The QoS to republish a recorded topic with: what its publishers offered (keep last, at
+    least the table's depth for a table topic)."""
     from rosbags.interfaces import QosDurability, QosReliability
 
     from foosball_bag.bag import BRIEF_TOPICS
+    from foosball_core.node_runner import qos_profile
+    from foosball_core.topics import QosSpec
 
     offered = list(getattr(connection.ext, 'offered_qos_profiles', []) or [])
     reliable = not offered or all(q.reliability != QosReliability.BEST_EFFORT
@@ -97,10 +99,7 @@ def publisher_qos(connection):
     depth = max([q.depth for q in offered] + [10])
     if connection.topic in BRIEF_TOPICS:
         depth = max(depth, BRIEF_TOPICS[connection.topic].qos.depth)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return qos_profile(QosSpec(reliable=reliable, transient_local=latched, depth=depth))
 
 
 def _replay(bag, args: argparse.Namespace) -> int:
@@ -183,10 +182,11 @@ def _sleep_until(node, wall: float) -> None:
 def _play_once(node, bag, connections, publishers, clock, args, clock_type) -> int:
     """Publish every message once at its recorded time (scaled); return how many."""
     import rclpy
-    from builtin_interfaces.msg import Time
+
+    from foosball_core.messages import stamp_from_ns
 
     def clock_msg(ns: int):
-        return clock_type(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
+        return clock_type(clock=stamp_from_ns(ns))
 
     published = 0
     first_ns = None

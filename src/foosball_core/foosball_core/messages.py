@@ -28,9 +28,28 @@ def joint_names(table: Table) -> list[str]:
     return names
 
 
+NS_PER_SECOND = 1_000_000_000
+
+
 def stamp_from_seconds(seconds: float) -> Time:
     whole = math.floor(seconds)
-    return Time(sec=int(whole), nanosec=round((seconds - whole) * 1e9) % 1_000_000_000)
+    return Time(sec=int(whole), nanosec=round((seconds - whole) * 1e9) % NS_PER_SECOND)
+
+
+def stamp_from_ns(ns: int) -> Time:
+    """A builtin_interfaces/Time of integer nanoseconds (exact, unlike going through float)."""
+    return Time(sec=ns // NS_PER_SECOND, nanosec=ns % NS_PER_SECOND)
+
+
+def stamp_ns(stamp) -> int:
+    """Integer nanoseconds of a Time (rclpy's or a decoded bag message's: anything with sec and
+    nanosec), exact: the key that matches messages of the same step."""
+    return int(stamp.sec) * NS_PER_SECOND + int(stamp.nanosec)
+
+
+def stamp_seconds(stamp) -> float:
+    """Seconds of a Time, as a float."""
+    return int(stamp.sec) + int(stamp.nanosec) * 1e-9
 
 
 def ball_state_msg(x: float, y: float, vx: float, vy: float, stamp: Time,

@@ -16,8 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from foosball_bag.bag_steps import stamp_ns
-from foosball_core.messages import joint_names
+from foosball_core.messages import joint_names, stamp_ns
 from foosball_core.table import ROD_COUNT, Table, Team, forward_sign_x, slide_sign_y
 from foosball_core.topics import (
     AWAY_ROD_TARGETS,
