@@ -15,7 +15,7 @@ from foosball_core.calibration import Calibration, field_corners
 from foosball_core.table import Table, load_table
 from foosball_sim.camera import orthographic_calibration
 from foosball_sim.physics import TablePhysics
-from foosball_vision.detector import (
+from foosball_vision.field_corners import (
     SYNTHETIC_EDGE_OFFSET_PX,
     FieldNotFoundError,
     detect_field_corners,

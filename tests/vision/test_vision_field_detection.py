@@ -19,7 +19,7 @@ from foosball_core.calibration import LensDistortion
 from foosball_core.table import Table, load_table
 from foosball_evaluation.footage import FootageConfig, render_footage
 from foosball_sim.physics import TablePhysics
-from foosball_vision.detector import SYNTHETIC_EDGE_OFFSET_PX
+from foosball_vision.field_corners import SYNTHETIC_EDGE_OFFSET_PX
 from foosball_vision.field_detection import (
     FieldNotFoundError,
     detect_field,

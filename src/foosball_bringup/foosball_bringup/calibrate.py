@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     from foosball_core.calibration import Calibration, field_corners
     from foosball_core.table import config_dir, load_table
     from foosball_vision.calibration_check import check_calibration
-    from foosball_vision.detector import (
+    from foosball_vision.field_corners import (
         SYNTHETIC_EDGE_OFFSET_PX,
         FieldNotFoundError,
         refine_field_corners,

@@ -17,7 +17,7 @@ The felt is the dominant colour around the image centre, not a fixed green band:
    which way the table lies by its rods);
 5. each edge refined on the actual felt/wall step nearest the rough line (the half-way
    point of the felt distance across it, points off the line dropped), as
-   detector.refine_field_corners does on the green synthetic field, here on the felt
+   field_corners.refine_field_corners does on the green synthetic field, here on the felt
    distance. An edge without a clear step (hidden behind a rod) keeps the rough line;
 6. where not every edge shows that step (pale, nearly neutral felt: the Leonhart table's),
    the rough edges are first moved to the strongest straight line brightening outward near
@@ -38,7 +38,12 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from foosball_vision.detector import hull_quadrilateral, intersect_lines, line_through
+from foosball_vision.field_corners import (
+    FieldNotFoundError,
+    hull_quadrilateral,
+    intersect_lines,
+    line_through,
+)
 
 CHROMA_SCALE = 300.0  # chromaticity differences to about Lab units
 DARK_SHARE = 0.2  # of the felt's brightness: darker pixels are not felt (a goal mouth)
@@ -64,10 +69,6 @@ CONTRAST_SEARCHES = (0.018, 0.003)  # of the image diagonal: the band searched, 
 CONTRAST_SAMPLES = 160  # points along each candidate line
 CONTRAST_TRIM = 0.1  # of the edge's length at each end: corners (walls, goals) not scored
 CONTRAST_CAP = 60.0  # grey levels per pixel: one glint does not make a line
-
-
-class FieldNotFoundError(ValueError):
-    """No field quadrilateral in the image."""
 
 
 @dataclass(frozen=True)
