@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from bringup_support import match_messages, run_foosball, write_bag
+from bringup_support import match_messages, run_foosball, stamp, write_bag
 
 from foosball_bag.bag import BagError, local_typestore
 from foosball_bringup.bag_metrics import game_metrics, recorded_games
@@ -64,8 +64,91 @@ def test_metrics_from_a_bag_equal_the_in_process_record(tmp_path, table, record)
         ours = team_metrics(rebuilt, team, table.field.length)
         theirs = team_metrics(record, team, table.field.length)
         assert without_decisions(ours) == pytest.approx(without_decisions(theirs))
-        # Response times: 0.2 ms (home) and 0.4 ms (away) after each state, as written.
-        assert ours.decision_p50_ms == pytest.approx(0.2 * (team + 1))
+        assert ours.decision_p50_ms == 0.0  # every answer written with decision_time 0
+    # The answers come 0.2 ms (home) and 0.4 ms (away) after /game/state, 2 us after /clock.
+    teams = game_metrics(game, table.field.length)['teams']
+    assert teams['home']['response_p50_ms'] == pytest.approx(0.202)
+    assert teams['away']['response_p50_ms'] == pytest.approx(0.402)
+
+
+def known_timing_messages(store, dt: float) -> list:
+    """A four-step lockstep game as sim_match records it: per step /clock, /table/state (what
+    the agents answer), /ball, /rods/state, then both answers, then /game/state; each answer
+    with a known decision time. Step 3's away answer is taken by the recorder before any
+    message of its state; away's answers are stamped 1 ms after their state (a node clock)."""
+    header = store.types['std_msgs/msg/Header']
+    time_type = store.types['builtin_interfaces/msg/Time']
+    ball_type = store.types['foosball_interfaces/msg/BallState']
+    game_type = store.types['foosball_interfaces/msg/GameState']
+    targets_type = store.types['foosball_interfaces/msg/RodTargets']
+    joints_type = store.types['sensor_msgs/msg/JointState']
+    messages = []
+    for step in range(5):
+        state_ns = round(step * dt * 1e9)
+        stamped = header(stamp=time_type(**stamp(state_ns)), frame_id='table')
+        clock_ns = 10**18 + step * 10_000_000  # the /clock of the step's state
+        ball = ball_type(header=stamped, x=0.3, y=0.34, vx=0.0, vy=0.0, visible=True,
+                         position_stddev=0.0)
+        game = game_type(header=stamped, step=step, elapsed=step * dt, home_score=0,
+                         away_score=0, phase=4 if step == 4 else (0 if step == 0 else 1),
+                         time_limit=4 * dt, goal_limit=10)
+        messages += [
+            ('/clock', 'rosgraph_msgs/msg/Clock', store.types['rosgraph_msgs/msg/Clock'](
+                clock=stamped.stamp), clock_ns),
+            ('/table/state', 'foosball_interfaces/msg/TableState',
+             store.types['foosball_interfaces/msg/TableState'](
+                 ball=ball, game=game, position=np.zeros(16), velocity=np.zeros(16)),
+             clock_ns + 5_000),
+            ('/ball', 'foosball_interfaces/msg/BallState', ball, clock_ns + 10_000),
+            ('/rods/state', 'sensor_msgs/msg/JointState', joints_type(
+                header=stamped, name=['j'], position=np.zeros(1), velocity=np.zeros(1),
+                effort=np.zeros(0)), clock_ns + 20_000),
+            ('/game/state', 'foosball_interfaces/msg/GameState', game, clock_ns + 900_000)]
+        if step == 4:
+            break
+        answers = (('/home/rod_targets', 0, stamped.stamp, 0.05e-3 * (step + 1),
+                    clock_ns + 110_000),
+                   ('/away/rod_targets', 1, time_type(**stamp(state_ns + 1_000_000)),
+                    (0.3e-3, 0.1e-3, 0.7e-3, 0.2e-3)[step],
+                    clock_ns - 5_000 if step == 3 else clock_ns + 250_000))
+        for topic, team, answer_stamp, decision_time, bag_ns in answers:
+            messages.append((topic, 'foosball_interfaces/msg/RodTargets', targets_type(
+                header=header(stamp=answer_stamp, frame_id=''), team=team, step=step,
+                slide=np.zeros(4), spin=np.zeros(4), decision_time=decision_time), bag_ns))
+    return messages
+
+
+def test_decision_and_response_times_are_those_recorded(tmp_path, table):
+    """decision: the answers' decision_time; response: from the first recording of the
+    answered state's stamp (its /clock) to the answer, 0 for an answer taken first."""
+    write_bag(tmp_path / 'bag', known_timing_messages(local_typestore(), 1.0 / table.physics.rate),
+              {'mode': 'lockstep'})
+    (game,) = recorded_games(tmp_path / 'bag')
+    assert game.complete
+    record = game.record
+    assert record.decision_times.tolist() == [[0.05e-3, 0.1e-3, 0.05e-3 * 3, 0.2e-3],
+                                              [0.3e-3, 0.1e-3, 0.7e-3, 0.2e-3]]
+    # Steps 1-3 (step 0 waits for the agents): home 110 us after /clock, away 250 us, and 0
+    # for step 3's away answer, recorded 5 us before its state's /clock.
+    assert record.extras['response_times'].tolist() == [[110e-6, 110e-6, 110e-6],
+                                                        [250e-6, 250e-6, 0.0]]
+    metrics = game_metrics(game, table.field.length)
+    home, away = metrics['teams']['home'], metrics['teams']['away']
+    assert (home['answers_before_state'], away['answers_before_state']) == (0, 1)
+    assert (home['decision_max_ms'], away['decision_max_ms']) == (0.2, 0.7)
+    assert home['decision_p50_ms'] == pytest.approx(0.125)
+    assert away['decision_p50_ms'] == pytest.approx(0.25)
+    assert (home['response_p50_ms'], home['response_max_ms']) == pytest.approx((0.11, 0.11))
+    assert (away['response_p50_ms'], away['response_max_ms']) == pytest.approx((0.25, 0.25))
+    assert away['response_p99_ms'] == pytest.approx(float(np.percentile([250, 250, 0], 99))
+                                                    / 1000)
+    text = run_foosball('metrics', str(tmp_path / 'bag'))
+    assert text.returncode == 0, text.stderr
+    rows = {line[:22].strip(): line[22:].split() for line in text.stdout.splitlines()[2:]}
+    assert rows['decision p50 ms'] == ['0.125', '0.250']
+    assert rows['decision max ms'] == ['0.200', '0.700']
+    assert rows['response p50 ms'] == ['0.110', '0.250']
+    assert rows['response max ms'] == ['0.110', '0.250']
 
 
 def test_the_cli_prints_a_table_and_json(tmp_path, table, record):

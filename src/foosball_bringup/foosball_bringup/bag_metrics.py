@@ -16,12 +16,18 @@ after each step) from /ball/truth when it was recorded (the camera pipeline's tr
 /ball, matched to the game states by stamp. A game reset (/game/reset) starts a new game.
 Then foosball_evaluation.metrics.team_metrics gives each team's view.
 
-Decision times are not in the bag: what is measured instead is each team's response time,
-from the recording of the state of step k to the recording of that team's RodTargets for
-step k (decision time plus DDS transport; step 0 left out, as its answer waits for the agents
-to start), shown as `response` rows. Agent names and the
-seed come from the bag's custom_data (home_agent, away_agent, seed) when the recorder was
-given them, as the sim_match launch does.
+Two timings per team, from its RodTargets (the first recorded answer to each step):
+- `decision`: the agent's own decision time, RodTargets.decision_time (the seconds its policy
+  took; 0 when it held the rods without deciding), as the in-process record measures it;
+- `response`: from the answered state to the answer's recording: the bag time of the team's
+  RodTargets for step k minus the first bag time of step k's stamp on the state topics
+  (/clock, which sim_node publishes first, /table/state, the ball, /rods/state, /game/state),
+  or the answer's own when the recorder took it first (in lockstep agent_node stamps an answer
+  with its state's stamp; --json counts these as answers_before_state). Decision time plus
+  transport and the recorder's taking; never negative, as the state was out before its answer.
+  Step 0 is left out, as its answer waits for the agents to start.
+Agent names and the seed come from the bag's custom_data (home_agent, away_agent, seed) when
+the recorder was given them, as the sim_match launch does.
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ from dataclasses import dataclass
 
 GAME_TOPIC = '/game/state'
 BALL_TOPICS = ('/ball/truth', '/ball')
+TABLE_STATE_TOPIC = '/table/state'  # sim_node's whole step in one message, the one agents read
+STATE_TOPICS = (GAME_TOPIC, '/rods/state', *BALL_TOPICS)  # with a header stamped as the step
 PHASE_STALL_RESET = 3
 PHASE_FINISHED = 4
 
@@ -75,7 +83,7 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
     `lockstep` None: as the bag's custom_data mode says); BagError when it holds none, or
     when the bag is damaged (its CRCs are verified first)."""
     from foosball_bag.bag import Bag, BagError
-    from foosball_bag.bag_steps import STEP_TOPICS, StepCollector, check_games
+    from foosball_bag.bag_steps import STEP_TOPICS, TARGET_TOPICS, StepCollector, check_games
 
     with Bag(path) as bag:
         info = bag.info
@@ -90,21 +98,43 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
         bag.verify()
         collector = StepCollector()
         balls: dict[int, tuple[float, float]] = {}
-        for connection, bag_ns, msg in bag.decoded(STEP_TOPICS):
-            collector.add(connection.topic, bag_ns, msg)
-            if connection.topic == ball_topic:
+        stamp_seen: dict[int, int] = {}  # state stamp: first bag time of any message with it
+        decisions: dict[tuple[str, int, int], float] = {}  # (team, step, bag ns): seconds
+        for connection, bag_ns, msg in bag.decoded((*STEP_TOPICS, TABLE_STATE_TOPIC)):
+            topic = connection.topic
+            collector.add(topic, bag_ns, msg)
+            if topic in TARGET_TOPICS:
+                decisions.setdefault((TARGET_TOPICS[topic], int(msg.step), bag_ns),
+                                     float(msg.decision_time))
+                continue
+            stamp = _state_stamp(topic, msg)
+            if stamp is not None:
+                stamp_seen.setdefault(stamp, bag_ns)
+            if topic == ball_topic:
                 balls.setdefault(_stamp_ns(msg.header.stamp), (float(msg.x), float(msg.y)))
         custom = info.custom_data
     checks = check_games(collector, custom, lockstep)
-    return [_rebuild(game, check, balls, custom, ball_topic)
+    return [_rebuild(game, check, balls, stamp_seen, decisions, custom, ball_topic)
             for game, check in zip(collector.games, checks, strict=True)]
+
+
+def _state_stamp(topic: str, msg) -> int | None:
+    """The stamp of a message of a step's state (sim_node's time of the step), else None."""
+    if topic == '/clock':
+        return _stamp_ns(msg.clock)
+    if topic == TABLE_STATE_TOPIC:
+        return _stamp_ns(msg.game.header.stamp)
+    if topic in STATE_TOPICS:
+        return _stamp_ns(msg.header.stamp)
+    return None
 
 
 def _stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def _rebuild(game, check, balls: dict, custom: dict, ball_topic: str) -> RecordedGame:
+def _rebuild(game, check, balls: dict, stamp_seen: dict, decisions: dict, custom: dict,
+             ball_topic: str) -> RecordedGame:
     import numpy as np
 
     from foosball_sim.match import MatchRecord
@@ -130,12 +160,11 @@ def _rebuild(game, check, balls: dict, custom: dict, ball_topic: str) -> Recorde
                 missing_ball += 1
             else:
                 trace.append(ball)
-    by_step = {s.step: s.bag_ns for s in states}
-    home, away = game.answers['home'], game.answers['away']
-    # Step 0 is left out: its answer waits for the agents to start.
-    answered = sorted(k for k in by_step if k > 0 and k in home and k in away)
-    decision = np.array([[(home[k] - by_step[k]) * 1e-9 for k in answered],
-                         [(away[k] - by_step[k]) * 1e-9 for k in answered]]).reshape(2, -1)
+    answers = game.answers  # team: {step: bag ns of its first answer}
+    both = sorted(k for k in answers['home'] if k in answers['away'])
+    decision = np.array([[decisions[(team, k, answers[team][k])] for k in both]
+                         for team in ('home', 'away')]).reshape(2, -1)
+    response, before_state = _response_times(game, states, stamp_seen)
     seed = custom.get('seed', '')
     record = MatchRecord(
         seed=int(seed) if seed.lstrip('-').isdigit() else -1,
@@ -148,12 +177,47 @@ def _rebuild(game, check, balls: dict, custom: dict, ball_topic: str) -> Recorde
         duration=final.elapsed,
         names=(custom.get('home_agent', 'home'), custom.get('away_agent', 'away')),
         stall_resets=int(stall_resets),
-        extras={'decision_times': 'response time: bag time of the team\'s RodTargets for step '
-                                  'k minus that of /game/state step k'},
+        extras={'decision_times': "RodTargets.decision_time of the team's first answer to "
+                                  'each step',
+                'response_times': response, 'answers_before_state': before_state,
+                'response_times_source': "bag time of the team's RodTargets for step k (k > 0) "
+                                         "minus the first bag time of step k's stamp"},
     )
     return RecordedGame(record, first.step, final.step, final.phase == PHASE_FINISHED,
                         missing_states=final.step - first.step + 1 - len(states),
                         missing_ball=missing_ball, ball_topic=ball_topic, steps=check)
+
+
+def _response_times(game, states: list[_State], stamp_seen: dict) -> tuple:
+    """(2, n) seconds from each answered state (its stamp's first bag time) to the team's
+    answer, over the steps after 0 both teams answered; and per team how many answers the
+    recorder took before any message of their state (counted from the answer: 0 s)."""
+    import numpy as np
+
+    stamp_of = {s.step: s.stamp_ns for s in states}
+    home, away = game.answers['home'], game.answers['away']
+    # Step 0 is left out: its answer waits for the agents to start.
+    steps = sorted(k for k in stamp_of if k > 0 and k in home and k in away)
+    response = np.zeros((2, len(steps)))
+    before_state = [0, 0]
+    for team, answered in enumerate((home, away)):
+        for i, k in enumerate(steps):
+            state_ns = stamp_seen.get(stamp_of[k], answered[k])
+            if state_ns > answered[k]:
+                before_state[team] += 1
+            response[team, i] = max(0, answered[k] - state_ns) * 1e-9
+    return response, before_state
+
+
+def _percentiles_ms(seconds) -> dict:
+    """p50, p99 and max of a series of seconds, in ms; None for an empty one."""
+    import numpy as np
+
+    if not len(seconds):
+        return {'p50_ms': None, 'p99_ms': None, 'max_ms': None}
+    ms = np.asarray(seconds) * 1000.0
+    return {'p50_ms': float(np.percentile(ms, 50)), 'p99_ms': float(np.percentile(ms, 99)),
+            'max_ms': float(ms.max())}
 
 
 def game_metrics(game: RecordedGame, field_length: float) -> dict:
@@ -167,6 +231,9 @@ def game_metrics(game: RecordedGame, field_length: float) -> dict:
         values = team_metrics(record, team, field_length).as_dict()
         teams[team.label] = {k: (None if isinstance(v, float) and math.isnan(v) else v)
                              for k, v in values.items()}
+        teams[team.label].update({f'response_{k}': v for k, v in
+                                  _percentiles_ms(record.extras['response_times'][team]).items()})
+        teams[team.label]['answers_before_state'] = record.extras['answers_before_state'][team]
     return {
         'names': {'home': record.names[0], 'away': record.names[1]},
         'seed': record.seed if record.seed >= 0 else None,
@@ -185,6 +252,7 @@ def game_metrics(game: RecordedGame, field_length: float) -> dict:
         'stall_resets': record.stall_resets,
         'goal_times': {'home': record.goal_times[0], 'away': record.goal_times[1]},
         'decision_times_source': record.extras['decision_times'],
+        'response_times_source': record.extras['response_times_source'],
         'teams': teams,
     }
 
@@ -196,9 +264,12 @@ ROWS = (
     ('average goal speed', 'average_goal_speed', '{:.3f}'),
     ('dominance', 'dominance', '{:.3f}'),
     ('duration s', 'duration', '{:.2f}'),
-    ('response p50 ms', 'decision_p50_ms', '{:.3f}'),
-    ('response p99 ms', 'decision_p99_ms', '{:.3f}'),
-    ('response max ms', 'decision_max_ms', '{:.3f}'),
+    ('decision p50 ms', 'decision_p50_ms', '{:.3f}'),
+    ('decision p99 ms', 'decision_p99_ms', '{:.3f}'),
+    ('decision max ms', 'decision_max_ms', '{:.3f}'),
+    ('response p50 ms', 'response_p50_ms', '{:.3f}'),
+    ('response p99 ms', 'response_p99_ms', '{:.3f}'),
+    ('response max ms', 'response_max_ms', '{:.3f}'),
 )
 
 
