@@ -366,10 +366,9 @@ class InferencePolicy:
         self._convolutions = [fold_rod_convolutions(self.config, rod) for rod in weights.rods]
         self._mask = self.config.input_mask()
 
-    def _features(self, state: np.ndarray, convolutions: list[Affine]) -> np.ndarray:
-        """The input of the fully connected part: the state itself, or its convolutions."""
-        if not convolutions:
-            return state
+    def _convolved(self, state: np.ndarray, convolutions: list[Affine]) -> np.ndarray:
+        """The convolutions' output, flattened as torch's flatten(1): the fully connected
+        part's input."""
         series = (state * self._mask).reshape(self.config.frames, FRAME_SIZE).T
         for kernel, bias in convolutions:
             series = np.maximum(_convolve_same(series, kernel, bias), 0.0)
@@ -379,7 +378,7 @@ class InferencePolicy:
         """The Q-values of every rod for one flat float32 state."""
         values = []
         for layers, convolutions in zip(self._affine, self._convolutions, strict=True):
-            activation = self._features(state, convolutions)
+            activation = self._convolved(state, convolutions) if convolutions else state
             for weight, bias in layers[:-1]:
                 activation = weight @ activation
                 activation += bias
