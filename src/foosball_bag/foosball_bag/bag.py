@@ -156,6 +156,7 @@ class BagInfo:
     custom_data: dict[str, str]
     chunks: int | None = None  # chunks in the .mcap index (None: no index)
     crcs: bool = False  # written with CRCs (chunks, data section, summary)
+    unlisted: list[str] = field(default_factory=list)  # .mcap files not in metadata.yaml
 
     @property
     def duration(self) -> float:
@@ -170,7 +171,7 @@ class BagInfo:
             'topics': [{'name': t.name, 'type': t.msgtype, 'count': t.count}
                        for t in self.topics],
             'custom_data': self.custom_data,
-            'chunks': self.chunks, 'crcs': self.crcs,
+            'chunks': self.chunks, 'crcs': self.crcs, 'unlisted': self.unlisted,
         }
 
 
@@ -203,6 +204,7 @@ class Bag:
         self._indexes: dict[str, McapIndex] = {}
         self._collector: StepCollector | None = None
         self.verified_chunks: int | None = None  # after verify(): chunks whose CRC matched
+        self.unlisted: list[str] = []  # .mcap files in the directory that metadata.yaml omits
 
     def __enter__(self) -> Bag:
         self.open()
@@ -218,7 +220,9 @@ class Bag:
 
         metadata = self._metadata()
         info = metadata.get('rosbag2_bagfile_information') or {}
-        for name in info.get('relative_file_paths') or []:
+        listed = info.get('relative_file_paths') or []
+        self.unlisted = sorted(p.name for p in self.path.glob('*.mcap') if p.name not in listed)
+        for name in listed:
             file = self.path / name
             if not file.is_file():
                 raise BagError(f'{self.path}: the bag file {name} listed in metadata.yaml is '
@@ -288,6 +292,7 @@ class Bag:
                          (self._metadata_info.get('custom_data') or {}).items()},
             chunks=sum(len(i.chunks) for i in chunked) if chunked else None,
             crcs=bool(indexes) and all(i.crcs for i in indexes),
+            unlisted=list(self.unlisted),
         )
 
     def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple]:
@@ -313,9 +318,10 @@ class Bag:
         connections = [c for c in self._reader.connections
                        if wanted is None or c.topic in wanted]
         indexes = list(self._indexes.values())
-        if start_ns is None and len(indexes) == 1 and indexes[0].chunks is not None and \
-                len(self._metadata_info.get('relative_file_paths') or []) == 1:
-            yield from self._indexed_messages(indexes[0], connections)
+        listed = self._metadata_info.get('relative_file_paths') or []
+        if start_ns is None and indexes and len(indexes) == len(listed) and \
+                all(index.chunks is not None for index in indexes):
+            yield from self._indexed_messages(indexes, connections)
             return
         try:
             yield from self._reader.messages(connections=connections, start=start_ns)
@@ -325,34 +331,40 @@ class Bag:
             raise BagError(f'{self.path}: damaged storage: {type(error).__name__}: '
                            f'{error}') from None
 
-    def _indexed_messages(self, index: McapIndex, connections) -> Iterator[tuple]:
-        """The messages of the chunks, each chunk's CRC checked when it is read; in log time
-        order (file order among equal times), as rosbags yields them."""
+    def _indexed_messages(self, indexes: list[McapIndex], connections) -> Iterator[tuple]:
+        """The messages of the chunks of every file (a split bag is one bag), each chunk's CRC
+        checked when it is read; in log time order (file order, then order in the file, among
+        equal times), as rosbags yields them."""
         import heapq
+        from contextlib import ExitStack
 
         from foosball_bag.bag_storage import chunk_messages
 
         by_key = {(c.topic, c.msgtype): c for c in connections}
-        channels = {cid: by_key[key] for cid, key in index.channels.items() if key in by_key}
-        if not channels:
-            return
-        chunks = [entry for entry in index.chunks
-                  if not entry.channels or entry.channels & channels.keys()]
 
-        with index.path.open('rb') as stream:
-            def source(number, entry):
-                yield (entry.start_ns, number, -1, None, None)  # read the chunk when due
-                try:
-                    messages = chunk_messages(stream, index, entry)
-                except BagError as error:
-                    raise BagError(f'{self.path}: {error}') from None
-                picked = sorted(((m.log_time, number, i, channels[m.channel_id], m.data)
-                                 for i, m in enumerate(messages) if m.channel_id in channels),
-                                key=lambda item: (item[0], item[2]))
-                yield from picked
+        def source(number, stream, index, channels, entry):
+            yield (entry.start_ns, number, -1, None, None)  # read the chunk when due
+            try:
+                messages = chunk_messages(stream, index, entry)
+            except BagError as error:
+                raise BagError(f'{self.path}: {error}') from None
+            picked = sorted(((m.log_time, number, i, channels[m.channel_id], m.data)
+                             for i, m in enumerate(messages) if m.channel_id in channels),
+                            key=lambda item: (item[0], item[2]))
+            yield from picked
 
-            for log_time, _, order, connection, data in heapq.merge(
-                    *(source(n, e) for n, e in enumerate(chunks))):
+        with ExitStack() as files:
+            sources = []
+            for index in indexes:
+                channels = {cid: by_key[key] for cid, key in index.channels.items()
+                            if key in by_key}
+                if not channels:
+                    continue
+                stream = files.enter_context(index.path.open('rb'))
+                for entry in index.chunks:
+                    if not entry.channels or entry.channels & channels.keys():
+                        sources.append(source(len(sources), stream, index, channels, entry))
+            for log_time, _, order, connection, data in heapq.merge(*sources):
                 if order >= 0:
                     yield connection, log_time, data
 
@@ -417,6 +429,10 @@ def format_info(info: BagInfo) -> str:
         f'End:               {format_stamp(info.end_ns)}',
         f'Messages:          {info.message_count}',
     ]
+    if info.unlisted:
+        lines.append(f'Not in the bag:    {", ".join(info.unlisted)} (not in metadata.yaml: the '
+                     'recording did not end cleanly; '
+                     + RECOVER_HINT.format(info.path) + ')')
     if info.custom_data:
         lines.append('Custom data:       ' + ', '.join(f'{k}={v}' for k, v in
                                                       sorted(info.custom_data.items())))

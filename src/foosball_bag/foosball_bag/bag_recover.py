@@ -19,6 +19,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import shutil
 import sys
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ from pathlib import Path
 
 from foosball_bag.bag_storage import (
     CUSTOM_DATA_RECORD,
+    RESERVE_NAME,
     ROSBAG2_RECORD,
     BagError,
     Scan,
@@ -62,32 +64,25 @@ class Recovery:
                 'files': self.files, 'custom_data': self.custom_data, 'changed': self.changed}
 
 
-def find_mcap(path: Path) -> tuple[Path, Path]:
-    """(bag directory, its .mcap file) for a directory or a path to the file."""
-    import yaml
+def _file_order(path: Path) -> tuple[str, int, str]:
+    """NAME_0.mcap, NAME_1.mcap, ..., NAME_10.mcap in split order; other names by name."""
+    match = re.fullmatch(r'(.*)_(\d+)\.mcap', path.name)
+    return (match.group(1), int(match.group(2)), '') if match else (path.name, -1, path.name)
 
+
+def find_mcaps(path: Path) -> tuple[Path, list[Path]]:
+    """(bag directory, its .mcap files in order) for a directory (every .mcap in it: those
+    metadata.yaml lists and any a dead recorder left unlisted) or a path to one file."""
     if not path.exists():
         raise BagError(f'{path}: no such bag (the path does not exist)')
     if path.is_file():
-        return path.parent, path
-    listed: list[str] = []
-    metadata = path / 'metadata.yaml'
-    if metadata.is_file():
-        try:
-            info = yaml.safe_load(metadata.read_text())['rosbag2_bagfile_information']
-            listed = list(info.get('relative_file_paths') or [])
-        except (OSError, yaml.YAMLError, TypeError, KeyError):
-            listed = []
-    candidates = [path / name for name in listed if (path / name).is_file()] or \
-        sorted(path.glob('*.mcap'))
+        return path.parent, [path]
+    candidates = sorted(path.glob('*.mcap'), key=_file_order)
     if not candidates:
         damaged = sorted(path.glob('*.mcap.damaged'))
         extra = (f' ({damaged[0].name} is there: recovered already?)' if damaged else '')
         raise BagError(f'{path}: no .mcap file to recover{extra}')
-    if len(candidates) > 1:
-        raise BagError(f'{path}: several .mcap files ({", ".join(c.name for c in candidates)}): '
-                       'name the one to recover')
-    return path, candidates[0]
+    return path, candidates
 
 
 def _state(result: Scan) -> str:
@@ -100,8 +95,10 @@ def _state(result: Scan) -> str:
     return 'damaged'
 
 
-def _connections(writer, result: Scan) -> dict[int, object]:
-    """Add a connection per recovered channel (its topic, type, definition and QoS)."""
+def _connections(writer, result: Scan, known: dict[tuple, object],
+                 report: Recovery) -> dict[int, object]:
+    """The writer's connection of each channel of one file (its topic, type, definition and
+    QoS), added at its first file."""
     from rosbags.rosbag2.metadata import parse_qos
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -111,9 +108,13 @@ def _connections(writer, result: Scan) -> dict[int, object]:
         channel = result.channels[channel_id]
         schema = result.schemas.get(channel.schema_id)
         if schema is None:
-            result.dropped.append(f'channel {channel.topic}: its schema was lost')
+            report.dropped.append(f'channel {channel.topic}: its schema was lost')
             continue
         msgtype, msgdef = schema.name, schema.data.decode()
+        key = (channel.topic, msgtype, channel.metadata.get('offered_qos_profiles', ''))
+        if key in known:
+            connections[channel_id] = known[key]
+            continue
         digest = channel.metadata.get('topic_type_hash', '')
         if not digest:
             try:
@@ -127,7 +128,7 @@ def _connections(writer, result: Scan) -> dict[int, object]:
             qos = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
         except Exception:
             qos = []
-        connections[channel_id] = writer.add_connection(
+        connections[channel_id] = known[key] = writer.add_connection(
             channel.topic, msgtype, msgdef=msgdef, rihs01=digest,
             serialization_format=channel.message_encoding or 'cdr', offered_qos_profiles=qos)
     return connections
@@ -156,58 +157,93 @@ def recover(path: str | Path) -> Recovery:
     """Rebuild the bag at `path` (see the module docstring); BagError if nothing can be."""
     from foosball_bag.bag_storage import bag_writer, scan, scanned_messages
 
-    directory, mcap = find_mcap(Path(path))
+    directory, mcaps = find_mcaps(Path(path))
     metadata = directory / 'metadata.yaml'
-    result = scan(mcap)
-    report = Recovery(directory, mcap.name, result.size, _state(result),
-                      dropped=list(result.dropped), dropped_messages=result.dropped_messages)
-    if result.intact and metadata.is_file():
+    results = [scan(mcap) for mcap in mcaps]
+    several = len(mcaps) > 1
+
+    def named(result, text: str) -> str:
+        return f'{result.path.name}: {text}' if several else text
+
+    dropped = [named(r, item) for r in results for item in r.dropped]
+    states = [named(r, _state(r)) for r in results]
+    report = Recovery(directory, ', '.join(m.name for m in mcaps),
+                      sum(r.size for r in results), '; '.join(states), dropped=dropped,
+                      dropped_messages=sum(r.dropped_messages for r in results))
+    intact = all(r.intact for r in results)
+    if intact and metadata.is_file() and _lists(metadata, mcaps):
         report.changed = False
-        report.files.append(f'none changed: {mcap.name} is whole and metadata.yaml is there')
-    if not result.messages:
-        raise BagError(f'{directory}: nothing to recover: no complete chunk in {mcap.name} '
-                       f'({result.size} bytes'
-                       + (f'; {"; ".join(result.dropped)}' if result.dropped else '') + ')')
+        report.files.append('none changed: every .mcap is whole and metadata.yaml lists them')
+    if not any(r.messages for r in results):
+        raise BagError(f'{directory}: nothing to recover: no complete chunk in '
+                       f'{report.source} ({report.size} bytes'
+                       + (f'; {"; ".join(dropped)}' if dropped else '') + ')')
     work = directory / '.recovering'
     if work.exists():
         shutil.rmtree(work)
-    writer = bag_writer(work / 'bag', file_name=mcap.name, fsync=True)
-    report.custom_data = _custom_data(result)
+    writer = bag_writer(work / 'bag', file_names=[m.name for m in mcaps], fsync=True)
+    for result in results:
+        report.custom_data.update(_custom_data(result))
     for key, value in report.custom_data.items():
         writer.set_custom_data(key, value)
     try:
+        writer.discard_next = results[0].intact  # a whole file stays as it is: count only
         writer.open()
-        connections = _connections(writer, result)
-        report.dropped = list(result.dropped)
+        connections: dict[tuple, object] = {}
         unknown = 0
-        for message in scanned_messages(result):
-            connection = connections.get(message.channel_id)
-            if connection is None:
-                unknown += 1
-                continue
-            writer.write(connection, message.log_time, message.data)
+        for number, result in enumerate(results):
+            if number:
+                writer.next_file(discard=result.intact)
+            channels = _connections(writer, result, connections, report)
+            for message in scanned_messages(result):
+                connection = channels.get(message.channel_id)
+                if connection is None:
+                    unknown += 1
+                    continue
+                writer.write(connection, message.log_time, message.data)
         if unknown:
             report.dropped.append(f'{unknown} messages of channels whose definition was lost')
             report.dropped_messages += unknown
-        counts = dict(writer.counts)
-        start, end = writer.min_timestamp, writer.max_timestamp
         writer.close()
-        report.chunks = len(result.chunks)
-        for connection in connections.values():
-            report.topics[connection.topic] = (connection.msgtype, counts[connection.id])
+        counts: dict[int, int] = {}
+        for record in writer.files:
+            for connection_id, count in record.counts.items():
+                counts[connection_id] = counts.get(connection_id, 0) + count
+        written = [f for f in writer.files if f.message_count]
+        report.chunks = sum(len(r.chunks) for r in results)
+        for connection in writer.connections:
+            report.topics[connection.topic] = (connection.msgtype, counts.get(connection.id, 0))
         report.messages = sum(counts.values())
-        report.start_ns, report.end_ns = (start, end) if report.messages else (0, 0)
+        if written:
+            report.start_ns = min(f.start_ns for f in written)
+            report.end_ns = max(f.end_ns for f in written)
         if report.changed:
-            _install(directory, mcap, work / 'bag', result, report)
+            _install(directory, work / 'bag', results, report)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    with contextlib.suppress(FileNotFoundError):
+        (directory / RESERVE_NAME).unlink()  # left by a recorder that died
     return report
 
 
-def _install(directory: Path, mcap: Path, built: Path, result: Scan, report: Recovery) -> None:
-    """Put the rebuilt files in place, the original kept as .damaged."""
+def _lists(metadata: Path, mcaps: list[Path]) -> bool:
+    """metadata.yaml lists exactly these files."""
+    import yaml
+
+    try:
+        info = yaml.safe_load(metadata.read_text())['rosbag2_bagfile_information']
+        return list(info.get('relative_file_paths') or []) == [m.name for m in mcaps]
+    except (OSError, yaml.YAMLError, TypeError, KeyError):
+        return False
+
+
+def _install(directory: Path, built: Path, results: list[Scan], report: Recovery) -> None:
+    """Put the rebuilt files in place, each original kept as .damaged."""
     metadata = directory / 'metadata.yaml'
-    if not result.intact:
+    for result in results:
+        if result.intact:
+            continue
+        mcap = result.path
         kept = _unused(mcap.with_name(mcap.name + '.damaged'))
         os.replace(mcap, kept)
         os.replace(built / mcap.name, mcap)

@@ -26,6 +26,8 @@ verifying each chunk, and tells what is readable and what is not (foosball bag r
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import io
 import os
 import struct
@@ -75,41 +77,168 @@ def format_stamp(ns: int) -> str:
 
 # --- writing --------------------------------------------------------------------------------
 
+MESSAGE_RECORD_BYTES = 9 + 2 + 4 + 8 + 8  # a message record's framing (opcode ... publish time)
+INDEX_ENTRY_BYTES = 16  # a message index entry (log time, offset) per message
+CHUNK_FRAMING_BYTES = 9 + 8 + 8 + 8 + 4 + 4 + 8 + 64  # chunk record header, message indexes
+FREE_MARGIN_BYTES = 64 * 1024  # kept free beyond what the next chunk and the reserve need
+RESERVE_NAME = '.foosball.reserve'  # in the bag directory while it is written; see SpaceReserve
+
+
+class DiskFullError(BagError):
+    """The bag's file system has no room for the next chunk (or a write failed for want of
+    space). `torn` names a file that could not be finished (None: every file was closed)."""
+
+    def __init__(self, directory: Path, torn: str | None = None) -> None:
+        self.directory = directory
+        self.torn = torn
+        self.mount = mount_point(directory)
+        super().__init__(f'the file system at {self.mount} is full')
+
+
+def mount_point(path: Path) -> Path:
+    """The mount point of the file system that holds `path` (or its nearest existing
+    parent)."""
+    path = Path(os.path.abspath(path))
+    while not path.exists():
+        path = path.parent
+    while not os.path.ismount(path):
+        path = path.parent
+    return path
+
+
+def free_bytes(path: Path) -> int:
+    """Bytes an unprivileged writer may still put on the file system of `path` (or of its
+    nearest existing parent)."""
+    path = Path(os.path.abspath(path))
+    while not path.exists():
+        path = path.parent
+    stats = os.statvfs(path)
+    return stats.f_bavail * stats.f_frsize
+
+
+def is_disk_full(error: OSError) -> bool:
+    return error.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
+class SpaceReserve:
+    """A hidden file in the bag directory holding the bytes that the open .mcap's summary and
+    metadata.yaml will need: released just before a file is finished, so a full disk still
+    lets the recorder close what it wrote. It grows with the summary (one index entry per
+    chunk)."""
+
+    def __init__(self, directory: Path) -> None:
+        self.path = directory / RESERVE_NAME
+        self.size = 0
+
+    def ensure(self, size: int) -> bool:
+        """Grow the reserve to `size` bytes; False if the disk has no room for it."""
+        if size <= self.size:
+            return True
+        try:
+            with self.path.open('ab') as stream:
+                stream.write(b'\0' * (size - self.size))
+                stream.flush()
+                os.fsync(stream.fileno())
+        except OSError as error:
+            if not is_disk_full(error):
+                raise
+            with contextlib.suppress(OSError):
+                self.size = self.path.stat().st_size
+            return False
+        self.size = size
+        return True
+
+    def release(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
+        self.size = 0
+
+
+@dataclass
+class FileRecord:
+    """What one .mcap file of a bag holds (metadata.yaml's `files` entry)."""
+
+    name: str
+    counts: dict[int, int] = field(default_factory=dict)  # connection id: messages
+    start_ns: int = 0
+    end_ns: int = 0
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
 
 class McapStorage:
     """rosbags' storage-writer protocol over the mcap library's writer, with CRCs and chunks
-    closed by time (see the module docstring)."""
+    closed by time (see the module docstring).
+
+    The open chunk's messages are held here until the chunk is written, after a look at the
+    free space: a chunk the disk cannot take is not started (DiskFullError), so the mcap writer
+    only ever holds what the file holds and the file can still be finished. `discard` counts
+    the messages without writing anything (recover, for files that are whole)."""
 
     def __init__(self, path: Path, compression=None, *, file_name: str | None = None,
                  custom_data: dict[str, str] | None = None,
-                 chunk_period_ns: int = CHUNK_PERIOD_NS, fsync: bool = True) -> None:
+                 chunk_period_ns: int = CHUNK_PERIOD_NS, fsync: bool = True,
+                 reserve: SpaceReserve | None = None, discard: bool = False) -> None:
         import mcap
         from mcap.writer import CompressionType, IndexType, Writer
 
         del compression  # chunks are not compressed (rosbag2's default for MCAP)
         self.path = path / (file_name or f'{path.name}.mcap')
+        self.record = FileRecord(self.path.name)
         self.chunk_period_ns = chunk_period_ns
-        self.fsync = fsync
-        self._file = self.path.open('xb')
+        self.fsync = fsync and not discard
+        self.reserve = None if discard else reserve
+        self.torn = False
+        self._file = open(os.devnull, 'wb') if discard else self.path.open('xb')  # noqa: SIM115
         self._writer = Writer(self._file, chunk_size=CHUNK_BYTES,
                               compression=CompressionType.NONE, index_types=IndexType.ALL,
                               enable_crcs=True, enable_data_crcs=True)
-        self._writer.start(profile='ros2',
-                           library=f'foosball_bringup (mcap-python {mcap.__version__})')
-        self._writer.add_metadata(CUSTOM_DATA_RECORD, dict(custom_data or {}))
+        self.definitions: list[tuple[object, str | None]] = []  # (connection, QoS or None)
         self._schemas: dict[str, int] = {}
         self._channels: dict[int, int] = {}
         self._sequence: dict[int, int] = defaultdict(int)
+        self._pending: list[tuple[object, int, bytes]] = []  # the open chunk's messages
+        self._pending_bytes = 0
+        self._definition_bytes = 0  # schemas and channels, repeated in the summary
         self._chunk_start: int | None = None  # log time of the open chunk's first message
-        self.flush()
+        self.chunks = 0
+        self._guard(lambda: (
+            self._writer.start(profile='ros2',
+                               library=f'foosball_bag (mcap-python {mcap.__version__})'),
+            self._writer.add_metadata(CUSTOM_DATA_RECORD, dict(custom_data or {})),
+            self._sync()))
+
+    def _guard(self, action) -> None:
+        """Run a write; a write refused for want of space leaves this file torn."""
+        try:
+            action()
+        except OSError as error:
+            if not is_disk_full(error):
+                raise
+            self.torn = True
+            raise DiskFullError(self.path.parent, self.path.name) from None
+
+    @property
+    def size(self) -> int:
+        """Bytes of the file, the open chunk included (what max_bag_size is checked against)."""
+        return self._file.tell() + self._pending_bytes
+
+    @property
+    def pending(self) -> int:
+        return len(self._pending)
 
     def add_msgtype(self, connection) -> None:
         from rosbags.interfaces import MessageDefinitionFormat
 
         encoding = ('ros2idl' if connection.msgdef.format == MessageDefinitionFormat.IDL
                     else 'ros2msg')
+        data = connection.msgdef.data.encode()
         self._schemas[connection.msgtype] = self._writer.register_schema(
-            connection.msgtype, encoding, connection.msgdef.data.encode())
+            connection.msgtype, encoding, data)
+        self._definition_bytes += 2 * (len(data) + len(connection.msgtype) + 64)
+        self.definitions.append((connection, None))
 
     def add_connection(self, connection, offered_qos_profiles: str) -> None:
         metadata = {'offered_qos_profiles': offered_qos_profiles}
@@ -118,16 +247,18 @@ class McapStorage:
         self._channels[connection.id] = self._writer.register_channel(
             connection.topic, connection.ext.serialization_format,
             self._schemas[connection.msgtype], metadata)
+        self._definition_bytes += 2 * (len(connection.topic) + len(offered_qos_profiles)
+                                       + len(connection.digest or '') + 128)
+        self.definitions.append((connection, offered_qos_profiles))
 
     def write(self, connection, timestamp: int, data) -> None:
-        channel = self._channels[connection.id]
-        self._writer.add_message(channel, log_time=timestamp, data=bytes(data),
-                                 publish_time=timestamp,
-                                 sequence=self._sequence[channel] & 0xFFFFFFFF)
-        self._sequence[channel] += 1
+        data = bytes(data)
+        self._pending.append((connection, timestamp, data))
+        self._pending_bytes += len(data) + MESSAGE_RECORD_BYTES + INDEX_ENTRY_BYTES
         if self._chunk_start is None:
             self._chunk_start = timestamp
-        elif timestamp - self._chunk_start >= self.chunk_period_ns:
+        if (timestamp - self._chunk_start >= self.chunk_period_ns
+                or self._pending_bytes >= CHUNK_BYTES):
             self.flush()
 
     def flush_due(self, now_ns: int) -> bool:
@@ -137,16 +268,65 @@ class McapStorage:
             return True
         return False
 
+    def summary_bytes(self, chunks: int, files: int = 1) -> int:
+        """A generous bound on the summary and the closing metadata (this file's rosbag2
+        record, and metadata.yaml beside it) once the file holds `chunks` chunks."""
+        channels = max(1, len(self._channels))
+        metadata = 2048 + 1024 * channels + 256 * files
+        return (self._definition_bytes + chunks * (96 + 16 * channels) + 4096
+                + 16 * channels + 3 * metadata)
+
     def flush(self) -> None:
-        """Close the open chunk (it is written whole: records, CRC, message index) and hand
-        everything to the disk."""
+        """Write the open chunk (whole: records, CRC, message index) and hand everything to the
+        disk. DiskFullError, with nothing written, if the disk lacks the room for it and for
+        the grown reserve."""
+        if self._pending:
+            if self.reserve is not None:
+                needed = self._pending_bytes + CHUNK_FRAMING_BYTES + FREE_MARGIN_BYTES
+                if (not self.reserve.ensure(self.summary_bytes(self.chunks + 1))
+                        or free_bytes(self.path.parent) < needed):
+                    raise DiskFullError(self.path.parent)
+            self._guard(self._write_pending)
+        self._chunk_start = None
+
+    def _write_pending(self) -> None:
+        record = self.record
+        empty = not record.counts
+        for connection, timestamp, data in self._pending:
+            channel = self._channels[connection.id]
+            self._writer.add_message(channel, log_time=timestamp, data=data,
+                                     publish_time=timestamp,
+                                     sequence=self._sequence[channel] & 0xFFFFFFFF)
+            self._sequence[channel] += 1
+            if empty:
+                record.start_ns = record.end_ns = timestamp
+                empty = False
+            record.start_ns = min(record.start_ns, timestamp)
+            record.end_ns = max(record.end_ns, timestamp)
+            record.counts[connection.id] = record.counts.get(connection.id, 0) + 1
+        self._sync()
+        self.chunks += 1
+        self._pending.clear()
+        self._pending_bytes = 0
+
+    def _sync(self) -> None:
         self._writer.flush()
         if self.fsync:
             os.fsync(self._file.fileno())
+
+    def drop_pending(self) -> int:
+        """Forget the open chunk (the disk has no room for it); how many messages it held."""
+        count = len(self._pending)
+        self._pending.clear()
+        self._pending_bytes = 0
         self._chunk_start = None
+        return count
 
     def close(self, version: int, metadata: str) -> None:
         del version
+        self._guard(lambda: self._finish(metadata))
+
+    def _finish(self, metadata: str) -> None:
         self._writer.add_metadata(ROSBAG2_RECORD, {'serialized_metadata': metadata})
         self._writer.finish()
         self._file.flush()
@@ -155,29 +335,230 @@ class McapStorage:
         self._file.close()
 
     def abort(self) -> None:
-        self._file.close()
+        with contextlib.suppress(OSError):
+            self._file.close()
+
+
+@dataclass(frozen=True)
+class SplitLimits:
+    """When a bag starts its next file, as rosbag2's max_bagfile_size / max_bagfile_duration:
+    before a message that finds the open file at `max_bag_size` bytes or more, or more than
+    `max_bag_duration` seconds after its first message; 0: no limit."""
+
+    max_bag_size: int = 0
+    max_bag_duration: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.max_bag_size < 0 or self.max_bag_duration < 0:
+            raise ValueError('max_bag_size and max_bag_duration must be >= 0 (0: no split)')
+
+    @property
+    def splitting(self) -> bool:
+        return bool(self.max_bag_size or self.max_bag_duration)
+
+
+def split_file_name(bag_name: str, index: int) -> str:
+    """rosbag2's name of a bag's index-th file: NAME_0.mcap, NAME_1.mcap, ..."""
+    return f'{bag_name}_{index}.mcap'
 
 
 def bag_writer(path: Path, *, file_name: str | None = None,
+               file_names: list[str] | None = None, limits: SplitLimits = SplitLimits(),
                chunk_period_ns: int = CHUNK_PERIOD_NS, fsync: bool = True):
     """A rosbags rosbag2 Writer (metadata.yaml, connections, QoS as rosbags writes them) whose
-    MCAP storage is McapStorage. Call set_custom_data before open(), as with rosbags."""
+    MCAP storage is McapStorage, split into files as `limits` say. Call set_custom_data before
+    open(), as with rosbags.
+
+    Files: `file_names` (recover), else NAME_0.mcap, NAME_1.mcap ... when splitting, else
+    `file_name` or NAME.mcap. metadata.yaml is written when the bag is closed and also after
+    each split (listing the files closed so far), so that a recorder that dies later leaves
+    a readable bag of its closed files."""
     from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+    from rosbags.rosbag2.metadata import dump_qos_v9
 
     class BagWriter(Writer):
+        def __init__(self) -> None:
+            super().__init__(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+            self.limits = limits
+            self.files: list[FileRecord] = []  # the files closed (complete)
+            self.lost = 0  # messages received that the disk had no room for
+            self.discard_next = False  # recover: count the next file's messages, write none
+            self.reserve = SpaceReserve(self.path)
+            self.closed = False
+
+        def _file_name(self, index: int) -> str:
+            if file_names is not None:
+                return file_names[index]
+            if limits.splitting:
+                return split_file_name(self.path.name, index)
+            return file_name or f'{self.path.name}.mcap'
+
+        def _new_storage(self, definitions=()) -> McapStorage:
+            storage = McapStorage(self.path, file_name=self._file_name(len(self.files)),
+                                  custom_data=self.custom_data, chunk_period_ns=chunk_period_ns,
+                                  fsync=fsync, reserve=self.reserve,
+                                  discard=self.discard_next)
+            for connection, qos in definitions:  # rosbag2: every file has every topic
+                if qos is None:
+                    storage.add_msgtype(connection)
+                else:
+                    storage.add_connection(connection, qos)
+            if not self.discard_next and not self.reserve.ensure(storage.summary_bytes(1)):
+                self.storage = storage
+                raise DiskFullError(self.path, None)
+            return storage
+
         def open(self) -> None:
             try:
                 self.path.mkdir(mode=0o755, parents=True)
             except FileExistsError:
                 raise WriterError(f'{self.path} exists already, not overwriting.') from None
-            self.storage = McapStorage(self.path, file_name=file_name,
-                                       custom_data=self.custom_data,
-                                       chunk_period_ns=chunk_period_ns, fsync=fsync)
+            self.storage = self._new_storage()
 
         def flush_due(self, now_ns: int) -> bool:
             return self.storage.flush_due(now_ns) if self.storage else False
 
-    return BagWriter(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        @property
+        def message_count(self) -> int:
+            """Messages in the bag's files (written, or in the open file's written chunks)."""
+            open_file = [self.storage.record] if self.storage else []
+            return sum(f.message_count for f in self.files + open_file)
+
+        def write(self, connection, timestamp: int, data) -> None:
+            if not self.storage:
+                raise WriterError('Bag was not opened.')
+            storage = self.storage
+            if storage.record.message_count + storage.pending and (
+                    (limits.max_bag_size and storage.size >= limits.max_bag_size)
+                    or (limits.max_bag_duration and timestamp - self._file_start(storage)
+                        > limits.max_bag_duration * 1e9)):
+                try:
+                    self.next_file()
+                except DiskFullError:
+                    self.lost += 1  # this message
+                    raise
+            self.storage.write(connection, timestamp, data)
+
+        @staticmethod
+        def _file_start(storage: McapStorage) -> int:
+            if storage.record.message_count:
+                return storage.record.start_ns
+            return storage._pending[0][1] if storage.pending else 0
+
+        def next_file(self, discard: bool = False) -> None:
+            """Close the open file (complete) and go on in the next one."""
+            definitions = list(self.storage.definitions)
+            self._close_storage()
+            self._write_metadata()
+            self.discard_next = discard
+            self.storage = self._new_storage(definitions)
+
+        def _close_storage(self) -> None:
+            """Write the open chunk if the disk takes it, then finish the file with the reserve
+            released. DiskFullError after finishing if messages had to be dropped; with `torn`
+            set if the file could not be finished."""
+            storage, full = self.storage, None
+            try:
+                storage.flush()
+            except DiskFullError as error:
+                full = error
+                self.lost += storage.drop_pending()
+            if storage.torn:
+                self.storage = None
+                raise full or DiskFullError(self.path, storage.path.name)
+            self.reserve.release()
+            self.files.append(storage.record)
+            try:
+                storage.close(self.version, self._metadata_text(inner=True))
+            except DiskFullError:
+                self.files.pop()
+                self.storage = None
+                raise
+            self.storage = None
+            if full is not None:
+                raise full
+
+        def close(self) -> None:
+            """Finish the open file and write metadata.yaml (also after a full disk, for the
+            files that are complete), then raise the DiskFullError if there was one."""
+            if self.closed:
+                return
+            self.closed = True
+            try:
+                if self.storage is not None:
+                    self._close_storage()
+            finally:
+                self.reserve.release()
+                self._write_metadata()
+
+        def abort(self) -> None:
+            storage, self.storage = self.storage, None
+            if storage is not None:
+                storage.abort()
+            self.reserve.release()
+
+        def _metadata(self) -> dict:
+            counts: dict[int, int] = defaultdict(int)
+            for record in self.files:
+                for connection_id, count in record.counts.items():
+                    counts[connection_id] += count
+            written = [f for f in self.files if f.message_count]
+            start = min((f.start_ns for f in written), default=0)
+            end = max((f.end_ns for f in written), default=0)
+            return {
+                'version': self.version,
+                'storage_identifier': 'mcap',
+                'relative_file_paths': [f.name for f in self.files],
+                'duration': {'nanoseconds': max(0, end - start)},
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'message_count': sum(counts.values()),
+                'topics_with_message_count': [
+                    {'topic_metadata': {
+                        'name': c.topic, 'type': c.msgtype,
+                        'serialization_format': c.ext.serialization_format,
+                        'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                        'type_description_hash': c.digest},
+                     'message_count': counts[c.id]}
+                    for c in self.connections],
+                'compression_format': '',
+                'compression_mode': '',
+                'files': [
+                    {'path': f.name,
+                     'starting_time': {'nanoseconds_since_epoch': f.start_ns},
+                     'duration': {'nanoseconds': max(0, f.end_ns - f.start_ns)},
+                     'message_count': f.message_count}
+                    for f in self.files],
+                'custom_data': self.custom_data or None,
+                'ros_distro': 'rosbags',
+            }
+
+        def _metadata_text(self, inner: bool = False) -> str:
+            from ruamel.yaml import YAML
+
+            yaml = YAML(typ='safe')
+            yaml.default_flow_style = False
+            stream = io.StringIO()
+            metadata = self._metadata()
+            yaml.dump(metadata if inner else {'rosbag2_bagfile_information': metadata}, stream)
+            return stream.getvalue().strip() if inner else stream.getvalue()
+
+        def _write_metadata(self) -> None:
+            """metadata.yaml of the files closed so far, replaced atomically."""
+            temporary = self.metapath.with_suffix('.yaml.tmp')
+            try:
+                temporary.write_text(self._metadata_text(), 'utf8')
+                if fsync:
+                    with temporary.open('rb') as stream:
+                        os.fsync(stream.fileno())
+                temporary.replace(self.metapath)
+            except OSError as error:
+                with contextlib.suppress(OSError):
+                    temporary.unlink()
+                if not is_disk_full(error):
+                    raise
+                raise DiskFullError(self.path, 'metadata.yaml') from None
+
+    return BagWriter()
 
 
 # --- records ----------------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import datetime
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -49,7 +50,14 @@ from foosball_bag.bag import (
     local_typestore,
     message_definition,
 )
-from foosball_bag.bag_storage import bag_writer
+from foosball_bag.bag_storage import (
+    DiskFullError,
+    SplitLimits,
+    bag_writer,
+    format_size,
+    free_bytes,
+    mount_point,
+)
 from foosball_core.node_runner import LeanExecutor, MessageTypeError, message_class, qos_profile
 from foosball_core.topics import TOPICS, QosSpec, Topic
 
@@ -61,7 +69,42 @@ DRAIN_LIMIT = 4.0
 # loses is the open chunk plus what DDS delivered but a loaded recorder had not yet taken.
 RECORDER_CHUNK_PERIOD_NS = 250_000_000
 ADAPTED_DEPTH = 100  # queue of a topic outside the table whose publishers are not all reliable
+# Below this much free space on the bag's file system the recorder warns at start (or below
+# one file of max_bag_size): about 24 min of a lockstep sim match at MATCH_BYTES_PER_MINUTE.
+LOW_SPACE_BYTES = 1 << 30
+MATCH_BYTES_PER_MINUTE = 42 << 20  # a lockstep sim match's bag, measured (docs/nodes.md)
 FLUSH_PERIOD = 0.1  # seconds between looks at the open chunk (closed once CHUNK_PERIOD old)
+
+
+def low_space_warning(output: Path, limits: SplitLimits) -> str:
+    """The start-up warning when the bag's file system has little room (LOW_SPACE_BYTES, or
+    less than one file of max_bag_size); '' when it has enough."""
+    free = free_bytes(output)
+    low = max(LOW_SPACE_BYTES, limits.max_bag_size)
+    if free >= low:
+        return ''
+    minutes = free / MATCH_BYTES_PER_MINUTE
+    return (f'low disk space: {format_size(free)} free on the file system at '
+            f'{mount_point(output)} (under {format_size(low)}): about {minutes:.1f} min of a '
+            f'match at {format_size(MATCH_BYTES_PER_MINUTE)}/min; recording stops with an '
+            'error when it is full')
+
+
+def disk_full_line(writer, mount: Path, torn: str | None) -> str:
+    """The one line that says the disk is full, where, and what the bag holds."""
+    written = [f for f in writer.files if f.message_count]
+    duration = (max(f.end_ns for f in written) - min(f.start_ns for f in written)) * 1e-9 \
+        if written else 0.0
+    names = ', '.join(f.name for f in writer.files) or 'no file'
+    line = (f'disk full: the file system at {mount} ({format_size(free_bytes(mount))} free) '
+            f'has no room for more of bag {writer.path}: recording stopped; the bag holds '
+            f'{writer.message_count} messages, {duration:.3f} s, in {names} (closed, readable)')
+    if writer.lost:
+        line += f'; {writer.lost} messages received were not written'
+    if torn:
+        line += (f'; {torn} could not be finished (`foosball bag recover {writer.path}` '
+                 'rebuilds what it holds)')
+    return line
 
 
 def default_output() -> str:
@@ -137,6 +180,8 @@ class RecorderNode(Node):
         self.declare_parameter('topics', '', dynamic)
         self.declare_parameter('all_topics', False)
         self.declare_parameter('custom_data', '', dynamic)
+        self.declare_parameter('max_bag_size', 0)
+        self.declare_parameter('max_bag_duration', 0.0, dynamic)
 
         self.output = Path(self.get_parameter('output').value or default_output())
         requested = topic_list(self.get_parameter('topics').value)
@@ -146,8 +191,9 @@ class RecorderNode(Node):
         self._types: dict[str, str] = {}
         self._profiles: dict[str, QoSProfile] = {}
         self._connections: dict = {}
-        self.counts: dict[str, int] = {}
+        self.counts: dict[str, int] = {}  # messages received, per topic
         self.total = 0
+        self.unwritten = 0  # received after the disk was full
         # Subscribe first, before the slower set-up below: from here on, DDS keeps every
         # message of the reliable topics for us until we spin.
         for topic in self.wanted:
@@ -160,7 +206,14 @@ class RecorderNode(Node):
         from rosbags.rosbag2 import WriterError
 
         self.store = local_typestore()
-        self.writer = bag_writer(self.output, chunk_period_ns=RECORDER_CHUNK_PERIOD_NS)
+        try:
+            limits = SplitLimits(int(self.get_parameter('max_bag_size').value or 0),
+                                 float(self.get_parameter('max_bag_duration').value or 0))
+        except (TypeError, ValueError) as error:
+            raise ValueError(f'cannot record: {error}') from None
+        self.disk_full: str | None = None  # the error line, once the disk was full
+        self.writer = bag_writer(self.output, chunk_period_ns=RECORDER_CHUNK_PERIOD_NS,
+                                 limits=limits)
         for item in topic_list(self.get_parameter('custom_data').value):
             key, _, value = item.partition('=')
             self.writer.set_custom_data(key.strip(), value.strip())
@@ -168,9 +221,22 @@ class RecorderNode(Node):
             self.writer.open()
         except WriterError as error:
             raise ValueError(f'cannot record: {error}') from None
+        except DiskFullError as error:
+            self._open = True
+            self._on_disk_full(error, log=False)
+            raise ValueError(self.disk_full) from None
         self._open = True
+        split = []
+        if limits.max_bag_size:
+            split.append(f'{format_size(limits.max_bag_size)}')
+        if limits.max_bag_duration:
+            split.append(f'{limits.max_bag_duration:g} s')
         self.get_logger().info(f'recording to {self.output}: {" ".join(self.wanted)}'
-                               + (' and every other topic' if self.all_topics else ''))
+                               + (' and every other topic' if self.all_topics else '')
+                               + (f' (a new file every {" or ".join(split)})' if split else ''))
+        low = low_space_warning(self.output, limits)
+        if low:
+            self.get_logger().warning(low)
 
     def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
         events = SubscriptionEventCallbacks(
@@ -210,13 +276,32 @@ class RecorderNode(Node):
             self.get_logger().info(f'subscribed to {topic} [{msgtype}]')
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        stamp = time.time_ns()
-        connection = self._connections.get(topic)
-        if connection is None:
-            connection = self._add_connection(topic)
-        self.writer.write(connection, stamp, data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.total += 1
+        if not self._open:
+            self.unwritten += 1  # the disk was full: the bag is closed
+            return
+        stamp = time.time_ns()
+        connection = self._connections.get(topic)
+        try:
+            if connection is None:
+                connection = self._add_connection(topic)
+            self.writer.write(connection, stamp, data)
+        except DiskFullError as error:
+            self._on_disk_full(error)
+
+    def _on_disk_full(self, error: DiskFullError, log: bool = True) -> None:
+        """Close what the disk still takes, then say once, in one line, what the bag holds;
+        the node then stops (main exits 1)."""
+        torn = error.torn
+        self._open = False
+        try:
+            self.writer.close()
+        except DiskFullError as closing:
+            torn = torn or closing.torn
+        self.disk_full = disk_full_line(self.writer, error.mount, torn)
+        if log:
+            self.get_logger().error(self.disk_full)
 
     def _add_connection(self, topic: str):
         """The bag's connection of a topic, made at its first message, with the QoS its
@@ -234,17 +319,27 @@ class RecorderNode(Node):
     def _flush_due(self) -> None:
         """Close the open chunk once it is CHUNK_PERIOD old, even while no message comes."""
         if self._open:
-            self.writer.flush_due(time.time_ns())
+            try:
+                self.writer.flush_due(time.time_ns())
+            except DiskFullError as error:
+                self._on_disk_full(error)
 
     def close(self) -> None:
         """Finish the bag: index, summary, metadata.yaml. Safe to call twice."""
         if not self._open:
             return
         self._open = False
-        self.writer.close()
+        try:
+            self.writer.close()
+        except DiskFullError as error:
+            self._open = True
+            self._on_disk_full(error)
+            return
         total = sum(self.counts.values())
         summary = ', '.join(f'{t} {n}' for t, n in sorted(self.counts.items())) or 'nothing'
-        self.get_logger().info(f'bag {self.output} closed: {total} messages ({summary})')
+        files = self.writer.files
+        where = f' in {len(files)} files' if len(files) > 1 else ''
+        self.get_logger().info(f'bag {self.output} closed: {total} messages{where} ({summary})')
 
 
 class StopRequest:
@@ -273,8 +368,11 @@ def record(node: RecorderNode, stop: StopRequest, duration: float | None = None)
     executor.add_node(node)
     try:
         end = None if duration is None else time.monotonic() + duration
-        while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
+        while not stop and rclpy.ok() and (end is None or time.monotonic() < end) \
+                and not node.disk_full:
             executor.spin_once(timeout_sec=0.1)
+        if node.disk_full:
+            return
         deadline = time.monotonic() + DRAIN_LIMIT
         idle = 0
         while rclpy.ok() and idle < 2 and time.monotonic() < deadline:
@@ -299,11 +397,15 @@ def main(args=None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     node = None
+    failed = False
     try:
         node = RecorderNode()
         record(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ValueError as error:  # cannot record (the bag exists, the disk is full): one line
+        print(f'[recorder_node] error: {error}', file=sys.stderr, flush=True)
+        failed = True
     except Exception:
         if rclpy.ok():
             raise  # a real error; otherwise a callback raced the shutdown signal
@@ -311,8 +413,11 @@ def main(args=None) -> None:
         if node is not None:
             ignore_signals()
             node.close()
+            failed = failed or bool(node.disk_full)
             node.destroy_node()
         rclpy.try_shutdown()
+    if failed:
+        sys.exit(1)
 
 
 if __name__ == '__main__':
