@@ -32,40 +32,30 @@ thesis run plays 1M warm-up steps and then 2M.
 from __future__ import annotations
 
 import copy
-import dataclasses
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 from torch.nn import functional
 
 from foosball_agents.encoding import FRAME_SIZE, ActionCodec
-from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
-from foosball_agents.registry import AGENT_NAMES, make_agent
-from foosball_core.config import ConfigError, config_from_mapping, config_to_mapping
-from foosball_core.table import ROD_COUNT, Table, load_table
+from foosball_agents.networks import NetworkConfig, QNetworks
+from foosball_agents.registry import make_agent
+from foosball_core.table import ROD_COUNT, Table
 from foosball_learning.batched_inference import BatchedInference
 from foosball_learning.envs import REWARDS, EnvConfig, VectorFoosballEnv, VectorSelfPlayEnv
 from foosball_learning.replay import PrioritizedReplayBuffer, ReplayBatch, ReplayBuffer
 from foosball_learning.training import (
-    CSVLogger,
-    RunDirectory,
     StopSignals,
-    evaluate_checkpoint,
     evaluation_columns,
     evaluation_row,
-    load_state,
-    plot_training,
     progress_bar,
     restore_rng_states,
     rng_states,
-    save_state,
-    seed_everything,
 )
+from foosball_learning.training_run import TrainerConfig, TrainingRun, require
 
 __all__ = [
     'DQNConfig',
@@ -87,7 +77,7 @@ EXPERT = 'sb'  # the agent bootstrapping and solo training take decisions from
 
 
 @dataclass(frozen=True)
-class DQNConfig:
+class DQNConfig(TrainerConfig):
     """Every option of the thesis DQN. Defaults: Table 4.1's values and Table 4.2's
     experiment defaults, except the network, which defaults to networks.NetworkConfig()
     (Table 4.3 layout 4 and relative actions as in Table 4.2, but one frame and no
@@ -95,6 +85,7 @@ class DQNConfig:
     sets Table 4.2's 120 frames with convolution). docs/learning.md describes each one.
     """
 
+    algorithm: ClassVar[str] = ALGORITHM
     # Table 4.1
     learning_rate: float = 1e-4
     epsilon_start: float = 0.9
@@ -141,59 +132,37 @@ class DQNConfig:
     save_interval: int = 200_000
 
     def __post_init__(self) -> None:
-        _check(self.opponent in OPPONENT_MODES,
-               f'opponent must be one of {OPPONENT_MODES}, not {self.opponent!r}')
-        _check(self.reward in REWARDS, f'reward must be one of {REWARDS}, not {self.reward!r}')
-        _check(self.loss in LOSSES, f'loss must be one of {LOSSES}, not {self.loss!r}')
-        _check(0.0 <= self.epsilon_end <= self.epsilon_start <= 1.0,
-               'need 0 <= epsilon_end <= epsilon_start <= 1')
-        _check(0.0 <= self.gamma <= 1.0, f'gamma must lie in [0, 1], not {self.gamma}')
-        _check(self.learning_rate > 0, 'learning_rate must be > 0')
+        require(self.opponent in OPPONENT_MODES,
+                f'opponent must be one of {OPPONENT_MODES}, not {self.opponent!r}')
+        require(self.reward in REWARDS, f'reward must be one of {REWARDS}, not {self.reward!r}')
+        require(self.loss in LOSSES, f'loss must be one of {LOSSES}, not {self.loss!r}')
+        require(0.0 <= self.epsilon_end <= self.epsilon_start <= 1.0,
+                'need 0 <= epsilon_end <= epsilon_start <= 1')
+        require(0.0 <= self.gamma <= 1.0, f'gamma must lie in [0, 1], not {self.gamma}')
+        require(self.learning_rate > 0, 'learning_rate must be > 0')
         for name in ('total_steps', 'buffer_size', 'target_update_interval', 'num_envs',
                      'games_per_session', 'train_steps_per_session', 'solo_switch_steps',
                      'threads'):
-            _check(getattr(self, name) >= 1, f'{name} must be >= 1')
-        _check(self.batch_size >= 2, 'batch_size must be >= 2 (batch norm needs two)')
-        _check(self.opponent != 'half' or self.num_envs >= 2,
-               "opponent 'half' needs num_envs >= 2")
-        _check(self.learning_starts is None or 1 <= self.learning_starts <= self.buffer_size,
-               'learning_starts must lie in [1, buffer_size] (or be null: buffer_size)')
-        _check(bool(self.handicaps) and min(self.handicaps) >= 0,
-               'handicaps must be frame counts >= 0')
-        _check(0.0 < self.decay_fraction <= 1.0, 'decay_fraction must lie in (0, 1]')
-        _check(0.0 <= self.bootstrap_start <= 1.0, 'bootstrap_start must lie in [0, 1]')
-        _check(self.priority_alpha >= 0, 'priority_alpha must be >= 0')
-        _check(0.0 <= self.priority_beta_start <= 1.0 and 0.0 <= self.priority_beta_end <= 1.0,
-               'priority betas must lie in [0, 1]')
-        _check(self.max_grad_norm is None or self.max_grad_norm > 0,
-               'max_grad_norm must be > 0 (or null: no clipping)')
-        for name in ('eval_interval', 'eval_games', 'save_interval'):
-            _check(getattr(self, name) >= 0, f'{name} must be >= 0')
-        _check(self.eval_seconds > 0 and self.episode_seconds > 0, 'seconds must be > 0')
-        unknown = sorted(set(self.eval_opponents) - set(AGENT_NAMES))
-        _check(not unknown, f'unknown eval_opponents {unknown}; agents: {", ".join(AGENT_NAMES)}')
-
-    @classmethod
-    def from_mapping(cls, mapping: dict[str, Any]) -> DQNConfig:
-        """From a YAML mapping (`algorithm: dqn` allowed); unknown keys are rejected."""
-        algorithm = mapping.get('algorithm', ALGORITHM)
-        _check(algorithm == ALGORITHM, f'algorithm must be {ALGORITHM!r}, not {algorithm!r}')
-        return config_from_mapping(cls, mapping, 'dqn config',
-                                   nested={'network': NetworkConfig.from_dict},
-                                   ignore=('algorithm',))
-
-    def to_mapping(self) -> dict[str, Any]:
-        """Every option as YAML values, `algorithm: dqn` first (run_dir/config.yaml)."""
-        return {'algorithm': ALGORITHM, **config_to_mapping(self)}
+            require(getattr(self, name) >= 1, f'{name} must be >= 1')
+        require(self.batch_size >= 2, 'batch_size must be >= 2 (batch norm needs two)')
+        require(self.opponent != 'half' or self.num_envs >= 2,
+                "opponent 'half' needs num_envs >= 2")
+        require(self.learning_starts is None or 1 <= self.learning_starts <= self.buffer_size,
+                'learning_starts must lie in [1, buffer_size] (or be null: buffer_size)')
+        require(bool(self.handicaps) and min(self.handicaps) >= 0,
+                'handicaps must be frame counts >= 0')
+        require(0.0 < self.decay_fraction <= 1.0, 'decay_fraction must lie in (0, 1]')
+        require(0.0 <= self.bootstrap_start <= 1.0, 'bootstrap_start must lie in [0, 1]')
+        require(self.priority_alpha >= 0, 'priority_alpha must be >= 0')
+        require(0.0 <= self.priority_beta_start <= 1.0 and 0.0 <= self.priority_beta_end <= 1.0,
+                'priority betas must lie in [0, 1]')
+        require(self.max_grad_norm is None or self.max_grad_norm > 0,
+                'max_grad_norm must be > 0 (or null: no clipping)')
+        self.check_run_options()
 
     @property
     def warmup_size(self) -> int:
         return self.buffer_size if self.learning_starts is None else self.learning_starts
-
-
-def _check(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
 
 
 # --- the maths ----------------------------------------------------------------------------
@@ -514,6 +483,10 @@ class Progress:
     session_returns: list[float] = field(default_factory=list)
     session_lengths: list[int] = field(default_factory=list)
 
+    def counts(self) -> str:
+        """What a resume says besides the step."""
+        return f'warm-up {self.warmup_steps:,}, {self.gradient_steps:,} gradient steps'
+
     def start_session(self) -> None:
         self.session_step = self.step
         self.session_games = self.session_updates = 0
@@ -539,47 +512,21 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
     KeyboardInterrupt; a resume then continues from exactly there. address: the evaluation
     games on that Ray cluster ('local': a local Ray) instead of `eval_workers` processes."""
     config = DQNConfig.from_mapping(config_mapping)
-    run = RunDirectory(Path(run_dir))
-    run.prepare(config.to_mapping(), resume)
-    torch.set_num_threads(config.threads)
-    table = load_table()
-    learner = Learner(config, table, seed_everything(config.seed))
+    run = TrainingRun(config, run_dir, resume, STATE_FORMAT, evaluation_seed=config.seed,
+                      evaluation_cells=evaluation_row, address=address)
+    table = run.table
+    learner = Learner(config, table, run.rng)
     buffer = learner.buffer
     warmup_size = min(config.warmup_size, buffer.capacity)
-    state = Progress(next_eval=config.eval_interval or config.total_steps,
-                     next_save=config.save_interval or config.total_steps)
-    logger = CSVLogger(run.log, log_columns(config, table))
-    if resume and run.state.is_file():
-        saved = load_state(run.state)
-        if saved.get('format') != STATE_FORMAT:
-            raise ConfigError(f'{run.state} is not a {STATE_FORMAT} file')
-        learner.load_state_dict(saved)
-        state = Progress(**saved['progress'])
-        logger.truncate_after(state.step)
-        print(f'resuming {run.path} at step {state.step:,} (warm-up {state.warmup_steps:,}, '
-              f'{state.gradient_steps:,} gradient steps)', file=sys.stderr)
-    if state.step >= config.total_steps:
-        print(f'{run.path} has finished ({state.step:,} steps)', file=sys.stderr)
-        return run.latest
+    # state.pt: networks, target, optimizer, RNG states, the buffer and these counters.
+    state = run.restore(Progress, log_columns(config, table), load=learner.load_state_dict,
+                        dump=learner.state_dict, describe=Progress.counts)
+    if not run.begin():
+        return run.directory.latest
     # Fresh games on every table; a resume does not continue the games it interrupted (their
     # transitions so far are in the buffer) but new ones, seeded from the restored RNG.
     learner.start_games()
-    started = time.monotonic() - state.wall_seconds
     streams = learner.tables.streams
-
-    def save_checkpoints() -> None:
-        """The networks as checkpoints/step_<step>.pt and latest.pt."""
-        metadata = {'algorithm': ALGORITHM, 'step': state.step,
-                    'gradient_steps': state.gradient_steps,
-                    'wall_seconds': time.monotonic() - started, 'config': config.to_mapping()}
-        save_checkpoint(run.checkpoint(state.step), learner.networks, metadata)
-        save_checkpoint(run.latest, learner.networks, metadata)
-
-    def save_resume_state() -> None:
-        """state.pt: networks, target, optimizer, RNG states, counters and the buffer."""
-        state.wall_seconds = time.monotonic() - started
-        save_state(run.state, {'format': STATE_FORMAT, 'config': config.to_mapping(),
-                               'progress': dataclasses.asdict(state), **learner.state_dict()})
 
     def play_step(plan: Schedule, policy: BatchedInference) -> StepResult:
         result, ended = learner.play_step(plan, policy)
@@ -598,7 +545,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
         row = {
             'step': state.step, 'warmup_steps': state.warmup_steps,
             'gradient_steps': state.gradient_steps,
-            'wall_seconds': time.monotonic() - started,
+            'wall_seconds': run.elapsed(),
             'loss': float(np.mean([rod_losses[rod] for rod in learning])),
             'td_mse': state.session_td / updates,
             'mean_q': state.session_q / updates,
@@ -612,26 +559,8 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
         row.update({f'loss_{rod.name}': value
                     for rod, value in zip(table.rods, rod_losses, strict=True)})
         state.sessions += 1
-        finished = state.step >= config.total_steps
-        evaluate = config.eval_games > 0 and (finished or state.step >= state.next_eval)
-        due = evaluate or finished or state.step >= state.next_save
-        if due:
-            save_checkpoints()
-        if evaluate:
-            results = evaluate_checkpoint(run.checkpoint(state.step), config.eval_opponents,
-                                          config.eval_games, config.eval_seconds,
-                                          seed=config.seed, workers=config.eval_workers,
-                                          address=address)
-            row.update(evaluation_row(results))
-            while state.next_eval <= state.step:
-                state.next_eval += config.eval_interval or config.total_steps
-        while state.next_save <= state.step:
-            state.next_save += config.save_interval or config.total_steps
-        logger.log({key: value for key, value in row.items() if value is not None})
-        state.start_session()
-        if due:
-            save_resume_state()  # after the log row: a resume continues after this session
-            plot_training(run.path)
+        state.start_session()  # what state.pt stores: a resume starts the next session
+        run.end_session(row, learner.networks, {'gradient_steps': state.gradient_steps})
         return row['loss']
 
     with StopSignals() as stop:
@@ -682,11 +611,8 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
         except _StopRequestedError:
             # Checked between steps, where the state is whole (a second Ctrl-C interrupts at
             # once and saves nothing: the last saved state stays).
-            save_resume_state()
-            print(f'\nstopped at step {state.step:,}: state saved to {run.state}; '
-                  'continue with --resume', file=sys.stderr)
-            raise KeyboardInterrupt from None
-    return run.latest
+            run.stop()
+    return run.directory.latest
 
 
 class _StopRequestedError(Exception):

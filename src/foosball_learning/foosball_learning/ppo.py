@@ -33,40 +33,30 @@ Counting: `step` is environment frames of the learner, over all tables (k per de
 
 from __future__ import annotations
 
-import dataclasses
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 from torch import nn
 
 from foosball_agents.learned import InterceptInputs
-from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
+from foosball_agents.networks import NetworkConfig, QNetworks
 from foosball_agents.registry import AGENT_NAMES
-from foosball_core.config import ConfigError, config_from_mapping, config_to_mapping
-from foosball_core.table import Table, load_table
+from foosball_core.table import Table
 from foosball_evaluation.game import HELD_OUT_SEEDS, outside_held_out
 from foosball_learning.envs import REWARDS, EnvConfig, VectorFoosballEnv
 from foosball_learning.training import (
-    CSVLogger,
     Evaluation,
-    RunDirectory,
     StopSignals,
-    evaluate_checkpoint,
     evaluation_columns,
     evaluation_row,
-    load_state,
-    plot_training,
     progress_bar,
     restore_rng_states,
     rng_states,
-    save_state,
-    seed_everything,
 )
+from foosball_learning.training_run import TrainerConfig, TrainingRun, require
 
 __all__ = ['Critic', 'PPOConfig', 'gae', 'make_actor', 'ppo_losses', 'train']
 
@@ -82,10 +72,11 @@ def _actor_network() -> NetworkConfig:
 
 
 @dataclass(frozen=True)
-class PPOConfig:
+class PPOConfig(TrainerConfig):
     """Every option of a PPO run (YAML: `algorithm: ppo` plus these keys); docs/learning.md
     describes each one. Defaults: CleanRL's PPO where it has one."""
 
+    algorithm: ClassVar[str] = ALGORITHM
     seed: int = 0
     network: NetworkConfig = field(default_factory=_actor_network)  # the actor, output 'q'
     critic_layers: tuple[int, ...] = (256, 256)
@@ -125,50 +116,35 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'critic_layers', tuple(int(w) for w in self.critic_layers))
-        _check(self.opponent in AGENT_NAMES,
-               f'unknown opponent {self.opponent!r}; agents: {", ".join(AGENT_NAMES)}')
-        _check(self.reward in REWARDS, f'reward must be one of {REWARDS}, not {self.reward!r}')
-        _check(self.network.output == 'q' and not self.network.batch_norm
-               and not self.network.dueling,
-               "the actor needs network output 'q', batch_norm false and dueling false "
-               '(its outputs are logits)')
-        _check(bool(self.critic_layers) and min(self.critic_layers) >= 1,
-               'critic_layers must be positive widths')
+        require(self.opponent in AGENT_NAMES,
+                f'unknown opponent {self.opponent!r}; agents: {", ".join(AGENT_NAMES)}')
+        require(self.reward in REWARDS, f'reward must be one of {REWARDS}, not {self.reward!r}')
+        require(self.network.output == 'q' and not self.network.batch_norm
+                and not self.network.dueling,
+                "the actor needs network output 'q', batch_norm false and dueling false "
+                '(its outputs are logits)')
+        require(bool(self.critic_layers) and min(self.critic_layers) >= 1,
+                'critic_layers must be positive widths')
         for name in ('num_envs', 'action_repeat', 'total_steps', 'rollout_steps',
                      'update_epochs', 'minibatches', 'threads', 'eval_workers'):
-            _check(getattr(self, name) >= 1, f'{name} must be >= 1')
-        _check(self.num_envs * self.rollout_steps >= self.minibatches,
-               'num_envs * rollout_steps must be >= minibatches')
-        _check(0.0 <= self.gamma <= 1.0 and 0.0 <= self.gae_lambda <= 1.0,
-               'gamma and gae_lambda must lie in [0, 1]')
-        _check(self.learning_rate > 0 and self.clip_coef > 0 and self.max_grad_norm > 0,
-               'learning_rate, clip_coef and max_grad_norm must be > 0')
-        _check(self.entropy_coef >= 0 and self.value_coef >= 0,
-               'entropy_coef and value_coef must be >= 0')
-        _check(self.target_kl is None or self.target_kl > 0, 'target_kl must be > 0 or null')
-        for name in ('eval_interval', 'eval_games', 'save_interval', 'handicap_start'):
-            _check(getattr(self, name) >= 0, f'{name} must be >= 0')
-        _check(0.0 <= self.handicap_fraction <= 1.0, 'handicap_fraction must lie in [0, 1]')
-        _check(self.eval_seconds > 0 and self.episode_seconds > 0, 'seconds must be > 0')
-        unknown = sorted(set(self.eval_opponents) - set(AGENT_NAMES))
-        _check(not unknown, f'unknown eval_opponents {unknown}; agents: {", ".join(AGENT_NAMES)}')
+            require(getattr(self, name) >= 1, f'{name} must be >= 1')
+        require(self.num_envs * self.rollout_steps >= self.minibatches,
+                'num_envs * rollout_steps must be >= minibatches')
+        require(0.0 <= self.gamma <= 1.0 and 0.0 <= self.gae_lambda <= 1.0,
+                'gamma and gae_lambda must lie in [0, 1]')
+        require(self.learning_rate > 0 and self.clip_coef > 0 and self.max_grad_norm > 0,
+                'learning_rate, clip_coef and max_grad_norm must be > 0')
+        require(self.entropy_coef >= 0 and self.value_coef >= 0,
+                'entropy_coef and value_coef must be >= 0')
+        require(self.target_kl is None or self.target_kl > 0, 'target_kl must be > 0 or null')
+        require(self.handicap_start >= 0, 'handicap_start must be >= 0')
+        require(0.0 <= self.handicap_fraction <= 1.0, 'handicap_fraction must lie in [0, 1]')
+        self.check_run_options()
         held_out = range(self.eval_seed, self.eval_seed + self.eval_games)
-        _check(not (held_out.start < HELD_OUT_SEEDS.stop and HELD_OUT_SEEDS.start < held_out.stop),
-               f'eval_seed {self.eval_seed}: its games would play the held-out seeds '
-               f'{HELD_OUT_SEEDS.start}-{HELD_OUT_SEEDS.stop - 1}')
-
-    @classmethod
-    def from_mapping(cls, mapping: dict[str, Any]) -> PPOConfig:
-        """From a YAML mapping (`algorithm: ppo` allowed); unknown keys are rejected."""
-        algorithm = mapping.get('algorithm', ALGORITHM)
-        _check(algorithm == ALGORITHM, f'algorithm must be {ALGORITHM!r}, not {algorithm!r}')
-        return config_from_mapping(cls, mapping, 'ppo config',
-                                   nested={'network': NetworkConfig.from_dict},
-                                   ignore=('algorithm',))
-
-    def to_mapping(self) -> dict[str, Any]:
-        """Every option as YAML values, `algorithm: ppo` first (run_dir/config.yaml)."""
-        return {'algorithm': ALGORITHM, **config_to_mapping(self)}
+        require(not (held_out.start < HELD_OUT_SEEDS.stop
+                     and HELD_OUT_SEEDS.start < held_out.stop),
+                f'eval_seed {self.eval_seed}: its games would play the held-out seeds '
+                f'{HELD_OUT_SEEDS.start}-{HELD_OUT_SEEDS.stop - 1}')
 
     def handicap(self, step: int) -> int:
         """The opponent's handicap (frames) for games starting at `step`."""
@@ -185,11 +161,6 @@ class PPOConfig:
     @property
     def frames_per_update(self) -> int:
         return self.batch_size * self.action_repeat
-
-
-def _check(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
 
 
 # --- the maths ----------------------------------------------------------------------------
@@ -315,6 +286,10 @@ class Progress:
     next_eval: int = 0
     next_save: int = 0
 
+    def counts(self) -> str:
+        """What a resume says besides the step."""
+        return f'{self.updates} updates'
+
 
 def log_columns(config: PPOConfig) -> list[str]:
     extra = [f'{opponent}_{metric}' for opponent in config.eval_opponents
@@ -356,11 +331,9 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
     current decision and raises KeyboardInterrupt. address: evaluation games on that Ray
     cluster ('local': a local Ray) instead of `eval_workers` processes."""
     config = PPOConfig.from_mapping(config_mapping)
-    run = RunDirectory(Path(run_dir))
-    run.prepare(config.to_mapping(), resume)
-    torch.set_num_threads(config.threads)
-    table = load_table()
-    rng = seed_everything(config.seed)
+    run = TrainingRun(config, run_dir, resume, STATE_FORMAT, evaluation_seed=config.eval_seed,
+                      evaluation_cells=_evaluation_cells, address=address)
+    table, rng = run.table, run.rng
     env_config = EnvConfig(team='home', opponent=config.opponent,
                            action_mode=config.network.action_mode, reward=config.reward,
                            frames=config.network.frames, episode_seconds=config.episode_seconds)
@@ -379,44 +352,28 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
     critic = Critic(observation_size, config.critic_layers)
     parameters = [*actor.parameters(), *critic.parameters()]
     optimizer = torch.optim.Adam(parameters, lr=config.learning_rate, eps=1e-5)
-    state = Progress(next_eval=config.eval_interval or config.total_steps,
-                     next_save=config.save_interval or config.total_steps)
-    logger = CSVLogger(run.log, log_columns(config))
-    if resume and run.state.is_file():
-        saved = load_state(run.state)
-        if saved.get('format') != STATE_FORMAT:
-            raise ConfigError(f'{run.state} is not a {STATE_FORMAT} file')
+
+    def load(saved: dict[str, Any]) -> None:
+        """A resume: the networks, Adam and the generators as state.pt saved them."""
         actor.load_state_dict(saved['actor'])
         critic.load_state_dict(saved['critic'])
         optimizer.load_state_dict(saved['optimizer'])
         restore_rng_states(rng, saved['rng'])
-        state = Progress(**saved['progress'])
-        logger.truncate_after(state.step)
-        print(f'resuming {run.path} at step {state.step:,} ({state.updates} updates)',
-              file=sys.stderr)
-    final = run.checkpoints / 'final.pt'
-    if state.step >= config.total_steps:
-        print(f'{run.path} has finished ({state.step:,} steps)', file=sys.stderr)
+
+    def dump() -> dict[str, Any]:
+        """What state.pt stores besides the progress (the critic only there)."""
+        return {'actor': actor.state_dict(), 'critic': critic.state_dict(),
+                'optimizer': optimizer.state_dict(), 'rng': rng_states(rng)}
+
+    state = run.restore(Progress, log_columns(config), load, dump, describe=Progress.counts)
+    final = run.directory.checkpoints / 'final.pt'
+    if not run.begin():
         return final
-    started = time.monotonic() - state.wall_seconds
     observations, _ = envs.reset(seed=outside_held_out(int(rng.integers(_SEED_LIMIT))))
     rollout = Rollout(config.rollout_steps, config.num_envs, config.network.input_size)
     episode_return = np.zeros(config.num_envs)
     episode_frames = np.zeros(config.num_envs, dtype=np.int64)
     stats = {'goals_for': 0, 'goals_against': 0}  # the rollout's training games
-
-    def save_checkpoints(*extra: Path) -> None:
-        metadata = {'algorithm': ALGORITHM, 'step': state.step, 'updates': state.updates,
-                    'wall_seconds': time.monotonic() - started, 'config': config.to_mapping()}
-        for path in (run.checkpoint(state.step), run.latest, *extra):
-            save_checkpoint(path, actor, metadata)
-
-    def save_resume_state() -> None:
-        state.wall_seconds = time.monotonic() - started
-        save_state(run.state, {'format': STATE_FORMAT, 'config': config.to_mapping(),
-                               'progress': dataclasses.asdict(state),
-                               'actor': actor.state_dict(), 'critic': critic.state_dict(),
-                               'optimizer': optimizer.state_dict(), 'rng': rng_states(rng)})
 
     def play(actions: np.ndarray) -> tuple[np.ndarray, ...]:
         """One decision held for action_repeat frames: (next observations, summed rewards,
@@ -484,10 +441,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                 bar.update(config.num_envs * config.action_repeat)
                 if stop.requested:  # the rollout so far is dropped: resume replays it
                     state.step = rollout_start
-                    save_resume_state()
-                    print(f'\nstopped at step {state.step:,}: state saved to {run.state}; '
-                          'continue with --resume', file=sys.stderr)
-                    raise KeyboardInterrupt
+                    run.stop()
             with torch.no_grad():
                 next_values = critic(torch.from_numpy(observations)).numpy()
             advantages, targets = gae(rollout.rewards, rollout.values, rollout.terminated,
@@ -549,28 +503,12 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                                     if lengths else None),
                 **stats,
             }
-            finished = state.step >= config.total_steps
-            evaluate = config.eval_games > 0 and (finished or state.step >= state.next_eval)
-            due = evaluate or finished or state.step >= state.next_save
-            if due:
-                save_checkpoints(*((final,) if finished else ()))
-            if evaluate:
-                results = evaluate_checkpoint(run.checkpoint(state.step), config.eval_opponents,
-                                              config.eval_games, config.eval_seconds,
-                                              seed=config.eval_seed,
-                                              workers=config.eval_workers, address=address)
-                row.update(_evaluation_cells(results))
+            # Checkpoints, evaluation and state.pt when due; the row's wall_seconds taken as
+            # it is logged, after the evaluation.
+            results = run.end_session(row, actor, {'updates': state.updates}, final)
+            if results is not None:
                 bar.write(_evaluation_line(state.step, results))
-                while state.next_eval <= state.step:
-                    state.next_eval += config.eval_interval or config.total_steps
-            while state.next_save <= state.step:
-                state.next_save += config.save_interval or config.total_steps
-            row['wall_seconds'] = time.monotonic() - started
-            logger.log({key: value for key, value in row.items() if value is not None})
             bar.set_postfix(goals=f'{stats["goals_for"]}:{stats["goals_against"]}')
-            if due:
-                save_resume_state()  # after the log row: a resume continues after it
-                plot_training(run.path)
     return final
 
 
