@@ -11,12 +11,16 @@ import pytest
 
 from foosball_agents.networks import NetworkConfig
 from foosball_agents.registry import load_agent_params
+from foosball_bringup.latency_bench import parse_overrides
 from foosball_core.config import (
     ConfigError,
+    apply_overrides,
     config_from_file,
     config_from_mapping,
     load_yaml_mapping,
+    parse_key_values,
 )
+from foosball_evaluation.game import Entrant
 from foosball_sim.camera import CameraConfig, load_camera_config
 from foosball_vision.tracking import VisionConfig, load_vision_config
 
@@ -122,3 +126,31 @@ def test_nested_dataclass_fields_are_loaded_strictly(tmp_path):
     path.write_text('inner: {gain: 2, loss: 1}\n')
     with _raises(path, 'inner', "unknown options ['loss']; valid options: gain"):
         config_from_file(_Outer, path)
+
+
+def test_key_value_items_are_read_by_one_parser():
+    assert parse_key_values(['a=1', ' b = [1, 2] ', 'c=', 'd=x=y', 'e=yes']) == [
+        ('a', 1), ('b', [1, 2]), ('c', None), ('d', 'x=y'), ('e', True)]
+    assert apply_overrides({'network': {'frames': 2, 'layers': [8]}},
+                           ['network.frames=4', 'gamma=0.5']) == {
+        'network': {'frames': 4, 'layers': [8]}, 'gamma': 0.5}
+    assert parse_overrides(['baud=115200', 'port=/dev/ttyUSB0']) == {
+        'baud': 115200, 'port': '/dev/ttyUSB0'}
+    # Entrants keep their JSON values (labels and seeds of experiments already run).
+    entrant = Entrant.parse('fast=ea: population = 30,look_ahead=0.05,x=.5')
+    assert (entrant.label, entrant.params) == ('fast', {'population': 30, 'look_ahead': 0.05,
+                                                        'x': '.5'})
+
+
+@pytest.mark.parametrize(('parse', 'item', 'message'), [
+    (lambda item: apply_overrides({}, [item]), 'reward', "override 'reward' is not key=value"),
+    (lambda item: apply_overrides({'a': 1}, [item]), 'a.b=2',
+     "override 'a.b=2': 'a' is not a mapping"),
+    (lambda item: parse_overrides([item]), 'baud', "a bridge parameter is KEY=VALUE, not 'baud'"),
+    (lambda item: parse_overrides([item]), ' =3', "a bridge parameter is KEY=VALUE, not ' =3'"),
+    (lambda item: Entrant.parse(f'ea:{item}'), 'population',
+     "entrant 'ea:population': parameter 'population' is not key=value"),
+])
+def test_items_that_are_not_key_value_are_refused_naming_them(parse, item, message):
+    with pytest.raises(ValueError, match=f'^{re.escape(message)}$'):
+        parse(item)

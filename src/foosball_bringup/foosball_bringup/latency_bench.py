@@ -219,14 +219,12 @@ def print_result(result: RunResult, seconds: float, out=sys.stdout) -> None:
 
 
 def parse_overrides(items: list[str]) -> dict:
-    """KEY=VALUE items (YAML values) as a dict."""
-    overrides = {}
-    for item in items:
-        key, sep, value = item.partition('=')
-        if not sep or not key:
-            raise ValueError(f'a bridge parameter is KEY=VALUE, not {item!r}')
-        overrides[key.strip()] = yaml.safe_load(value)
-    return overrides
+    """bridge_node parameters from KEY=VALUE items (YAML values) as a dict; a ValueError
+    (ConfigError) for an item that is not KEY=VALUE."""
+    from foosball_core.config import parse_key_values
+
+    return dict(parse_key_values(
+        items, invalid=lambda item: f'a bridge parameter is KEY=VALUE, not {item!r}'))
 
 
 def report(agents: list[str], opponent: str, seconds: float, seed: int, team: str,

@@ -25,6 +25,8 @@ __all__ = [
     'deep_copy',
     'load_config',
     'load_yaml_mapping',
+    'parse_key_values',
+    'yaml_value',
 ]
 
 
@@ -71,16 +73,36 @@ def config_from_file(cls: type, path: str | Path, missing_ok: bool = False,
                                nested=nested, ignore=ignore)
 
 
+def yaml_value(text: str) -> Any:
+    """A KEY=VALUE item's value read as YAML (`true`, `0.5`, `[1, 2]`, `name`); empty is None."""
+    return yaml.safe_load(text) if text.strip() else None
+
+
+def _not_key_value(item: str) -> str:
+    return f'override {item!r} is not key=value'
+
+
+def parse_key_values(items: Iterable[str], read_value: Callable[[str], Any] = yaml_value,
+                     invalid: Callable[[str], str] = _not_key_value) -> list[tuple[str, Any]]:
+    """The one KEY=VALUE parser of the command lines: (key, value) per item in order, the key
+    stripped, the value read by `read_value` (YAML by default). An item without `=` or with
+    an empty key is a ConfigError with the message `invalid(item)`."""
+    pairs = []
+    for item in items:
+        key, sep, text = item.partition('=')
+        if not sep or not key.strip():
+            raise ConfigError(invalid(item))
+        pairs.append((key.strip(), read_value(text)))
+    return pairs
+
+
 def apply_overrides(mapping: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
     """A copy of `mapping` with `--set` overrides applied: `key=value`, a dotted key for a
     nested option (`network.frames=4`), the value read as YAML (`true`, `0.5`, `[1, 2]`)."""
     result = deep_copy(mapping)
-    for override in overrides:
-        key, sep, text = override.partition('=')
-        if not sep or not key.strip():
-            raise ConfigError(f'override {override!r} is not key=value')
-        value = yaml.safe_load(text) if text.strip() else None
-        *parents, leaf = key.strip().split('.')
+    overrides = list(overrides)
+    for override, (key, value) in zip(overrides, parse_key_values(overrides), strict=True):
+        *parents, leaf = key.split('.')
         node = result
         for parent in parents:
             child = node.setdefault(parent, {})

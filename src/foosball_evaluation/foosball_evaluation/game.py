@@ -25,6 +25,7 @@ from functools import cache
 
 import numpy as np
 
+from foosball_core.config import parse_key_values
 from foosball_core.table import Table, Team, load_table
 from foosball_evaluation.metrics import TeamMetrics, team_metrics
 from foosball_sim.match import run_match
@@ -54,12 +55,9 @@ class Entrant:
         if '=' in text.split(':', 1)[0]:
             label, text = text.split('=', 1)
         agent, _, rest = text.partition(':')
-        params = {}
-        for item in filter(None, rest.split(',')):
-            key, sep, value = item.partition('=')
-            if not sep:
-                raise ValueError(f'entrant {text!r}: parameter {item!r} is not key=value')
-            params[key.strip()] = _parse_value(value.strip())
+        params = dict(parse_key_values(
+            filter(None, rest.split(',')), _parse_value,
+            invalid=lambda item: f'entrant {text!r}: parameter {item!r} is not key=value'))
         return cls(agent.strip(), params, label)
 
     @classmethod
@@ -73,6 +71,8 @@ class Entrant:
 
 
 def _parse_value(text: str):
+    """An entrant parameter's value: JSON (`30`, `0.05`, `true`, `[1, 2]`), else the text."""
+    text = text.strip()
     try:
         return json.loads(text)
     except json.JSONDecodeError:
