@@ -11,6 +11,11 @@ Parameters:
                /table/view, a viewer feed)
   all_topics   also record every other topic that appears (not /rosout, /parameter_events)
   custom_data  KEY=VALUE strings stored in metadata.yaml's custom_data (e.g. the agents)
+  max_bag_size      bytes: start the next file once the open one holds this much (0: never)
+  max_bag_duration  seconds: start the next file before a message more than this after the
+                    open file's first (0: never). As rosbag2's: the files are NAME_0.mcap,
+                    NAME_1.mcap ... (NAME.mcap when not splitting), each complete, all listed
+                    in metadata.yaml, which is also rewritten at each split
 
 Messages are taken serialized (raw CDR) and written as they arrived, stamped with the time
 of arrival. The topic table's topics are subscribed to at once with the QoS their publishers offer
@@ -25,6 +30,12 @@ recorder killed with SIGKILL loses the last 0.25 s at most, plus what it had not
 from DDS; `foosball bag recover DIR` then rebuilds the summary and metadata.yaml. On Ctrl-C
 or SIGTERM the messages already delivered are written, then the bag is closed (summary,
 metadata.yaml).
+
+Disk space: at start a warning when the bag's file system has under LOW_SPACE_BYTES (1 GiB,
+about 79 min of a match) free, or under one max_bag_size. A chunk is written only once the
+free space holds it; a hidden reserve file keeps the room for the file's summary and
+metadata.yaml. When the disk is full the recorder closes the bag (readable as it is), logs
+one error line (the file system, the bag, what it holds, what was not written) and exits 1.
 """
 
 from __future__ import annotations
@@ -70,9 +81,11 @@ DRAIN_LIMIT = 4.0
 RECORDER_CHUNK_PERIOD_NS = 250_000_000
 ADAPTED_DEPTH = 100  # queue of a topic outside the table whose publishers are not all reliable
 # Below this much free space on the bag's file system the recorder warns at start (or below
-# one file of max_bag_size): about 24 min of a lockstep sim match at MATCH_BYTES_PER_MINUTE.
+# one file of max_bag_size): about 79 min of a match at MATCH_BYTES_PER_MINUTE.
 LOW_SPACE_BYTES = 1 << 30
-MATCH_BYTES_PER_MINUTE = 42 << 20  # a lockstep sim match's bag, measured (docs/nodes.md)
+# A match's bag per minute of game at 120 Hz, camera images not recorded (measured: a 3 s
+# lockstep game, every default topic, 664 KiB, 1.8 KiB a step).
+MATCH_BYTES_PER_MINUTE = 13 << 20
 FLUSH_PERIOD = 0.1  # seconds between looks at the open chunk (closed once CHUNK_PERIOD old)
 
 
