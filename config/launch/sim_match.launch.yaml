@@ -8,6 +8,10 @@
 # the game is over, and the launch then stops the agents and closes the bag, exiting 0.
 # Lockstep is deterministic: the same seed and agents replay the in-process game exactly.
 launch:
+- arg: {name: config_dir, default: '$(env FOOSBALL_CONFIG_DIR $(find-pkg-share foosball_core)/config)',
+        description: "the configuration tree the defaults below are read from: $FOOSBALL_CONFIG_DIR
+          (a checkout's config/, set by scripts/env.sh), else the installed
+          share/foosball_core/config"}
 - arg: {name: home_agent, default: sb,
         description: 'agent of the home team (defends x = 0): sb, ib, rs, ea, rhea, ...'}
 - arg: {name: away_agent, default: ib, description: 'agent of the away team'}
@@ -20,7 +24,7 @@ launch:
         description: 'clock of sim_node: lockstep (waits for both agents) or realtime (120 Hz)'}
 - arg: {name: record, default: 'true', description: 'record the match into a bag'}
 - arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}
-- arg: {name: sim_params, default: '$(dirname)/../params/sim.yaml',
+- arg: {name: sim_params, default: '$(var config_dir)/params/sim.yaml',
         description: "sim_node's parameters file"}
 - arg: {name: start_delay, default: '1.0',
         description: 'seconds before the agents start (sim_node waits for the agents and the

@@ -15,6 +15,10 @@
 # segment that holds a whole 640 x 360 image; with the default one, ~2 steps/s).
 # The recorder leaves the images out by default (~80 MB per game second): record_images:=true.
 launch:
+- arg: {name: config_dir, default: '$(env FOOSBALL_CONFIG_DIR $(find-pkg-share foosball_core)/config)',
+        description: "the configuration tree the defaults below are read from: $FOOSBALL_CONFIG_DIR
+          (a checkout's config/, set by scripts/env.sh), else the installed
+          share/foosball_core/config"}
 - arg: {name: home_agent, default: sb,
         description: 'agent of the home team (defends x = 0): sb, ib, rs, ea, rhea, ...'}
 - arg: {name: away_agent, default: ib, description: 'agent of the away team'}
@@ -30,11 +34,11 @@ launch:
 - arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}
 - arg: {name: record_images, default: 'false',
         description: 'also record /camera/image_raw and /camera/camera_info (large)'}
-- arg: {name: sim_params, default: '$(dirname)/../params/sim.yaml',
+- arg: {name: sim_params, default: '$(var config_dir)/params/sim.yaml',
         description: "sim_node's parameters file"}
-- arg: {name: tracker_params, default: '$(dirname)/../params/tracker.yaml',
+- arg: {name: tracker_params, default: '$(var config_dir)/params/tracker.yaml',
         description: "tracker_node's parameters file"}
-- arg: {name: fastdds_profile, default: '$(dirname)/../params/fastdds_camera.xml',
+- arg: {name: fastdds_profile, default: '$(var config_dir)/params/fastdds_camera.xml',
         description: "Fast DDS XML profile of every process (FASTRTPS_DEFAULT_PROFILES_FILE), one
           whose shared memory holds whole images; '' = the environment's"}
 - arg: {name: start_delay, default: '1.0',

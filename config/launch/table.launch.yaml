@@ -17,6 +17,10 @@
 # stands in), the emulator's pty as `port` and bridge_rods_topic:=/bridge/rods/state.
 launch:
 # The camera
+- arg: {name: config_dir, default: '$(env FOOSBALL_CONFIG_DIR $(find-pkg-share foosball_core)/config)',
+        description: "the configuration tree the defaults below are read from: $FOOSBALL_CONFIG_DIR
+          (a checkout's config/, set by scripts/env.sh), else the installed
+          share/foosball_core/config"}
 - arg: {name: camera, default: 'true',
         description: 'start camera_node; false: something else publishes /camera/image_raw
           (sim_node in the dry run)'}
@@ -24,19 +28,19 @@ launch:
         description: 'V4L2 device of the overhead camera (path or index)'}
 - arg: {name: video_file, default: '',
         description: "recorded footage to play instead of the device ('' = the device)"}
-- arg: {name: camera_params, default: '$(dirname)/../params/camera.yaml',
+- arg: {name: camera_params, default: '$(var config_dir)/params/camera.yaml',
         description: "camera_node's parameters file (size, rate, pixel format)"}
-- arg: {name: calibration, default: '$(dirname)/../real_camera_calibration.yaml',
+- arg: {name: calibration, default: '$(var config_dir)/real_camera_calibration.yaml',
         description: "tracker_node's camera calibration (`foosball calibrate` writes the default;
           '' = the synthetic camera's)"}
-- arg: {name: tracker_params, default: '$(dirname)/../params/tracker.yaml',
+- arg: {name: tracker_params, default: '$(var config_dir)/params/tracker.yaml',
         description: "tracker_node's parameters file"}
 # The bridge
 - arg: {name: port, default: /dev/ttyACM0,
         description: "serial device of the microcontroller ('' = hardware config's serial.port)"}
-- arg: {name: hardware_config, default: '$(dirname)/../hardware.yaml',
+- arg: {name: hardware_config, default: '$(var config_dir)/hardware.yaml',
         description: 'calibration of the rod motors and the serial link (docs/hardware.md)'}
-- arg: {name: bridge_params, default: '$(dirname)/../params/bridge.yaml',
+- arg: {name: bridge_params, default: '$(var config_dir)/params/bridge.yaml',
         description: "bridge_node's parameters file (rates, timeouts)"}
 - arg: {name: bridge_rods_topic, default: /rods/state,
         description: "where bridge_node publishes its rod state (the agent reads /rods/state)"}
@@ -59,7 +63,7 @@ launch:
 - arg: {name: record_images, default: 'false',
         description: 'also record /camera/image_raw and /camera/camera_info (~80 MB/s)'}
 - arg: {name: launch_name, default: table, description: "the bag's `launch` metadata"}
-- arg: {name: fastdds_profile, default: '$(dirname)/../params/fastdds_camera.xml',
+- arg: {name: fastdds_profile, default: '$(var config_dir)/params/fastdds_camera.xml',
         description: "Fast DDS XML profile of every process (FASTRTPS_DEFAULT_PROFILES_FILE), one
           whose shared memory holds whole images; '' = the environment's"}
 - arg: {name: viewer, default: 'false',

@@ -19,6 +19,10 @@
 #
 # The launch ends with the game (sim_node: on_exit shutdown) or at Ctrl-C, exit code 0.
 launch:
+- arg: {name: config_dir, default: '$(env FOOSBALL_CONFIG_DIR $(find-pkg-share foosball_core)/config)',
+        description: "the configuration tree the defaults below are read from: $FOOSBALL_CONFIG_DIR
+          (a checkout's config/, set by scripts/env.sh), else the installed
+          share/foosball_core/config"}
 - arg: {name: robot_team, default: away, choice: [{value: home}, {value: away}],
         description: 'the side bridge_node drives and the robot agent plays'}
 - arg: {name: agent, default: ea, description: "the robot's agent: sb, ib, rs, ea, rhea, ..."}
@@ -41,12 +45,12 @@ launch:
         description: "seconds the emulator outlives a Ctrl-C (to answer the bridge's emergency stop)"}
 - arg: {name: record, default: 'true', description: 'record the game into a bag'}
 - arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}
-- arg: {name: sim_params, default: '$(dirname)/../params/sim.yaml',
+- arg: {name: sim_params, default: '$(var config_dir)/params/sim.yaml',
         description: "sim_node's parameters file"}
 - arg: {name: start_delay, default: '2.0',
         description: 'seconds before sim_node starts the game, so that the emulator, the bridge,
           the tracker, the agents and the recorder are up at the kickoff'}
-- arg: {name: fastdds_profile, default: '$(dirname)/../params/fastdds_camera.xml',
+- arg: {name: fastdds_profile, default: '$(var config_dir)/params/fastdds_camera.xml',
         description: "Fast DDS XML profile of every process (FASTRTPS_DEFAULT_PROFILES_FILE), one
           whose shared memory holds whole images; '' = the environment's"}
 

@@ -36,7 +36,8 @@ from foosball_agents.forward_model import ForwardModel
 from foosball_agents.inference import InferencePolicy, NetworkConfig, load_exported
 from foosball_agents.planners import fitness
 from foosball_agents.reference import InterpolatedBlock
-from foosball_core.table import ROD_COUNT, Table, config_dir
+from foosball_core.share import data_file
+from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
 
 DEFAULT_CHECKPOINT = 'models/learned.npz'  # the export of models/learned.pt
@@ -81,17 +82,19 @@ class DQNAgentConfig:
 
 
 def resolve_checkpoint(checkpoint: str | Path) -> Path:
-    """The checkpoint file a configured path names (FileNotFoundError naming both places)."""
+    """The checkpoint file a configured path names: as given (absolute, or relative to the
+    working directory), else relative to the project (the checkout's models/, or the install
+    space's share/foosball_agents/models). FileNotFoundError names every place looked in."""
     path = Path(checkpoint).expanduser()
     if path.is_absolute() or path.is_file():
         if not path.is_file():
             raise FileNotFoundError(f'checkpoint {path} does not exist')
         return path
-    in_project = config_dir().parent / path
-    if in_project.is_file():
-        return in_project
-    raise FileNotFoundError(f'checkpoint {checkpoint!r} found neither in {Path.cwd()} nor in '
-                            f'{config_dir().parent}')
+    try:
+        return data_file(path, 'foosball_agents')
+    except FileNotFoundError as error:
+        raise FileNotFoundError(f'checkpoint {checkpoint!r} found neither in {Path.cwd()} nor '
+                                f'in the project: {error}') from None
 
 
 def load_policy(path: Path) -> InferencePolicy:

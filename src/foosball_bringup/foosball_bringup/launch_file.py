@@ -390,9 +390,14 @@ class _Context:
 
 
 def launch_dir() -> Path:
-    from foosball_core.table import config_dir
+    """Where launch files are found by name: the launch/ of the configuration tree named by
+    $FOOSBALL_CONFIG_DIR (a checkout's config/), else share/foosball_bringup/launch."""
+    from foosball_core.share import config_dir, package_share
 
-    return config_dir() / 'launch'
+    if os.environ.get('FOOSBALL_CONFIG_DIR'):
+        return config_dir() / 'launch'
+    share = package_share('foosball_bringup')
+    return share / 'launch' if share is not None else config_dir() / 'launch'
 
 
 def available_launch_files() -> list[str]:
@@ -401,7 +406,7 @@ def available_launch_files() -> list[str]:
 
 
 def resolve_launch_file(name: str) -> Path:
-    """A path as given, else a name in config/launch/ (with or without `.launch.yaml`)."""
+    """A path as given, else a name in launch_dir() (with or without `.launch.yaml`)."""
     path = Path(name)
     if path.is_file():
         return path.resolve()

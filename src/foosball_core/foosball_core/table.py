@@ -7,7 +7,6 @@ in which an agent sees the ball (the away team sees the table rotated by 180 deg
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from enum import IntEnum
 from functools import cached_property
@@ -15,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from foosball_core.share import config_dir
 
 
 class Team(IntEnum):
@@ -247,19 +248,6 @@ def forward_sign_x(team: Team) -> float:
 
 
 # --- loading ------------------------------------------------------------------------------
-
-
-def config_dir() -> Path:
-    """The project's config/ directory: $FOOSBALL_CONFIG_DIR, else found above this file."""
-    env = os.environ.get('FOOSBALL_CONFIG_DIR')
-    if env:
-        return Path(env)
-    for parent in Path(__file__).resolve().parents:
-        candidate = parent / 'config' / 'table.yaml'
-        if candidate.is_file():
-            return candidate.parent
-    raise FileNotFoundError(
-        'config/table.yaml not found: set FOOSBALL_CONFIG_DIR or source scripts/env.sh')
 
 
 def load_table(path: str | Path | None = None) -> Table:

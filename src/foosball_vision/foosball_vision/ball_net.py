@@ -26,15 +26,15 @@ import cv2
 import numpy as np
 import yaml
 
-from foosball_core.table import config_dir
+from foosball_core.share import data_file
 from foosball_vision.detector import Detection
 
 MODEL_FILE = 'ball_detector.onnx'
 
 
 def default_model_path() -> Path:
-    """models/ball_detector.onnx beside config/ (the checkout's or the install's)."""
-    return config_dir().parent / 'models' / MODEL_FILE
+    """models/ball_detector.onnx of the checkout, else of share/foosball_vision."""
+    return data_file(Path('models') / MODEL_FILE, 'foosball_vision')
 
 
 class BallNet:
