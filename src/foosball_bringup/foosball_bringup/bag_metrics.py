@@ -38,6 +38,8 @@ import math
 import sys
 from dataclasses import dataclass
 
+from foosball_core.messages import stamp_ns
+
 GAME_TOPIC = '/game/state'
 BALL_TOPICS = ('/ball/truth', '/ball')
 TABLE_STATE_TOPIC = '/table/state'  # sim_node's whole step in one message, the one agents read
@@ -111,7 +113,7 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
             if stamp is not None:
                 stamp_seen.setdefault(stamp, bag_ns)
             if topic == ball_topic:
-                balls.setdefault(_stamp_ns(msg.header.stamp), (float(msg.x), float(msg.y)))
+                balls.setdefault(stamp_ns(msg.header.stamp), (float(msg.x), float(msg.y)))
         custom = info.custom_data
     checks = check_games(collector, custom, lockstep)
     return [_rebuild(game, check, balls, stamp_seen, decisions, custom, ball_topic)
@@ -121,16 +123,12 @@ def recorded_games(path, lockstep: bool | None = None) -> list[RecordedGame]:
 def _state_stamp(topic: str, msg) -> int | None:
     """The stamp of a message of a step's state (sim_node's time of the step), else None."""
     if topic == '/clock':
-        return _stamp_ns(msg.clock)
+        return stamp_ns(msg.clock)
     if topic == TABLE_STATE_TOPIC:
-        return _stamp_ns(msg.game.header.stamp)
+        return stamp_ns(msg.game.header.stamp)
     if topic in STATE_TOPICS:
-        return _stamp_ns(msg.header.stamp)
+        return stamp_ns(msg.header.stamp)
     return None
-
-
-def _stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _rebuild(game, check, balls: dict, stamp_seen: dict, decisions: dict, custom: dict,
