@@ -15,7 +15,8 @@ test: setup
 lint: setup
 	@source scripts/env.sh && ruff check . && ruff format --check .
 
-# Re-resolve requirements.in into requirements.lock (needs the venv's pip).
+# Re-resolve requirements.in into requirements.lock, and requirements-table.in (the table
+# computer's set) within it into requirements-table.lock (needs the venv's pip).
 lock: setup
 	@.venv/bin/python scripts/lock.py
 
