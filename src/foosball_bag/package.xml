@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>foosball_core</exec_depend>
   <exec_depend>foosball_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

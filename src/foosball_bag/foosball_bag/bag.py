@@ -7,8 +7,9 @@
   foosball bag recover DIR           rebuild a bag whose recorder died (also: bag reindex)
 
 A bag is what `ros2 bag record -s mcap` writes and `ros2 bag play` and Foxglove read: a
-directory with metadata.yaml and one .mcap file whose schemas embed the message definitions
-(the project's own foosball_interfaces types included). A damaged bag (no metadata.yaml, a
+directory with metadata.yaml and one .mcap file (or, split by size or duration, NAME_0.mcap,
+NAME_1.mcap ..., read as one bag) whose schemas embed the message definitions (the project's
+own foosball_interfaces types included). A damaged bag (no metadata.yaml, a
 truncated .mcap, a chunk or index that does not match its CRC) gives a BagError that names
 the problem; a bag whose writer died is made readable again by `foosball bag recover`.
 """

@@ -8,6 +8,10 @@ schemas, channels and custom data written before it; the walk stops at a record 
 the same messages, chunks, summary and CRCs, and metadata.yaml, as the recorder would have
 on closing, and reports per topic what it kept and what it dropped.
 
+A split bag (NAME_0.mcap, NAME_1.mcap ...) is recovered as one: every .mcap of the directory
+in file order, the whole ones kept as they are, each unfinished one rebuilt, all listed in the
+new metadata.yaml.
+
 Files: the original is kept, renamed <name>.mcap.damaged, and the rebuilt file takes its name.
 A file that is whole (only metadata.yaml is missing) is left as it is; metadata.yaml is
 written for it. A bag that is already whole and has metadata.yaml is not touched.

@@ -14,7 +14,12 @@ Foxglove and `ros2 bag` read it:
 - a Metadata record `foosball.custom_data` at the start (the bag's custom_data, so that a bag
   rebuilt from a dead writer's file keeps it) and `rosbag2` (`serialized_metadata`, what
   metadata.yaml holds) at the end, as rosbag2 writes it; then the summary (schemas, channels,
-  statistics, chunk and metadata indexes, summary offsets).
+  statistics, chunk and metadata indexes, summary offsets);
+- split as rosbag2 splits (SplitLimits: max_bag_size, max_bag_duration) into NAME_0.mcap,
+  NAME_1.mcap ..., each complete with every schema and channel, all in metadata.yaml;
+- a full disk: a chunk is written only once the free space holds it, and a hidden reserve
+  file keeps the room for the summary and metadata.yaml, so the file can still be finished
+  (DiskFullError after closing, naming the file system).
 
 Reading checks (BagError on any mismatch): `read_index` (every open) the footer, the summary's
 CRC, and each chunk's record against its index entry (a bag written with CRCs must have a CRC
@@ -533,14 +538,12 @@ def bag_writer(path: Path, *, file_name: str | None = None,
             }
 
         def _metadata_text(self, inner: bool = False) -> str:
-            from ruamel.yaml import YAML
+            import yaml
 
-            yaml = YAML(typ='safe')
-            yaml.default_flow_style = False
-            stream = io.StringIO()
             metadata = self._metadata()
-            yaml.dump(metadata if inner else {'rosbag2_bagfile_information': metadata}, stream)
-            return stream.getvalue().strip() if inner else stream.getvalue()
+            text = yaml.safe_dump(metadata if inner else {'rosbag2_bagfile_information': metadata},
+                                  default_flow_style=False, sort_keys=False)
+            return text.strip() if inner else text
 
         def _write_metadata(self) -> None:
             """metadata.yaml of the files closed so far, replaced atomically."""
