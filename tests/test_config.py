@@ -11,15 +11,19 @@ import pytest
 
 from foosball_agents.networks import NetworkConfig
 from foosball_agents.registry import load_agent_params
+from foosball_bridge.calibration import load_hardware
 from foosball_bringup.latency_bench import parse_overrides
+from foosball_core.calibration import Calibration, load_camera_info
 from foosball_core.config import (
     ConfigError,
     apply_overrides,
     config_from_file,
     config_from_mapping,
+    load_config,
     load_yaml_mapping,
     parse_key_values,
 )
+from foosball_core.table import load_table
 from foosball_evaluation.game import Entrant
 from foosball_sim.camera import CameraConfig, load_camera_config
 from foosball_vision.tracking import VisionConfig, load_vision_config
@@ -154,3 +158,17 @@ def test_key_value_items_are_read_by_one_parser():
 def test_items_that_are_not_key_value_are_refused_naming_them(parse, item, message):
     with pytest.raises(ValueError, match=f'^{re.escape(message)}$'):
         parse(item)
+
+
+@pytest.mark.parametrize('load', [load_table, load_hardware, Calibration.load_yaml,
+                                  load_camera_info, load_config],
+                         ids=['table', 'hardware', 'camera calibration', 'camera_info',
+                              'training config'])
+def test_every_config_file_is_read_by_the_one_loader_naming_the_file(tmp_path, load):
+    path = tmp_path / 'config.yaml'
+    path.write_text('field: [\n')
+    with _raises(path, 'not valid YAML'):
+        load(path)
+    path.write_text('- 1\n- 2\n')
+    with _raises(path, 'expected a mapping of options, not list'):
+        load(path)

@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from foosball_bridge.protocol import CHANNELS, INT32_MAX, INT32_MIN, AxisLimits, mask_of
+from foosball_core.config import load_yaml_mapping
 from foosball_core.table import ROD_COUNT, Table, Team, config_dir, load_table
 from foosball_core.types import RodTargets
 
@@ -243,8 +243,7 @@ def load_hardware(path: str | Path | None = None, table: Table | None = None) ->
     """Load and validate a hardware description (default: config/hardware.yaml)."""
     path = Path(path) if path is not None else config_dir() / 'hardware.yaml'
     table = table if table is not None else load_table()
-    with open(path) as stream:
-        raw = yaml.safe_load(stream) or {}
+    raw = load_yaml_mapping(path)
     try:
         return hardware_from_dict(raw, table)
     except (KeyError, TypeError, AttributeError) as error:

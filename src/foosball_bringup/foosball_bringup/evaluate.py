@@ -19,6 +19,8 @@ from pathlib import Path
 
 import yaml
 
+from foosball_core.config import load_yaml_mapping, yaml_value
+
 EXAMPLES = {
     'tournament': """examples:
   foosball tournament --entrants sb ib rs ea rhea --games 10 -o runs/figure_5_1
@@ -105,8 +107,7 @@ def load_run_config(args: argparse.Namespace, kind: str) -> dict:
     """The YAML config (if any) overridden by the options given on the command line."""
     config: dict = {}
     if args.config:
-        with open(args.config) as stream:
-            config = yaml.safe_load(stream) or {}
+        config = load_yaml_mapping(args.config)
         if config.get('kind', kind) != kind:
             raise SystemExit(f'{args.config} is a {config["kind"]} config, not a {kind}')
     overrides = {
@@ -120,7 +121,7 @@ def load_run_config(args: argparse.Namespace, kind: str) -> dict:
         if args.parameter or args.values:
             if not (args.parameter and args.values):
                 raise SystemExit('--parameter and --values go together')
-            values = [yaml.safe_load(value) for value in args.values]
+            values = [yaml_value(value) for value in args.values]
             overrides['sweeps'] = [{'parameter': args.parameter, 'values': values}]
     config.update({key: value for key, value in overrides.items() if value is not None})
     config['kind'] = kind
@@ -140,7 +141,7 @@ def run_directory(args: argparse.Namespace, config: dict, kind: str) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     saved = directory / 'run.yaml'
     if saved.exists():
-        previous = yaml.safe_load(saved.read_text())
+        previous = load_yaml_mapping(saved)
         # More games per pairing extend a run: the first games keep their keys and seeds.
         extended = ({**previous, 'games': config['games']} == config
                     and config['games'] >= previous['games'])

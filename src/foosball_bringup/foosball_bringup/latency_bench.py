@@ -71,9 +71,10 @@ class LatencyRunError(RuntimeError):
 
 def _bridge_params(directory: Path, overrides: dict | None = None) -> Path:
     """config/params/bridge.yaml with echo_commands on (and `overrides`)."""
+    from foosball_core.config import load_yaml_mapping
     from foosball_core.table import config_dir
 
-    params = yaml.safe_load((config_dir() / 'params' / 'bridge.yaml').read_text())
+    params = load_yaml_mapping(config_dir() / 'params' / 'bridge.yaml')
     values = params.setdefault('/**', {}).setdefault('ros__parameters', {})
     values.update(overrides or {})
     values['echo_commands'] = True

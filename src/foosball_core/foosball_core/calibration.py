@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from foosball_core.config import load_yaml_mapping
 from foosball_core.table import TABLE_FRAME, Table
 
 CALIBRATION_FILE = 'camera_calibration.yaml'
@@ -170,11 +171,8 @@ class LensDistortion:
 def load_camera_info(path: str | Path) -> tuple[LensDistortion, int, int]:
     """A ROS camera_info YAML file: the lens and the image size it was calibrated at."""
     path = Path(path)
+    data = load_yaml_mapping(path)
     try:
-        with open(path) as stream:
-            data = yaml.safe_load(stream)
-        if not isinstance(data, Mapping):
-            raise ValueError('expected a mapping')
         return LensDistortion.from_camera_info(data)
     except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f'{path}: malformed camera_info: {error!r}') from error
@@ -354,11 +352,8 @@ class Calibration:
     @classmethod
     def load_yaml(cls, path: str | Path) -> Calibration:
         path = Path(path)
-        with open(path) as stream:
-            data = yaml.safe_load(stream)
+        data = load_yaml_mapping(path)
         try:
-            if not isinstance(data, Mapping):
-                raise ValueError('expected a mapping')
             return cls.from_dict(data)
         except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f'{path}: malformed camera calibration: {error!r}') from error

@@ -2,7 +2,12 @@
 
 Every config of the project (agents, camera, detector, filter, tracker, networks, training
 runs) goes through `config_from_mapping`: unknown keys are refused with the valid ones named,
-values must fit the field types, and each error names the file and the field.
+values must fit the field types, and each error names the file and the field. Every YAML
+file the project reads as configuration (the table, hardware, calibrations, parameter files,
+training and evaluation runs, the detector's model description) is read by
+`load_yaml_mapping`, so that invalid YAML or a document that is no mapping names the file;
+KEY=VALUE items of the command lines are read by `parse_key_values`. (rosbag2's metadata.yaml
+and the launch files are file formats with their own readers, foosball_bag and launch_file.)
 """
 
 from __future__ import annotations
@@ -36,12 +41,7 @@ class ConfigError(ValueError):
 
 def load_config(path: str | Path, overrides: Sequence[str] = ()) -> dict[str, Any]:
     """A configuration file: the YAML mapping at `path` with `key=value` overrides."""
-    path = Path(path)
-    with open(path) as stream:
-        raw = yaml.safe_load(stream)
-    if not isinstance(raw, dict):
-        raise ConfigError(f'{path}: expected a mapping of options, not {type(raw).__name__}')
-    return apply_overrides(raw, overrides)
+    return apply_overrides(load_yaml_mapping(path), overrides)
 
 
 def load_yaml_mapping(path: str | Path, missing_ok: bool = False) -> dict[str, Any]:

@@ -13,8 +13,8 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from foosball_core.config import load_yaml_mapping
 from foosball_core.share import config_dir
 
 
@@ -253,8 +253,7 @@ def forward_sign_x(team: Team) -> float:
 def load_table(path: str | Path | None = None) -> Table:
     """Load and validate a table description (default: config/table.yaml)."""
     path = Path(path) if path is not None else config_dir() / 'table.yaml'
-    with open(path) as stream:
-        raw = yaml.safe_load(stream)
+    raw = load_yaml_mapping(path)
     try:
         return table_from_dict(raw)
     except (KeyError, TypeError) as error:

@@ -39,6 +39,7 @@ from foosball_core.config import (
     config_from_mapping,
     deep_copy,
     load_config,
+    load_yaml_mapping,
 )
 
 __all__ = [
@@ -114,8 +115,7 @@ class RunDirectory:
         self.path.mkdir(parents=True, exist_ok=True)
         config = deep_copy(config)
         if resume and self.config.is_file():
-            with open(self.config) as stream:
-                stored = yaml.safe_load(stream) or {}
+            stored = load_yaml_mapping(self.config)
             changed = _differences(stored, config)
             if changed:
                 raise ConfigError(f'{self.config} differs from this configuration in '

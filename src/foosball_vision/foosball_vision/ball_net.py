@@ -24,8 +24,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
+from foosball_core.config import load_yaml_mapping
 from foosball_core.share import data_file
 from foosball_vision.detector import Detection
 
@@ -47,7 +47,7 @@ class BallNet:
             raise FileNotFoundError(f'ball detector model {path} (and {about.name} beside it) '
                                     f'not found: train one with '
                                     f'`foosball train config/train/ball_detector.yaml`')
-        meta = yaml.safe_load(about.read_text())
+        meta = load_yaml_mapping(about)
         try:
             self.ball_diameter = float(meta['ball_diameter'])
             self.stride = int(meta['stride'])
