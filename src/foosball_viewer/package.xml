@@ -7,7 +7,6 @@
   <maintainer email="maintainers@foosball.invalid">Foosball maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>foosball_bag</exec_depend>
   <exec_depend>foosball_core</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

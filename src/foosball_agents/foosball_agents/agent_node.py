@@ -58,7 +58,12 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
 from foosball_agents.registry import agent_config_path, load_agent_params, make_agent
-from foosball_core.messages import ObservationBuilder, joint_names, rod_targets_msg
+from foosball_core.messages import (
+    ObservationBuilder,
+    joint_names,
+    rod_targets_msg,
+    stamp_seconds,
+)
 from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import ROD_COUNT, Team, load_table
 from foosball_core.topics import BALL, GAME_STATE, RODS_STATE, TABLE_STATE, rod_targets_topic
@@ -214,7 +219,7 @@ class AgentNode(FoosballNode):
         ball is behind it (a ball a frame ahead of a late /game/state counts too). Stamps more
         than a second apart are not one clock: the game state's step then."""
         game = self._game
-        lag = (_seconds(game.header.stamp) - _seconds(self.builder.ball.header.stamp))
+        lag = (stamp_seconds(game.header.stamp) - stamp_seconds(self.builder.ball.header.stamp))
         if abs(lag) > 1.0:
             return int(game.step)
         return max(0, int(game.step) - round(lag * self.table.physics.rate))
@@ -303,10 +308,6 @@ class _Joints:
     name: list[str]
     position: object
     velocity: object
-
-
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def main(args=None) -> None:

@@ -35,7 +35,7 @@ from foosball_bridge.controller import ERROR, OK, WARN, BridgeController, Bridge
 from foosball_bridge.link import LinkState, SerialLink
 from foosball_bridge.protocol import PROTOCOL_VERSION, Hello
 from foosball_core.loop_monitor import LoopMonitor
-from foosball_core.messages import joint_names, joint_state_msg
+from foosball_core.messages import joint_names, joint_state_msg, stamp_from_seconds
 from foosball_core.node_runner import FoosballNode, loop_status, qos_profile, run_node
 from foosball_core.rod_target_validation import check_rod_targets
 from foosball_core.table import Team, load_table
@@ -220,9 +220,7 @@ class BridgeNode(FoosballNode):
             if written is None:
                 continue  # never written (the link went down): no command left
             echo = RodTargetsMsg(team=msg.team, step=msg.step, slide=msg.slide, spin=msg.spin)
-            seconds = written + wall_offset
-            echo.header.stamp.sec = int(seconds)
-            echo.header.stamp.nanosec = int((seconds - int(seconds)) * 1e9)
+            echo.header.stamp = stamp_from_seconds(written + wall_offset)
             self.commands_pub.publish(echo)
 
     @_guarded

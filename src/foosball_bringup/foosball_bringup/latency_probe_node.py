@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from sensor_msgs.msg import CameraInfo
 
+from foosball_core.messages import stamp_ns
 from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import Team
 from foosball_core.topics import BALL, CAMERA_INFO, rod_targets_topic
@@ -24,10 +25,6 @@ from foosball_interfaces.msg import BallState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 COMMANDS_TOPIC = '/bridge_node/commands'
-
-
-def _nanoseconds(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class LatencyProbe(FoosballNode):
@@ -59,11 +56,11 @@ class LatencyProbe(FoosballNode):
         self.get_logger().info(f'latency probe ready, writing {self.output} at the end')
 
     def _stamped(self, kind: str, msg, info) -> None:
-        stamp = _nanoseconds(msg.header.stamp)
+        stamp = stamp_ns(msg.header.stamp)
         self.rows.append((kind, stamp, stamp, info['source_timestamp']))
 
     def _stepped(self, kind: str, msg, info) -> None:
-        self.rows.append((kind, int(msg.step), _nanoseconds(msg.header.stamp),
+        self.rows.append((kind, int(msg.step), stamp_ns(msg.header.stamp),
                           info['source_timestamp']))
 
     def _on_command(self, msg: RodTargetsMsg, info) -> None:

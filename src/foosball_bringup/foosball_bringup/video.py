@@ -45,6 +45,7 @@ def recorded_states(path):
     import numpy as np
 
     from foosball_bag.bag import Bag, BagError
+    from foosball_core.messages import stamp_ns
 
     balls, rods, games = {}, {}, {}
     with Bag(path) as bag:
@@ -54,7 +55,7 @@ def recorded_states(path):
             raise BagError(f'{bag.path}: a video needs {GAME_TOPIC}, {RODS_TOPIC} and /ball '
                            f'(topics: {", ".join(sorted(topics))})')
         for connection, _, msg in bag.decoded([ball_topic, RODS_TOPIC, GAME_TOPIC]):
-            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            stamp = stamp_ns(msg.header.stamp)
             if connection.topic == ball_topic:
                 balls[stamp] = (msg.x, msg.y, msg.vx, msg.vy)
             elif connection.topic == RODS_TOPIC:

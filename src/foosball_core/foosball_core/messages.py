@@ -88,45 +88,6 @@ def rod_targets_msg(team: Team, step: int, targets: RodTargets, stamp: Time,
     return msg
 
 
-class InvalidTargetsError(ValueError):
-    """Rod targets that must not be applied; the message says why, `kind` names the problem
-    ('team', 'shape' or 'non-finite') so repeated warnings can be throttled per problem."""
-
-    def __init__(self, kind: str, text: str) -> None:
-        super().__init__(text)
-        self.kind = kind
-
-
-def rod_targets_from_msg(msg: RodTargetsMsg, expected_team: Team) -> RodTargets:
-    """Validated targets from a message, or InvalidTargetsError naming the problem."""
-    if msg.team != expected_team:
-        raise InvalidTargetsError(
-            'team', f'targets for team {msg.team} arrived on the {expected_team.label} topic')
-    slide = np.asarray(msg.slide, dtype=float)
-    spin = np.asarray(msg.spin, dtype=float)
-    if slide.shape != (ROD_COUNT,) or spin.shape != (ROD_COUNT,):
-        raise InvalidTargetsError('shape', f'expected {ROD_COUNT} slides and spins, got '
-                             f'{slide.shape} and {spin.shape}')
-    if not (np.isfinite(slide).all() and np.isfinite(spin).all()):
-        raise InvalidTargetsError(
-            'non-finite', f'non-finite targets: slide={slide.tolist()} spin={spin.tolist()}')
-    return RodTargets(slide, spin)
-
-
-def out_of_range(table: Table, targets: RodTargets) -> list[str]:
-    """Descriptions of the targets beyond the rods' limits (they are clamped, not rejected)."""
-    problems = []
-    limits = table.limits
-    for rod, spec in enumerate(table.rods):
-        if abs(targets.slide[rod]) > spec.travel + 1e-9:
-            problems.append(f'{spec.name} slide {targets.slide[rod]:.3f} beyond '
-                            f'+-{spec.travel:.3f} m')
-        if not limits.spin_min <= targets.spin[rod] <= limits.spin_max:
-            problems.append(f'{spec.name} spin {targets.spin[rod]:.2f} outside '
-                            f'[{limits.spin_min}, {limits.spin_max}] rad')
-    return problems
-
-
 @dataclass
 class ObservationBuilder:
     """Assembles a team's Observation from the latest /ball, /rods/state and /game/state.

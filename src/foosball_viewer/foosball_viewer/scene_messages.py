@@ -8,7 +8,6 @@ trail before the ball moves) is deleted, so a bag replayed from any point shows 
 
 from __future__ import annotations
 
-from builtin_interfaces.msg import Time
 from foxglove.messages import (
     Color,
     CubePrimitive,
@@ -28,6 +27,7 @@ from foxglove.messages import (
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
 
+from foosball_core.messages import stamp_from_ns
 from foosball_core.table import TABLE_FRAME
 from foosball_viewer.scene import Label, Line, Scene, Shape
 
@@ -83,8 +83,7 @@ class MarkerArrayBuilder:
         self._shown: set[tuple[str, str]] = set()
 
     def marker_array(self, scene: Scene) -> MarkerArray:
-        stamp = Time(sec=scene.stamp_ns // 1_000_000_000,
-                     nanosec=scene.stamp_ns % 1_000_000_000)
+        stamp = stamp_from_ns(scene.stamp_ns)
         markers = []
         shown: set[tuple[str, str]] = set()
         for part in scene.parts:

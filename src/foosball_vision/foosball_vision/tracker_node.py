@@ -32,7 +32,7 @@ import numpy as np
 from sensor_msgs.msg import CompressedImage, Image
 
 from foosball_core.loop_monitor import LoopMonitor
-from foosball_core.messages import ball_state_msg
+from foosball_core.messages import ball_state_msg, stamp_seconds
 from foosball_core.node_runner import (
     OK,
     WARN,
@@ -164,7 +164,7 @@ class TrackerNode(FoosballNode):
         self._warn((problem, kind), f'{text}: frame dropped')
 
     def _track(self, frame: np.ndarray, header_stamp, started: float) -> None:
-        stamp = header_stamp.sec + header_stamp.nanosec * 1e-9
+        stamp = stamp_seconds(header_stamp)
         tracker = self._tracker_for(frame.shape[1], frame.shape[0])
         if self._last_ball is not None and stamp == self._last_stamp:
             # The same frame again (sim_node republishes a lockstep state that nobody has
