@@ -1,6 +1,6 @@
 """Makes the modules named in $FOOSBALL_BLOCKED_MODULES unimportable in every Python process
 started with this directory on PYTHONPATH: a table computer without the laboratory's
-libraries (tests/install/test_lean_table.py)."""
+libraries (tests/bringup/test_lean_table.py)."""
 
 import importlib.abc
 import os

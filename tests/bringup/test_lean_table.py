@@ -1,7 +1,7 @@
 """The table computer without the laboratory: every distribution that requirements.lock has and
 requirements-table.lock has not (torch, pymunk, Ray, Gymnasium, the RL tools, ...) and the
 laboratory's packages (simulator, evaluation, learning) made unimportable in every process
-(tests/install/lean/sitecustomize.py), the table's modules import, every registered agent
+(tests/bringup/lean/sitecustomize.py), the table's modules import, every registered agent
 decides, and table.launch.yaml runs camera, tracker, bridge (on the emulator's pty), agent,
 recorder and viewer to a clean stop, recording a bag an independent reader reads."""
 
@@ -13,13 +13,13 @@ import re
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 from conftest import REPO_ROOT, package_executable, wait_until
+from test_launch_ros import Output
 
 pytestmark = pytest.mark.ros
 
@@ -117,23 +117,6 @@ def write_footage(path: Path, seconds: float = 20.0) -> Path:
     return path
 
 
-class Lines:
-    """The output of a process, collected line by line in a thread."""
-
-    def __init__(self, process: subprocess.Popen) -> None:
-        self.process, self.lines = process, []
-        self.thread = threading.Thread(target=self._read, daemon=True)
-        self.thread.start()
-
-    def _read(self) -> None:
-        for line in self.process.stdout:
-            self.lines.append(line)
-
-    @property
-    def text(self) -> str:
-        return ''.join(self.lines)
-
-
 def test_table_launch_runs_without_the_laboratory(table_env, tmp_path, ros_domain):
     env = {**table_env, 'ROS_DOMAIN_ID': str(ros_domain)}
     port, bag = tmp_path / 'mcu', tmp_path / 'table_run'
@@ -148,15 +131,14 @@ def test_table_launch_runs_without_the_laboratory(table_env, tmp_path, ros_domai
              f'port:={port}', 'calibration:=', 'agent:=learned', f'bag:={bag}',
              'viewer:=true', 'viewer_port:=0'],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        output = Lines(launch)
+        output = Output(launch)
         # Every stage at work: the recorder records the agent's targets, the bridge drives.
         wait_until(lambda: ('recording /away/rod_targets' in output.text
                    and 'motors enabled' in output.text and 'Foxglove: open' in output.text)
                    or launch.poll() is not None, 120, describe='the table running')
         assert launch.poll() is None, output.text
         launch.send_signal(signal.SIGINT)
-        launch.wait(timeout=60)
-        output.thread.join(timeout=10)
+        output.finish(timeout=60)
     finally:
         for process in (launch, emulator):
             if process is not None and process.poll() is None:
