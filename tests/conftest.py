@@ -24,13 +24,31 @@ if not _isolated or 'ROS_DOMAIN_ID' not in os.environ:
     )
 
 _domain_offsets = itertools.count(1)
+# pytest-xdist's workers share the machine: each takes its own slice of the 100 domains, so no
+# two tests running at once ever share one.
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw') or 0)
+_WORKERS = max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')))
+_DOMAINS_PER_WORKER = 100 // _WORKERS
+
+
+_RUN_DOMAIN = int(os.environ['ROS_DOMAIN_ID'])  # the run's, from scripts/env.sh
+
+
+def next_domain() -> int:
+    """A ROS_DOMAIN_ID (1-100) no other test of this run is using now: the run's domain plus
+    a counter, within this worker's slice of the domains."""
+    offset = (_RUN_DOMAIN + next(_domain_offsets)) % _DOMAINS_PER_WORKER
+    return 1 + _WORKER * _DOMAINS_PER_WORKER + offset
+
+
+if _WORKERS > 1:  # tests without a domain of their own use their worker's first one
+    os.environ['ROS_DOMAIN_ID'] = str(1 + _WORKER * _DOMAINS_PER_WORKER)
 
 
 @pytest.fixture
 def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
     """A ROS_DOMAIN_ID for this test alone, exported to every process the test starts."""
-    base = int(os.environ['ROS_DOMAIN_ID'])
-    domain_id = (base + next(_domain_offsets)) % 100 + 1
+    domain_id = next_domain()
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
     return domain_id
 
@@ -195,3 +213,15 @@ def wait_until(condition, timeout: float, step=None, interval: float = 0.01,
         if step is not None:
             step()
         time.sleep(interval)
+
+
+# The fixtures that start ROS 2 processes or join DDS: a test using one is a `ros` test, marked
+# or not, so that `make test-fast` (-m 'not ros and not slow') never waits on discovery.
+ROS_FIXTURES = frozenset({'ros_domain', 'node_process', 'python_node', 'agent_node',
+                          'ros_node', 'test_node', 'lockstep_game'})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if ROS_FIXTURES.intersection(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.ros)

@@ -211,7 +211,7 @@ def test_table_launch_resolves_for_the_real_table():
                                                  'home_agent']
     _, tracker, bridge, agent = plan.processes
     assert 'driven:=[home]' in ros_args(bridge) and 'team:=home' in ros_args(agent)
-    assert any(a.endswith('config/launch/../real_camera_calibration.yaml')
+    assert any(a.endswith('config/real_camera_calibration.yaml')
                for a in ros_args(tracker))
     assert all(p.env['FASTRTPS_DEFAULT_PROFILES_FILE'].endswith('params/fastdds_camera.xml')
                for p in plan.processes)

@@ -4,7 +4,6 @@ messages, in the same order, to a second subscriber."""
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import time
@@ -16,7 +15,7 @@ import pytest
 import rclpy
 import yaml
 from bringup_support import foosball_command, run_foosball
-from conftest import _domain_offsets
+from conftest import next_domain
 from rclpy.qos import (
     QoSDurabilityPolicy,
     QoSHistoryPolicy,
@@ -58,7 +57,7 @@ class Recording:
 def recording(tmp_path_factory) -> Iterator[Recording]:
     """One recording for the tests of this module (discovery of a process that joins late
     takes seconds here), in a ROS domain of its own as the ros_domain fixture gives."""
-    domain = (int(os.environ['ROS_DOMAIN_ID']) + next(_domain_offsets)) % 100 + 1
+    domain = next_domain()
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv('ROS_DOMAIN_ID', str(domain))
         rclpy.init(domain_id=domain)

@@ -135,7 +135,7 @@ def _rebuild(game, check, balls: dict, stamp_seen: dict, decisions: dict, custom
              ball_topic: str) -> RecordedGame:
     import numpy as np
 
-    from foosball_sim.match import MatchRecord
+    from foosball_core.types import MatchRecord
 
     states = sorted((_State(s.step, float(s.msg.elapsed),
                             (int(s.msg.home_score), int(s.msg.away_score)), int(s.msg.phase),

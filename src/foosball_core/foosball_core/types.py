@@ -79,3 +79,25 @@ class Policy(Protocol):
     """An agent: maps an observation to rod targets. One call per simulation step."""
 
     def act(self, observation: Observation) -> RodTargets: ...
+
+
+@dataclass
+class MatchRecord:
+    """Everything the evaluation needs from one game: what the in-process runner returns and
+    what `foosball metrics` rebuilds from a bag (no simulator needed to read one)."""
+
+    seed: int
+    time_limit: float
+    goal_limit: int
+    score: tuple[int, int]  # (home, away)
+    goal_times: tuple[list[float], list[float]]  # seconds of each goal, (home's, away's)
+    ball_trace: np.ndarray  # (steps, 2) float32 table-frame ball position after each step
+    decision_times: np.ndarray  # (2, steps) float64 seconds per decision, [home, away]
+    duration: float  # game seconds played
+    names: tuple[str, str] = ('home', 'away')
+    stall_resets: int = 0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return len(self.ball_trace)

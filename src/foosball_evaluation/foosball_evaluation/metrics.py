@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from foosball_core.table import Team
-from foosball_sim.match import MatchRecord
+from foosball_core.types import MatchRecord
 
 
 def average_goal_speed(goals_for: list[float], goals_against: list[float],

@@ -7,36 +7,14 @@ runner times every decision.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from foosball_core.table import Table, Team, load_table
-from foosball_core.types import Phase, Policy
+from foosball_core.types import MatchRecord, Phase, Policy
 from foosball_sim.game import Game
 
 _TEAMS = tuple(Team)  # iterating the enum itself costs more per step
-
-
-@dataclass
-class MatchRecord:
-    """Everything the evaluation needs from one game."""
-
-    seed: int
-    time_limit: float
-    goal_limit: int
-    score: tuple[int, int]  # (home, away)
-    goal_times: tuple[list[float], list[float]]  # seconds of each goal, (home's, away's)
-    ball_trace: np.ndarray  # (steps, 2) float32 table-frame ball position after each step
-    decision_times: np.ndarray  # (2, steps) float64 seconds per decision, [home, away]
-    duration: float  # game seconds played
-    names: tuple[str, str] = ('home', 'away')
-    stall_resets: int = 0
-    extras: dict = field(default_factory=dict)
-
-    @property
-    def steps(self) -> int:
-        return len(self.ball_trace)
 
 
 def run_match(home: Policy, away: Policy, seed: int, table: Table | None = None,
