@@ -1,7 +1,7 @@
 # The two commands of README.md are `make run` and `make test`; both set up what they need.
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
-.PHONY: setup run test lint lock stress-test
+.PHONY: setup run test test-fast lint lock stress-test
 
 setup:
 	@bash scripts/setup.sh
@@ -9,8 +9,17 @@ setup:
 run: setup
 	@source scripts/env.sh && foosball demo
 
+# The whole suite, one worker per core (at most 4; each file's tests stay on one worker, so its
+# module fixtures are built once).
+PYTEST_WORKERS := --numprocesses=auto --maxprocesses=4 --dist=loadfile
+
 test: setup
-	@source scripts/env.sh && ruff check . && python -m pytest
+	@source scripts/env.sh && ruff check . && python -m pytest $(PYTEST_WORKERS)
+
+# The developer's loop: everything but the tests that start ROS 2 processes (`ros`) or take
+# more than a few seconds (`slow`); `make test` runs the whole suite.
+test-fast: setup
+	@source scripts/env.sh && ruff check . && python -m pytest $(PYTEST_WORKERS) -m 'not ros and not slow'
 
 lint: setup
 	@source scripts/env.sh && ruff check . && ruff format --check .

@@ -1,40 +1,17 @@
-"""Evaluation commands: round-robin tournaments, hyperparameter experiments and their figures.
-
-  foosball tournament    play every entrant against every entrant (thesis Figure 5.1)
-  foosball experiment    vary one hyperparameter against a fixed opponent (thesis 3.2)
-  foosball heatmap       ball-position heatmap of many games (thesis Figure 2.5)
-  foosball plot          re-make every figure of a run from its games.jsonl alone
-
-A run directory holds games.jsonl (one row per finished game, appended as games finish),
-run.yaml (the run's configuration) and the figures. Re-running a command on the same
-directory plays only the games that are missing.
-"""
+"""What the evaluation commands share (tournament, experiment, plot): a run directory holds
+games.jsonl (one row per finished game, appended as games finish), run.yaml (the run's
+configuration) and the figures; re-running a command on the same directory plays only the
+games that are missing."""
 
 from __future__ import annotations
 
 import argparse
 import csv
-import sys
 from pathlib import Path
 
 import yaml
 
 from foosball_core.config import load_yaml_mapping, yaml_value
-
-EXAMPLES = {
-    'tournament': """examples:
-  foosball tournament --entrants sb ib rs ea rhea --games 10 -o runs/figure_5_1
-  foosball tournament --config config/experiments/figure_5_1.yaml
-  foosball tournament --entrants ib 'fast=ea:look_ahead=0.05' 'slow=ea:look_ahead=0.25'
-  foosball tournament --entrants sb ib 'mine=dqn:checkpoint=runs/train/x/checkpoints/final.pt'
-  foosball tournament --config config/experiments/figure_5_1.yaml --backend ray \\
-      --address 10.0.0.5:6379          (on a cluster node; docs/cluster.md)
-  foosball tournament --entrants sb ib --backend ray --address ray://head:10001""",
-    'experiment': """examples:
-  foosball experiment --agent ea --parameter population --values 10 20 30 40 50 \\
-      --opponent ib --games 20 -o runs/ea_population
-  foosball experiment --config config/experiments/ea_table_3_1.yaml""",
-}
 
 
 def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,43 +38,6 @@ def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
                              'default: $RAY_ADDRESS, else a local Ray started for the run')
     parser.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
     parser.add_argument('--no-plots', action='store_true', help='only play, do not plot')
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of `foosball tournament` (the module's other commands register below)."""
-    parser.epilog = EXAMPLES['tournament']
-    parser.add_argument('--entrants', nargs='+', default=None,
-                        help="entrants: AGENT, AGENT:key=value,... or LABEL=AGENT:key=value "
-                             '(default: sb ib rs ea rhea)')
-    parser.add_argument('--games', type=int, default=None,
-                        help='games per ordered pair of entrants (default: 10)')
-    add_execution_arguments(parser)
-
-
-def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.epilog = EXAMPLES['experiment']
-    parser.add_argument('--agent', default=None, help='agent whose parameter is varied')
-    parser.add_argument('--parameter', default=None, help='the hyperparameter to vary')
-    parser.add_argument('--values', nargs='+', default=None,
-                        help='values to try (parsed as YAML scalars)')
-    parser.add_argument('--opponent', default=None, help='fixed opponent (default: ib)')
-    parser.add_argument('--games', type=int, default=None,
-                        help='games per value (default: 20)')
-    add_execution_arguments(parser)
-
-
-def add_heatmap_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('run_dir', metavar='RUN', help='run directory or games.jsonl')
-    parser.add_argument('--home', default=None, help='only games with this home entrant')
-    parser.add_argument('--away', default=None, help='only games with this away entrant')
-    parser.add_argument('-o', '--output', default=None,
-                        help='PNG path (default: RUN/heatmap_<home>_vs_<away>.png)')
-    parser.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
-
-
-def add_plot_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('run_dir', metavar='RUN', help='run directory (holding games.jsonl)')
-    parser.add_argument('--table', default=None, help='table YAML (default: config/table.yaml)')
 
 
 # --- configuration ------------------------------------------------------------------------
@@ -152,90 +92,7 @@ def run_directory(args: argparse.Namespace, config: dict, kind: str) -> Path:
     return directory
 
 
-# --- commands -----------------------------------------------------------------------------
-
-
-def run(args: argparse.Namespace) -> int:
-    """`foosball tournament`."""
-    from foosball_evaluation.analysis import tournament_matrices
-    from foosball_evaluation.game import Entrant
-    from foosball_evaluation.tournament import round_robin
-
-    config = load_run_config(args, 'tournament')
-    entrants = [Entrant.from_dict(raw) for raw in config['entrants']]
-    _check_agents(entrants)
-    directory = run_directory(args, config, 'tournament')
-    specs = round_robin(entrants, int(config['games']), int(config['seed']),
-                        float(config['time_limit']), int(config['goal_limit']))
-    print(f'{len(entrants)} entrants, {config["games"]} games per ordered pair: '
-          f'{len(specs)} games -> {directory / "games.jsonl"}', file=sys.stderr)
-    rows = _play(specs, directory, args)
-    print_tournament(tournament_matrices(rows))
-    if not args.no_plots:
-        plot_run(directory, rows, args.table)
-    return 0
-
-
-def run_experiment(args: argparse.Namespace) -> int:
-    """`foosball experiment`."""
-    from foosball_evaluation.game import Entrant
-    from foosball_evaluation.tournament import parameter_sweep
-
-    config = load_run_config(args, 'experiment')
-    opponent = Entrant.from_dict(config['opponent'])
-    _check_agents([Entrant(config['agent']), opponent])
-    directory = run_directory(args, config, 'experiment')
-    specs = []
-    for sweep in config['sweeps']:
-        specs += parameter_sweep(config['agent'], sweep['parameter'], list(sweep['values']),
-                                 opponent, int(config['games']), int(config['seed']),
-                                 config.get('base_params'), float(config['time_limit']),
-                                 int(config['goal_limit']))
-    print(f'{config["agent"]}: {len(config["sweeps"])} parameter(s), {config["games"]} games '
-          f'per value vs {opponent.label}: {len(specs)} games', file=sys.stderr)
-    rows = _play(specs, directory, args)
-    write_experiment_tables(directory, rows)
-    if not args.no_plots:
-        plot_run(directory, rows, args.table)
-    return 0
-
-
-def run_heatmap(args: argparse.Namespace) -> int:
-    """`foosball heatmap`."""
-    import numpy as np
-
-    from foosball_core.table import load_table
-    from foosball_evaluation.analysis import load_rows
-    from foosball_evaluation.plots import plot_ball_heatmap
-
-    rows = [row for row in load_rows(args.run_dir)
-            if (args.home is None or row['home']['label'] == args.home)
-            and (args.away is None or row['away']['label'] == args.away)]
-    if not rows:
-        raise SystemExit('no games match the filter')
-    histogram = np.sum([np.array(row['heatmap']) for row in rows], axis=0)
-    home = args.home or ' / '.join(sorted({row['home']['label'] for row in rows}))
-    away = args.away or ' / '.join(sorted({row['away']['label'] for row in rows}))
-    run_dir = Path(args.run_dir) if Path(args.run_dir).is_dir() else Path(args.run_dir).parent
-    path = args.output or run_dir / f'heatmap_{args.home or "all"}_vs_{args.away or "all"}.png'
-    print(plot_ball_heatmap(histogram, load_table(args.table), path, home, away, len(rows)))
-    return 0
-
-
-def run_plot(args: argparse.Namespace) -> int:
-    """`foosball plot`: every figure of a run, from games.jsonl alone."""
-    from foosball_evaluation.analysis import load_rows
-
-    directory = Path(args.run_dir)
-    rows = load_rows(directory)
-    if any(row.get('group') for row in rows):
-        write_experiment_tables(directory, rows)
-    for path in plot_run(directory, rows, args.table):
-        print(path)
-    return 0
-
-
-def _play(specs, directory: Path, args: argparse.Namespace) -> list[dict]:
+def play_missing(specs, directory: Path, args: argparse.Namespace) -> list[dict]:
     """The run's rows, the missing games played; a cluster that cannot be reached is a
     one-line error (the games finished so far stay in games.jsonl)."""
     from foosball_evaluation.execution import ClusterError, ResultStore, run_games
@@ -250,7 +107,7 @@ def _play(specs, directory: Path, args: argparse.Namespace) -> list[dict]:
 # --- output -------------------------------------------------------------------------------
 
 
-def _check_agents(entrants) -> None:
+def check_agents(entrants) -> None:
     from foosball_agents.registry import AGENT_NAMES
 
     unknown = sorted({e.agent for e in entrants} - set(AGENT_NAMES))
@@ -261,7 +118,7 @@ def _check_agents(entrants) -> None:
 def print_tournament(result) -> None:
     from foosball_evaluation.analysis import TOURNAMENT_METRICS
 
-    width = max(len(label) for label in result.labels) + 2
+    width = max(max(len(label) for label in result.labels), 6) + 2  # room for "100.00"
     for key, title in TOURNAMENT_METRICS:
         print(f'\n{title} (row agent vs column agent)')
         print(' ' * width + ''.join(f'{label:>{width}}' for label in result.labels))
