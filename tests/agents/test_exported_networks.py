@@ -250,6 +250,7 @@ assert not loaded, loaded
 '''
 
 
+@pytest.mark.slow
 def test_every_registered_agent_builds_and_decides_without_torch():
     """In a fresh interpreter where torch, pymunk, Ray, Gymnasium and PettingZoo raise
     ImportError, every agent of the registry is built from its config/agents YAML and

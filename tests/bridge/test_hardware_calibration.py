@@ -61,6 +61,7 @@ def test_conversion_with_sign_and_offset_by_hand():
     assert spin.to_steps(0.5) == -255 and spin.to_steps(-0.5) == 255
 
 
+@pytest.mark.slow
 @given(st.integers(0, 7), st.floats(-0.5, 0.5), st.floats(-2.0, 2.0))
 def test_steps_round_trip_within_half_a_step(index, slide, spin):
     rod = load_hardware().rods[index]

@@ -115,6 +115,7 @@ def test_the_bag_is_chunked_by_time_with_crcs_and_read_by_rosbags_and_mcap(good_
     assert [d.step for t, _, d in decoded if t == '/game/state'] == list(range(400))
 
 
+@pytest.mark.slow
 def test_a_truncated_bag_is_refused(good_bag, tmp_path):
     path, mcap = damaged_copy(good_bag, tmp_path, 'truncated')
     size = mcap.stat().st_size
@@ -132,6 +133,7 @@ def test_a_bag_without_metadata_is_refused(good_bag, tmp_path):
                          'cleanly')
 
 
+@pytest.mark.slow
 def test_garbage_is_refused(good_bag, tmp_path):
     path, mcap = damaged_copy(good_bag, tmp_path, 'garbage')
     mcap.write_bytes(b'this is not a bag' * 100)
@@ -146,6 +148,7 @@ def chunk_offsets(path) -> list[tuple[int, int]]:
     return [(c.offset, c.length) for c in read_index(path).chunks]
 
 
+@pytest.mark.slow
 def test_a_corrupted_byte_inside_a_chunk_is_detected_on_read(good_bag, tmp_path):
     from mcap.reader import make_reader
     from mcap.stream_reader import CRCValidationError
@@ -175,6 +178,7 @@ def test_a_corrupted_byte_inside_a_chunk_is_detected_on_read(good_bag, tmp_path)
         list(make_reader(stream, validate_crcs=True).iter_messages())
 
 
+@pytest.mark.slow
 def test_a_corrupted_byte_outside_the_chunks_fails_the_data_crc(good_bag, tmp_path):
     path, mcap = damaged_copy(good_bag, tmp_path, 'index_record')
     offset, length = chunk_offsets(mcap)[1]
@@ -188,6 +192,7 @@ def test_a_corrupted_byte_outside_the_chunks_fails_the_data_crc(good_bag, tmp_pa
                    ('metrics',), ('replay', '--check'))
 
 
+@pytest.mark.slow
 def test_corrupted_data_is_refused(good_bag, tmp_path):
     path, mcap = damaged_copy(good_bag, tmp_path, 'corrupted')
     size = mcap.stat().st_size
@@ -198,6 +203,7 @@ def test_corrupted_data_is_refused(good_bag, tmp_path):
                    ('metrics',))
 
 
+@pytest.mark.slow
 def test_a_damaged_index_is_refused(good_bag, tmp_path):
     path, mcap = damaged_copy(good_bag, tmp_path, 'index')
     size = mcap.stat().st_size
@@ -226,6 +232,7 @@ def died_while_writing(good_bag, tmp_path, name: str, chunk: int, written_bytes:
     return path, mcap
 
 
+@pytest.mark.slow
 def test_recover_rebuilds_a_bag_whose_writer_died(good_bag, tmp_path):
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader

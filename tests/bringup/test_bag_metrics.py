@@ -151,6 +151,7 @@ def test_decision_and_response_times_are_those_recorded(tmp_path, table):
     assert rows['response max ms'] == ['0.110', '0.250']
 
 
+@pytest.mark.slow
 def test_the_cli_prints_a_table_and_json(tmp_path, table, record):
     write_bag(tmp_path / 'bag', match_messages(local_typestore(), record,
                                                1.0 / table.physics.rate, all_states=True),
@@ -221,6 +222,7 @@ def lockstep_messages(table, record):
     return match_messages(local_typestore(), record, 1.0 / table.physics.rate, all_states=True)
 
 
+@pytest.mark.slow
 def test_a_lockstep_bag_lacking_steps_fails_naming_them(tmp_path, record, lockstep_messages):
     steps = record.steps  # 720: states 0..720, answers 0..719
     messages = without(lockstep_messages, '/home/rod_targets', range(120))
@@ -251,6 +253,7 @@ def test_a_lockstep_bag_lacking_steps_fails_naming_them(tmp_path, record, lockst
                                                 '/home/rod_targets': '0-119'}
 
 
+@pytest.mark.slow
 def test_answers_are_checked_in_lockstep_only(tmp_path, lockstep_messages):
     messages = without(lockstep_messages, '/away/rod_targets', [5])
     for name, custom, flags, code in (('lockstep', {'mode': 'lockstep'}, (), 1),
@@ -269,6 +272,7 @@ def test_answers_are_checked_in_lockstep_only(tmp_path, lockstep_messages):
         in unknown.stdout
 
 
+@pytest.mark.slow
 def test_a_recording_that_starts_late_or_lacks_a_topic_fails(tmp_path, lockstep_messages):
     late = [m for m in lockstep_messages if m[3] >= 10**18 + 10 * 1_000_000 - 5000]
     write_bag(tmp_path / 'late', late, {'mode': 'lockstep'})
@@ -324,6 +328,7 @@ def timeout_diagnostics(store, step: int, teams: str, bag_ns: int):
                        values=values)]), bag_ns)
 
 
+@pytest.mark.slow
 def test_steps_that_timed_out_are_excused_when_the_bag_records_it(tmp_path, lockstep_messages):
     store = local_typestore()
 

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from foosball_bringup.gauntlet import HELD_OUT_SEED
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -18,6 +20,7 @@ def foosball(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=600, check=False)
 
 
+@pytest.mark.slow
 def test_evaluate_plays_the_checkpoint_on_held_out_seeds_and_resumes(tmp_path):
     checkpoint = ROOT / 'models' / 'learned.pt'
     result = foosball('evaluate', str(checkpoint), '--opponents', 'sb', 'ib', '--games', '2',
@@ -40,6 +43,7 @@ def test_evaluate_plays_the_checkpoint_on_held_out_seeds_and_resumes(tmp_path):
         [line for line in result.stdout.splitlines() if line.startswith(('sb ', 'ib '))]
 
 
+@pytest.mark.slow
 def test_evaluate_refuses_what_it_cannot_play(tmp_path):
     missing = foosball('evaluate', str(tmp_path / 'nothing.pt'), '--games', '1')
     assert missing.returncode == 2 and 'no checkpoint file' in missing.stderr

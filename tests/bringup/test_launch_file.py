@@ -145,6 +145,7 @@ def test_substitutions(tmp_path, monkeypatch):
     ('- node:\n    pkg: foosball_sim\n    exec: sim_node\n    param:\n'
      '    - {from: x.yaml, allow_substs: true}\n', "unsupported attribute 'allow_substs'"),
 ])
+@pytest.mark.slow
 def test_unsupported_constructs_are_refused_by_name(tmp_path, text, construct):
     path = write(tmp_path, 'launch:\n' + text)
     with pytest.raises(UnsupportedConstructError) as error:

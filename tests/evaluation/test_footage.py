@@ -54,6 +54,7 @@ def ball_radius_px(footage, truth) -> float:
     return float(np.hypot(*(side - centre)))
 
 
+@pytest.mark.slow
 def test_same_seed_same_frames_other_seed_other_frames(table, motion):
     footage = render_footage(table, FootageConfig(), 0.5, SEED, motion)
     first = list(footage)
@@ -68,6 +69,7 @@ def test_same_seed_same_frames_other_seed_other_frames(table, motion):
     assert not np.array_equal(first[0][0], other)
 
 
+@pytest.mark.slow
 def test_truth_is_at_the_exposure_middle(table, motion):
     config = FootageConfig(exposure=0.004)
     dt = table.physics.dt
@@ -86,6 +88,7 @@ def test_truth_is_at_the_exposure_middle(table, motion):
         assert truth.rod_distance == pytest.approx(np.abs(rods - truth.x).min())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('colour', ['orange', 'white'])
 def test_the_ball_is_where_the_truth_says(table, motion, colour):
     """Visible frames: around the true ball pixel the colour is the ball's, not the felt's
@@ -160,6 +163,7 @@ def test_frames_are_jpeg_round_trips_of_the_render(table, motion):
         assert np.array_equal(cv2.imdecode(data, cv2.IMREAD_COLOR), after)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('size', [(640, 360), (1280, 720)])
 def test_both_sizes_and_both_colours_render(table, motion, size):
     width, height = size
@@ -197,6 +201,7 @@ def test_impossible_cameras_are_refused(table):
         render_footage(table, FootageConfig(k1=-0.9), 0.1)
 
 
+@pytest.mark.slow
 def test_the_benchmark_runs_the_tracker_on_independent_footage(table):
     from foosball_evaluation.tracker_benchmark import benchmark_footage
 

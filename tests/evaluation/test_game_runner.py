@@ -7,6 +7,8 @@ import argparse
 import re
 import subprocess
 
+import pytest
+
 from foosball_bringup import match
 from foosball_core.table import Team
 from foosball_evaluation.execution import ResultStore, run_games
@@ -56,6 +58,7 @@ def test_match_limits_default_to_the_tables_rules():
     assert spec == GameSpec(SB, Entrant('ib'), 0, 0, 120.0, 10)
 
 
+@pytest.mark.slow
 def test_foosball_match_and_the_tournament_play_a_spec_alike(tmp_path):
     (spec,) = [spec for spec in round_robin([SB, RS], 1, run_seed=4, time_limit=2.0)
                if spec.home == SB and spec.away == RS]

@@ -242,6 +242,7 @@ def test_cli_reports_a_labelled_directory_end_to_end(kickertech, scene):
     assert 'met' in result.stdout and 'missed' in result.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('case', ['missing', 'empty', 'images without labels', 'mixed'])
 def test_cli_refuses_bad_footage_with_exit_code_2(tmp_path, kickertech, case):
     if case == 'missing':

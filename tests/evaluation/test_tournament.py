@@ -55,6 +55,7 @@ def test_tournament_rows_and_identical_rerun(tmp_path):
         (1 - result.matrices['draw_rate'][0, 0]) / 2)  # against itself wins equal losses
 
 
+@pytest.mark.slow
 def test_a_killed_run_resumes_without_duplicates_or_gaps(tmp_path):
     out = tmp_path / 'run'
     command = ['foosball', 'tournament', '--entrants', 'sb', 'ib', '--games', '3',
@@ -106,6 +107,7 @@ def test_experiment_table_has_mann_whitney_p_values(tmp_path):
     assert 0.0 <= table[1]['dominance_p_vs_previous'] <= 1.0
 
 
+@pytest.mark.slow
 def test_plot_draws_every_figure_from_the_jsonl_alone(tmp_path):
     specs = round_robin(CHEAP, games_per_pair=1, run_seed=2, time_limit=3.0)
     run_games(specs, ResultStore(tmp_path / 'games.jsonl'), backend='serial', progress=False)
@@ -116,6 +118,7 @@ def test_plot_draws_every_figure_from_the_jsonl_alone(tmp_path):
     assert (tmp_path / 'heatmaps' / 'ib_vs_sb.png').is_file()
 
 
+@pytest.mark.slow
 def test_more_games_extend_a_run_and_another_config_is_refused(tmp_path):
     out = tmp_path / 'run'
     base = ['foosball', 'tournament', '--entrants', 'sb', 'ib', '--time-limit', '2',

@@ -7,6 +7,7 @@ import math
 
 import cv2
 import numpy as np
+import pytest
 
 from foosball_bringup.train import train
 from foosball_learning.ball_detector import PATCH, PatchCutter, RealSource, real_patches
@@ -59,6 +60,7 @@ def test_real_labels_are_read_as_pixels(tmp_path):
     assert len(patches.images) == 9 and patches.balls[::3, 2].all()
 
 
+@pytest.mark.slow
 def test_foosball_train_writes_a_model_the_detector_loads(tmp_path, one_torch_thread):
     run_dir = tmp_path / 'run'
     source = _labelled_frame(tmp_path)

@@ -200,6 +200,7 @@ def read_rows(run_dir) -> list[dict[str, str]]:
         return list(csv.DictReader(stream))
 
 
+@pytest.mark.slow
 def test_smoke_training_through_the_cli_gives_a_checkpoint_the_dqn_agent_plays(tmp_path):
     run_dir = tmp_path / 'smoke'
     assert main(['train', str(SMOKE), '--run-dir', str(run_dir), '--no-progress']) == 0
@@ -244,6 +245,7 @@ def test_smoke_training_through_the_cli_gives_a_checkpoint_the_dqn_agent_plays(t
               'gamma=0.5'])
 
 
+@pytest.mark.slow
 def test_interrupted_training_resumes_without_losing_a_step(tmp_path, monkeypatch):
     run_dir = tmp_path / 'resumed'
     args = ['train', str(SMOKE), '--run-dir', str(run_dir), '--no-progress',

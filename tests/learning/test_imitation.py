@@ -58,6 +58,7 @@ def test_config_refuses_unknown_options_and_agents():
         DAggerConfig.from_dict({'expert': 'sb', 'expert_params': {'min_gain': 0.1}})
 
 
+@pytest.mark.slow
 def test_fit_learns_choices_that_follow_the_state(table):
     """Cross-entropy on the Q outputs: labels that are a function of the state are learnt."""
     torch.manual_seed(0)
@@ -77,6 +78,7 @@ def test_fit_learns_choices_that_follow_the_state(table):
     assert (predicted == data['choices'][:500]).mean() > 0.9
 
 
+@pytest.mark.slow
 def test_fit_regresses_slides_and_classifies_spins(table):
     """The regression output learns a slide that follows the state and the spin presets;
     its greedy choice is then the position nearest the target with the labelled spin."""
@@ -108,6 +110,7 @@ def _labelled_states(rng, size: int, count: int = 2000) -> dict[str, np.ndarray]
             'spins': np.zeros((count, ROD_COUNT), dtype=np.int64)}
 
 
+@pytest.mark.slow
 def test_a_short_run_trains_resumes_and_leaves_a_playable_checkpoint(tmp_path, table):
     options = {
         'algorithm': 'dagger', 'seed': 1, 'expert': 'sb', 'opponents': ['sb'],
@@ -183,6 +186,7 @@ def test_mirror_matches_the_inputs_of_the_mirrored_situation(table):
             flipped_targets.slide, flipped_targets.spin, flipped.own.slide).tolist()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('name', ['learned.yaml', 'learned_ea.yaml'])
 def test_the_learned_agent_config_trains_through_foosball_train(tmp_path, name):
     """config/train/learned.yaml (and learned_ea.yaml, its second round) is valid, and

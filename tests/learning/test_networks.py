@@ -54,6 +54,7 @@ def test_layout_index_picks_table_4_3_and_unknown_options_are_refused():
     NetworkConfig(layers=(16,), action_mode='absolute', output='regression', frames=2,
                   own_targets=False, intercepts=True),
 ], ids=['dueling-relative', 'plain-absolute', 'convolution', 'regression', 'masked'])
+@pytest.mark.slow
 def test_checkpoint_round_trip_and_inference_match_torch(tmp_path, table, config):
     torch.manual_seed(0)
     networks = QNetworks.for_table(config, table)

@@ -98,6 +98,7 @@ def test_config_refuses_held_out_evaluation_seeds_and_a_non_logit_actor():
 # --- training end to end --------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_smoke_run_gives_a_checkpoint_the_dqn_agent_plays_on_the_env_inputs(tmp_path):
     run_dir = tmp_path / 'smoke'
     assert main(['train', str(SMOKE), '--run-dir', str(run_dir), '--no-progress']) == 0

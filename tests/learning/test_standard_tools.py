@@ -119,6 +119,7 @@ def test_supersuit_converts_the_parallel_env_to_a_vector_env():
     assert observations.shape == (2, 44) and rewards.shape == (2,)
 
 
+@pytest.mark.slow
 def test_stable_baselines3_checks_and_trains_on_the_env():
     """SB3's own env checker, then a short PPO run end to end (a few thousand steps on the
     vector env through SB3's VecEnv), and the trained policy plays an episode."""

@@ -164,6 +164,7 @@ def test_shoot_swing_sends_the_ball_towards_the_opponent_goal(table, team):
     assert abs(trace[-1, 3]) < 0.2 * speed_forward.max(), 'a straight kick went sideways'
 
 
+@pytest.mark.slow
 def test_ball_stays_in_the_field_under_random_rod_targets(table):
     field, radius = table.field, table.ball.radius
     y0, y1 = field.goal_y_range

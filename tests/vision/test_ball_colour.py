@@ -58,6 +58,7 @@ def hsv_of(bgr) -> np.ndarray:
 
 @pytest.mark.parametrize('ball_bgr', [(0, 140, 255), (245, 245, 245), (40, 40, 230)],
                          ids=['orange', 'white', 'red'])
+@pytest.mark.slow
 def test_band_from_a_rolling_ball_holds_it_and_not_the_felt(table, ball_bgr):
     frames, cam, positions = rolling_clip(table, ball_bgr)
     look = learn_ball_look(frames)
@@ -83,6 +84,7 @@ def test_band_from_a_rolling_ball_holds_it_and_not_the_felt(table, ball_bgr):
     assert found >= 0.9 * len(frames)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('colour', ['orange', 'white'])
 def test_band_on_independent_footage_separates_the_ball(table, colour):
     # Shading, a lamp's hot spot, blur, noise and JPEG: the band still holds most of the
@@ -193,6 +195,7 @@ def test_calibrate_ball_reports_bad_input(table, tmp_path, capsys):
 
 @pytest.mark.skipif(not LEONHART_01.is_dir(),
                     reason='the kickertech Leonhart footage is not on this machine')
+@pytest.mark.slow
 def test_leonhart_white_ball_on_pale_felt_is_reported_as_poorly_separated():
     # The real white ball on pale green felt (issue 25: the white band held 88 % of the
     # felt): the learned band may overlap, and if it does, it says so.

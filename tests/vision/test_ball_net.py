@@ -31,6 +31,7 @@ def table() -> Table:
     return load_table()
 
 
+@pytest.mark.slow
 def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread):
     """The ONNX file OpenCV runs computes what the trained torch network does, at any size."""
     cfg = BallDetectorTraining()
@@ -92,6 +93,7 @@ def test_finds_the_ball_on_the_simulator_camera(table):
         assert np.median(errors) < 1.5, (colour, errors)  # px: 2.6 mm at 640 x 360
 
 
+@pytest.mark.slow
 def test_tracks_the_ball_through_independent_footage(table):
     """A clip of the independent renderer at a seed and pose never trained on: nearly every
     visible ball found (within a ball diameter), rarely anything else, millimetre errors."""

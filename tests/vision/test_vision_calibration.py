@@ -210,6 +210,7 @@ def test_the_check_measures_the_reprojection_error_and_refuses_a_wrong_field(tab
     assert any('rods are lines' in problem for problem in check.problems)
 
 
+@pytest.mark.slow
 def test_automatic_calibration_refuses_a_field_that_is_not_the_table(table, tmp_path, capsys):
     cam = camera(table, noise=3.0)
     image = tmp_path / 'strip.png'

@@ -70,6 +70,7 @@ def assert_right_and_wrong(table: Table, frame: np.ndarray, right: Calibration) 
         assert not refused.ok, f'{name} accepted: {refused.summary()}'
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(('width', 'height'), [(640, 360), (1280, 720)])
 def test_top_down_synthetic_camera(table, width, height):
     cam = camera(table, width, height, noise=3.0)
@@ -89,6 +90,7 @@ def test_views_of_the_independent_camera(table, view, width, height):
     assert_right_and_wrong(table, frame, footage.calibration(lens=lens))
 
 
+@pytest.mark.slow
 def test_the_nadir_from_the_homography_is_the_cameras(table):
     footage = render_footage(table, FootageConfig(**VIEWS['end-on']), seconds=0.02, seed=3)
     calibration = footage.calibration(lens=True)

@@ -33,6 +33,7 @@ def pixel_error(cam, detection, x: float, y: float) -> float:
 
 @pytest.mark.parametrize(('width', 'height', 'noise', 'blur'), [
     (640, 360, 0.0, False), (640, 360, 4.0, True), (1280, 720, 3.0, True)])
+@pytest.mark.slow
 def test_finds_the_ball_at_many_positions_and_speeds(table, width, height, noise, blur):
     cam = camera(table, width, height, noise=noise, blur=blur, seed=2)
     physics = TablePhysics(table)

@@ -77,6 +77,7 @@ def test_the_simulator_camera_field(table, width, height):
 @pytest.mark.parametrize('view', sorted(VIEWS))
 @pytest.mark.parametrize(('width', 'height'), [(640, 360), pytest.param(
     1280, 720, marks=pytest.mark.slow)])
+@pytest.mark.slow
 def test_views_of_the_independent_camera(table, view, width, height):
     frame, footage = footage_frame(table, width, height, **VIEWS[view])
     found = detect_field_corners(frame, table, HOME_END.get(view))
@@ -84,6 +85,7 @@ def test_views_of_the_independent_camera(table, view, width, height):
     assert error.max() < TOLERANCE_PX, (view, error)
 
 
+@pytest.mark.slow
 def test_the_table_direction_comes_from_the_rods(table):
     """End-on the field is nearly square in the picture: the rods say which way it lies. With
     the default home end (the bottom of the picture) the order is the true one turned by
@@ -94,6 +96,7 @@ def test_the_table_direction_comes_from_the_rods(table):
     assert error.max() < TOLERANCE_PX, error
 
 
+@pytest.mark.slow
 def test_a_wide_lens_field_is_found_in_the_undistorted_picture(table):
     """With the lens known (a checkerboard, or foosball_vision.plumb_line) the corners are
     found in the undistorted picture: distorted back they are the true ones."""
@@ -144,6 +147,7 @@ def test_the_pale_real_felt_edges_are_found_by_contrast(table):
 
 @pytest.mark.xfail(strict=True, reason='issue 25 target not reached on the Leonhart felt: '
                    'frame 156 8.6 px, 300 and 420 a corner 30-440 px off (rough region)')
+@pytest.mark.slow
 @pytest.mark.parametrize('number', sorted(LEONHART_HAND_CORNERS))
 def test_real_frames_reach_the_issue_target(table, number):
     found = detect_field_corners(leonhart_frame(number), table)

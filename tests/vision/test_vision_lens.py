@@ -9,6 +9,7 @@ import argparse
 
 import cv2
 import numpy as np
+import pytest
 import yaml
 
 from foosball_bringup import calibrate
@@ -60,6 +61,7 @@ def run_calibrate(*argv: str) -> int:
     return calibrate.run(parser.parse_args(list(argv)))
 
 
+@pytest.mark.slow
 def test_intrinsics_from_checkerboards_recover_the_lens(tmp_path, capsys):
     paths = []
     for index, (rvec, tvec) in enumerate(poses()):

@@ -37,6 +37,7 @@ def footage(table):
             render_footage(table, replace(config, draw_ball=False), SECONDS, SEED, motion))
 
 
+@pytest.mark.slow
 def test_the_pose_from_the_calibration_is_the_cameras(table, footage):
     clip, _ = footage
     calibration = clip.calibration('ball', lens=True)
@@ -112,6 +113,7 @@ def track(clip, config: VisionConfig, table: Table) -> tuple[int, int, int]:
     return visible, detected, false
 
 
+@pytest.mark.slow
 def test_the_white_ball_is_found_with_the_rods_masked_and_an_empty_table_is_empty(table,
                                                                                   footage):
     clip, empty = footage

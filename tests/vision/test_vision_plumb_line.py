@@ -71,6 +71,7 @@ def test_the_lens_is_recovered_from_one_frame(table, name):
     assert without_mm.max() > 3 * error_mm.max()
 
 
+@pytest.mark.slow
 def test_a_lens_free_camera_gets_no_distortion(table):
     frame, footage = filmed(table, {'k1': 0.0, 'k2': 0.0}, (640, 360))
     estimate = estimate_lens(frame, footage.corners_px, table)
@@ -93,6 +94,7 @@ def test_the_wide_lens_view_passes_the_check_with_the_estimated_lens(table):
     assert check.ok, check.problems
 
 
+@pytest.mark.slow
 def test_wrong_corners_give_no_lens(table):
     frame, _ = filmed(table, {'k1': -0.06, 'k2': 0.0}, (640, 360))
     strip = np.array([(300.0, 200.0), (310.0, 200.0), (310.0, 190.0), (300.0, 190.0)])
@@ -100,6 +102,7 @@ def test_wrong_corners_give_no_lens(table):
         estimate_lens(frame, strip, table)
 
 
+@pytest.mark.slow
 def test_calibrate_lens_plumb_line_stores_the_lens(table, tmp_path, capsys):
     import argparse
 
