@@ -155,3 +155,12 @@ def test_table_launch_runs_without_the_laboratory(table_env, tmp_path, ros_domai
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts.get('/ball', 0) > 0 and counts.get('/rods/state', 0) > 0, counts
     assert counts.get('/away/rod_targets', 0) > 0, counts
+
+
+def test_a_laboratory_subcommand_says_what_is_missing(table_env):
+    result = subprocess.run([package_executable('foosball_bringup', 'foosball'), 'match', 'sb',
+                             'ib'], env=table_env, capture_output=True, text=True, timeout=120,
+                            check=False)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("foosball match: needs 'foosball_")
+    assert 'not installed here' in result.stderr and 'Traceback' not in result.stderr

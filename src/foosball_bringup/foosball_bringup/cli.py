@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import sys
 
 # name -> (module, one-line help[, arguments function, run function]); the functions default
@@ -63,11 +64,26 @@ def command_of(argv: list[str]) -> str | None:
     return next((word for word in argv if word in COMMANDS), None)
 
 
+def _not_installed(module: str) -> bool:
+    """Whether the top-level package of `module` is absent (not a bug inside it)."""
+    try:
+        return importlib.util.find_spec(module.partition('.')[0]) is None
+    except (ImportError, ValueError):
+        return True
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(command_of(argv)).parse_args(argv)
     try:
         return args.run(args)
+    except ModuleNotFoundError as error:
+        if not _not_installed(error.name or ''):
+            raise
+        # A table computer without the laboratory's set (requirements-table.lock).
+        print(f'foosball {args.command}: needs {error.name!r}, which is not installed here '
+              '(the laboratory\'s set: requirements.lock)', file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # `foosball ... | head`
