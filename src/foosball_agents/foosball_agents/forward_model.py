@@ -9,6 +9,10 @@ substepping, with the opponent held static at its current position (thesis 3.1.1
 The model runs in the team's own frame (it attacks +x) and is compiled with numba: one
 rollout of 40 candidates over 0.25 s costs well under a millisecond. tests/agents/
 test_forward_model.py bounds its disagreement with the pymunk simulator.
+
+A ForwardModel runs its kernel once when it is made (`warm_up`): numba loads a kernel from
+its cache (tens of ms, more on a busy machine) or compiles it (seconds) on its first call,
+which would otherwise be an agent's first decision on the table.
 """
 
 from __future__ import annotations
@@ -20,8 +24,8 @@ import numba
 import numpy as np
 
 from foosball_core.joints import joint_step
-from foosball_core.table import ROD_COUNT, Table
-from foosball_core.types import Observation
+from foosball_core.table import ROD_COUNT, Table, Team
+from foosball_core.types import JointState, Observation, RodTargets
 from foosball_core.walls import wall_segments
 
 # Indices into the packed scalar parameter vector handed to the kernel.
@@ -98,6 +102,20 @@ class ForwardModel:
         self._player_offset = np.concatenate([rod.player_offsets for rod in table.rods])
         self._rod_x_own = table.rod_x_own.copy()
         self._rod_x_opponent = table.rod_x_opponent.copy()
+        self.warm_up()
+
+    def warm_up(self) -> None:
+        """One rollout of a still table, dropped: the compiled kernel is loaded (or compiled)
+        now rather than in the first decision. Deterministic and stateless: it draws no random
+        numbers and changes nothing later rollouts read; microseconds once loaded."""
+        field = self.table.field
+        still = JointState.zeros()
+        observation = Observation(
+            team=Team.HOME, step=0, elapsed=0.0,
+            ball_position=np.array((field.length / 2, field.width / 2)),
+            ball_velocity=np.zeros(2), ball_visible=True, own=still, opponent=still,
+            targets=RodTargets.hold(), own_score=0, opponent_score=0)
+        self.rollout(observation, np.zeros((1, 1, 2 * ROD_COUNT)), 1)
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

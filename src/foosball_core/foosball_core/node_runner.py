@@ -7,6 +7,7 @@ helpers of a node, and its main() (the one core module that imports rclpy).
 
 from __future__ import annotations
 
+import gc
 import importlib
 import inspect
 import math
@@ -360,6 +361,16 @@ def spin_lean(node: Node) -> None:
         executor.remove_node(node)
 
 
+def settle_heap() -> None:
+    """Collect the start-up's garbage once, then move every surviving object out of the
+    collector's reach (gc.freeze): a full collection walks every object alive and took
+    90-290 ms on this machine with numba and an agent loaded, inside whichever callback it
+    fell on (an agent's decision over the 8.3 ms frame). Later collections see only the objects
+    made afterwards; frozen objects are still freed when their last reference goes."""
+    gc.collect()
+    gc.freeze()
+
+
 def run_node(node_factory: Callable[[], N], *, args: list[str] | None = None,
              spin: Callable[[N], None] | None = None,
              before_destroy: Callable[[N], None] | None = None,
@@ -372,6 +383,10 @@ def run_node(node_factory: Callable[[], N], *, args: list[str] | None = None,
     KeyboardInterrupt. A NodeExitError from a callback ends the process with its exit code.
     `before_destroy(node)` runs first on the way out (motors stop).
 
+    Once the node is made, the heap its imports and start-up left (numba's kernels, the
+    table, an agent's networks: about 70,000 objects) is collected once and frozen
+    (`settle_heap`), so that no callback pays for a full collection walking it again.
+
     Bounded: from a shutdown signal, or from the start of the teardown, the process has
     `shutdown_grace` seconds to finish; then a watchdog (foosball_core.shutdown) ends it with
     the exit code it would have had, printing why and every thread's stack to stderr.
@@ -383,6 +398,7 @@ def run_node(node_factory: Callable[[], N], *, args: list[str] | None = None,
     exit_code = 0
     try:
         node = node_factory()
+        settle_heap()
         (spin or spin_lean)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
