@@ -4,6 +4,7 @@ analysis follows a frame by its step."""
 
 from __future__ import annotations
 
+import io
 import re
 import subprocess
 import sys
@@ -11,7 +12,14 @@ import sys
 import numpy as np
 import pytest
 
-from foosball_bringup.latency_bench import STEP_NS, analyse
+from foosball_bringup.latency_bench import (
+    FRAME_BUDGET_MS,
+    STEP_NS,
+    RunResult,
+    Stage,
+    analyse,
+    print_result,
+)
 from foosball_bringup.ros_bench import FINISHED, parse_pair
 
 
@@ -46,7 +54,8 @@ def test_bench_latency_runs_the_dry_run_and_prints_the_stages(ros_domain):
     for stage in ('frame -> rod command (end to end)', 'frame -> /ball (tracker_node)',
                   '/ball -> away targets (ib, the robot)',
                   'away targets -> rod command (bridge_node)',
-                  '/ball -> home targets (ib, simulator)'):
+                  '/ball -> home targets (ib, simulator)',
+                  'away decision (ib policy, in agent_node)'):
         assert stage in result.stdout, result.stdout
 
 
@@ -70,15 +79,36 @@ def test_latency_analysis_follows_each_frame_by_its_step():
         rows += [('frame', stamp, stamp, frame),
                  ('ball', stamp, stamp, frame + 2 * ms),
                  ('targets_away', step, 0, frame + 3 * ms),
-                 ('targets_home', step, 0, frame + 4 * ms)]
+                 ('decision_away', step, step * ms // 2, frame + 3 * ms),
+                 ('targets_home', step, 0, frame + 4 * ms),
+                 ('decision_home', step, 0, frame + 4 * ms)]  # held: no decision
         if step != 3:  # the bridge sent step 4's targets before step 3's went out
             rows.append(('command_away', step, frame + 5 * ms, frame + 6 * ms))
     result = analyse([list(map(str, row)) for row in rows], 'ib', 'sb', 'away')
     assert result.frames == 5
     np.testing.assert_allclose(result.end_to_end.ms, [5.0] * 4)
-    tracker, robot, bridge, opponent = result.stages
+    tracker, robot, bridge, opponent, decision, opponent_decision = result.stages
     np.testing.assert_allclose(tracker.ms, [2.0] * 5)
     np.testing.assert_allclose(robot.ms, [1.0] * 5)
     np.testing.assert_allclose(bridge.ms, [2.0] * 4)
     np.testing.assert_allclose(opponent.ms, [2.0] * 5)
+    np.testing.assert_allclose(decision.ms, [0.5, 1.0, 1.5, 2.0, 2.5])
+    assert len(opponent_decision.ms) == 0  # held rods are no decisions
     assert result.without_command == 1
+
+
+def test_latency_report_names_every_stage_whose_max_is_over_the_frame():
+    within = Stage('frame -> /ball (tracker_node)', np.array([1.0, 2.0, 8.0]))
+    over = Stage('/ball -> away targets (ea, the robot)', np.array([1.0, 3.0, 454.0, 9.0]))
+    result = RunResult('ea', 'ib', 'away', 4, stages=[within, over],
+                       end_to_end=Stage('frame -> rod command (end to end)',
+                                        np.array([2.0, 4.0, 5.0])))
+    out = io.StringIO()
+    print_result(result, 20.0, out)
+    lines = [line for line in out.getvalue().splitlines() if 'OVER' in line]
+    assert lines == [f'  OVER the {FRAME_BUDGET_MS:.1f} ms frame: /ball -> away targets (ea, the '
+                     'robot), max 454.00 ms, 2 of 4 frames over']
+    result.stages = [within]
+    out = io.StringIO()
+    print_result(result, 20.0, out)
+    assert "every stage's max within the 8.3 ms frame" in out.getvalue()

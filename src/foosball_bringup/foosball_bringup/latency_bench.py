@@ -16,10 +16,14 @@ command carries the targets' step. Per frame of step k:
   frame -> /ball        tracker_node (transport of the 691 KB image included)
   /ball -> targets      per agent: the tracker's /ball of step k to the agent's RodTargets
   targets -> command    bridge_node: the robot's RodTargets to the written SET_TARGETS frame
+  decision              per agent: the time its policy took (RodTargets.decision_time), the
+                        share of /ball -> targets that is the agent's own code
 
 The frame's publication is the start: the simulated camera renders the frame first (sim_node's
 time, not the pipeline's), as a real camera exposes and reads it out before its driver stamps
-it. Figures are reported, never judged. No rclpy here: everything runs as subprocesses.
+it. Figures are reported, never judged (the run does not fail), but each stage whose max is
+over the 8.3 ms frame is named, with how many frames were. No rclpy here: everything runs as
+subprocesses.
 """
 
 from __future__ import annotations
@@ -52,6 +56,18 @@ class Stage:
         p50, p99 = np.percentile(self.ms, [50, 99])
         return (f'  {self.label:<44}{len(self.ms):>7}{p50:>9.2f}{p99:>9.2f}'
                 f'{self.ms.max():>9.2f}')
+
+    def over_budget(self) -> int:
+        """How many of its frames took longer than one camera frame."""
+        return int((self.ms > FRAME_BUDGET_MS).sum())
+
+    def verdict(self) -> str | None:
+        """A line naming the stage if its max is over the frame, else None."""
+        over = self.over_budget()
+        if not over:
+            return None
+        return (f'  OVER the {FRAME_BUDGET_MS:.1f} ms frame: {self.label}, max '
+                f'{self.ms.max():.2f} ms, {over} of {len(self.ms)} frames over')
 
 
 @dataclass
@@ -166,6 +182,7 @@ def analyse(rows: list[list[str]], agent: str, opponent: str, team: str) -> RunR
     balls: dict[int, int] = {}
     targets: dict[str, dict[int, int]] = defaultdict(dict)
     commands: dict[int, int] = {}
+    decisions: dict[str, dict[int, int]] = defaultdict(dict)
     for kind, key, stamp, source in rows:
         key, stamp, source = int(key), int(stamp), int(source)
         if kind == 'frame':
@@ -174,6 +191,8 @@ def analyse(rows: list[list[str]], agent: str, opponent: str, team: str) -> RunR
             balls.setdefault(round(key / STEP_NS), source)
         elif kind.startswith('targets_'):
             targets[kind.removeprefix('targets_')].setdefault(key, source)
+        elif kind.startswith('decision_') and stamp > 0:  # 0: rods held without deciding
+            decisions[kind.removeprefix('decision_')].setdefault(key, stamp)
         elif kind == f'command_{team}':
             commands.setdefault(key, stamp)  # the echo's stamp: when the frame was written
 
@@ -188,6 +207,10 @@ def analyse(rows: list[list[str]], agent: str, opponent: str, team: str) -> RunR
         stage(f'/ball -> {team} targets ({agent}, the robot)', targets[team], balls),
         stage(f'{team} targets -> rod command (bridge_node)', commands, targets[team]),
         stage(f'/ball -> {other} targets ({opponent}, simulator)', targets[other], balls),
+        Stage(f'{team} decision ({agent} policy, in agent_node)',
+              np.array([ns / 1e6 for _, ns in sorted(decisions[team].items())])),
+        Stage(f'{other} decision ({opponent} policy, in agent_node)',
+              np.array([ns / 1e6 for _, ns in sorted(decisions[other].items())])),
     ]
     # Answers with no SET_TARGETS frame of their own, once commands flow (before, the motors
     # are homing or not enabled yet).
@@ -217,6 +240,12 @@ def print_result(result: RunResult, seconds: float, out=sys.stdout) -> None:
         verdict = 'within' if p99 <= FRAME_BUDGET_MS else 'over'
         print(f'  end to end p99 {p99:.2f} ms: {verdict} the {FRAME_BUDGET_MS:.1f} ms frame '
               'budget', file=out)
+    verdicts = [line for item in (result.end_to_end, *result.stages)
+                if (line := item.verdict()) is not None]
+    for line in verdicts:
+        print(line, file=out)
+    if not verdicts:
+        print(f'  every stage\'s max within the {FRAME_BUDGET_MS:.1f} ms frame', file=out)
 
 
 def parse_overrides(items: list[str]) -> dict:

@@ -8,7 +8,10 @@ written: bridge_node's echo_commands). It records every message's stamp, step an
 timestamp: the system time at which the publisher wrote it, so that the probe's own delays
 count for nothing. At the end (SIGINT, SIGTERM) it writes them to `output` as tab-separated
 lines `kind key stamp_ns source_ns`: kind is frame, ball, targets_<team> or command_<team>;
-key is the step (targets, commands) or the stamp in ns (frames, balls).
+key is the step (targets, commands) or the stamp in ns (frames, balls). Each targets message
+also gives a `decision_<team> step decision_ns source_ns` line: the time the agent's policy
+took for it (RodTargets.decision_time), so that the bench tells the decision from the node's
+and the transport's share of /ball -> targets.
 
     python -m foosball_bringup.latency_probe_node --ros-args -p output:=/tmp/probe.tsv
 """
@@ -48,7 +51,7 @@ class LatencyProbe(FoosballNode):
             topic = rod_targets_topic(team)
             self.create_subscription(
                 RodTargetsMsg, topic.name,
-                lambda msg, info, kind=f'targets_{team.label}': self._stepped(kind, msg, info),
+                lambda msg, info, label=team.label: self._on_targets(label, msg, info),
                 qos_profile(topic, keep_all=True))
         self.create_subscription(
             RodTargetsMsg, self._param('commands_topic'), self._on_command,
@@ -61,6 +64,11 @@ class LatencyProbe(FoosballNode):
 
     def _stepped(self, kind: str, msg, info) -> None:
         self.rows.append((kind, int(msg.step), stamp_ns(msg.header.stamp),
+                          info['source_timestamp']))
+
+    def _on_targets(self, team: str, msg: RodTargetsMsg, info) -> None:
+        self._stepped(f'targets_{team}', msg, info)
+        self.rows.append((f'decision_{team}', int(msg.step), round(msg.decision_time * 1e9),
                           info['source_timestamp']))
 
     def _on_command(self, msg: RodTargetsMsg, info) -> None:
