@@ -11,6 +11,7 @@ import warnings
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
+from gymnasium.vector import AutoresetMode
 from pettingzoo.test import parallel_api_test
 
 from foosball_agents.encoding import (
@@ -516,7 +517,7 @@ def test_out_of_range_actions_are_rejected():
 def test_vector_env_equals_single_envs():
     config = EnvConfig(episode_seconds=0.25, frames=2)  # 30-step episodes: autoresets
     count, seed, steps = 3, 20, 100
-    vector = VectorFoosballEnv(count, config)
+    vector = VectorFoosballEnv(count, config, autoreset_mode=AutoresetMode.SAME_STEP)
     singles = [FoosballEnv(config) for _ in range(count)]
     assert vector.single_observation_space == singles[0].observation_space
     observations, infos = vector.reset(seed=seed)
@@ -546,9 +547,11 @@ def test_vector_env_equals_single_envs():
     assert ended >= 2 * count
 
 
-def test_vector_env_equals_gymnasiums_sync_vector_env():
+@pytest.mark.parametrize('mode', [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_vector_env_equals_gymnasiums_sync_vector_env(mode):
     config = EnvConfig(episode_seconds=0.2, reward='goals', action_mode='absolute')
-    ours, theirs = VectorFoosballEnv(4, config), make_sync_vector_env(4, config)
+    ours = VectorFoosballEnv(4, config, autoreset_mode=mode)
+    theirs = make_sync_vector_env(4, config, autoreset_mode=mode)
     assert data_equivalence(ours.reset(seed=[5, 6, 7, 8]), theirs.reset(seed=[5, 6, 7, 8]))
     ours.action_space.seed(1)
     for _ in range(80):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
 
 from foosball_learning.envs import EnvConfig, VectorFoosballEnv
 from foosball_learning.replay import PrioritizedReplayBuffer, ReplayBuffer, SumTree
@@ -153,7 +154,7 @@ def test_frame_stacks_stop_at_the_oldest_row_held_after_the_ring_wraps():
 
 def test_stacks_by_index_equal_the_environments_frame_stacks():
     config = EnvConfig(frames=4, episode_seconds=0.1)  # 12-step episodes: many boundaries
-    env = VectorFoosballEnv(3, config)
+    env = VectorFoosballEnv(3, config, autoreset_mode=AutoresetMode.SAME_STEP)
     buffer = ReplayBuffer(3 * 60, 3, 4, np.random.default_rng(0))
     observations, _ = env.reset(seed=5)
     env.action_space.seed(1)

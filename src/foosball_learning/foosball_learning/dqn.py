@@ -38,6 +38,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch
+from gymnasium.vector import AutoresetMode
 from torch.nn import functional
 
 from foosball_agents.encoding import FRAME_SIZE, ActionCodec
@@ -252,7 +253,9 @@ class Tables:
         count = config.num_envs
         sb_tables = {'sb': count, 'self': 0, 'half': (count + 1) // 2}[config.opponent]
         self_tables = count - sb_tables
-        self.sb = VectorFoosballEnv(sb_tables, env_config, table) if sb_tables else None
+        self.sb = (VectorFoosballEnv(sb_tables, env_config, table,
+                                     autoreset_mode=AutoresetMode.SAME_STEP)
+                   if sb_tables else None)  # same-step: the transitions read final_obs
         self.self_play = (VectorSelfPlayEnv(self_tables, env_config, table) if self_tables
                           else None)
         self.table, self.config = table, env_config

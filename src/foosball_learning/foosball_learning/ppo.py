@@ -39,6 +39,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch
+from gymnasium.vector import AutoresetMode
 from torch import nn
 
 from foosball_agents.learned import InterceptInputs
@@ -337,7 +338,8 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
     env_config = EnvConfig(team='home', opponent=config.opponent,
                            action_mode=config.network.action_mode, reward=config.reward,
                            frames=config.network.frames, episode_seconds=config.episode_seconds)
-    envs = VectorFoosballEnv(config.num_envs, env_config, table)
+    envs = VectorFoosballEnv(config.num_envs, env_config, table,
+                             autoreset_mode=AutoresetMode.SAME_STEP)  # play() reads final_obs
     observation_size = envs.single_observation_space.shape[0]  # the critic's input
     intercepts = InterceptInputs(table) if config.network.intercepts else None
 

@@ -42,6 +42,10 @@ class EnvConfig:
         defending to the time limit, and scoring better.
     frames: frames stacked into one observation (thesis 4.1.10: 1, 4, 30, 60, 120).
     episode_seconds: truncation time (thesis Table 4.1: max episode length 30 s).
+    action_repeat: simulation frames one step holds its action for (Gymnasium's frame skip),
+        the frames' rewards summed; an episode's end within the repeat ends the step. 1 is
+        the thesis' every-frame decision; the registered Foosball-v0 uses 8 (15 decisions a
+        second, as config/train/ppo_residual.yaml).
     """
 
     team: str = 'home'
@@ -52,6 +56,7 @@ class EnvConfig:
     reward: str = 'shaped'
     frames: int = 1
     episode_seconds: float = 30.0
+    action_repeat: int = 1
 
     def __post_init__(self) -> None:
         if self.team not in ('home', 'away'):
@@ -68,6 +73,8 @@ class EnvConfig:
             raise ValueError(f'frames must be an int >= 1, not {self.frames!r}')
         if not isinstance(self.handicap_frames, int) or self.handicap_frames < 0:
             raise ValueError(f'handicap_frames must be an int >= 0, not {self.handicap_frames!r}')
+        if not isinstance(self.action_repeat, int) or self.action_repeat < 1:
+            raise ValueError(f'action_repeat must be an int >= 1, not {self.action_repeat!r}')
         if not self.episode_seconds > 0:
             raise ValueError(f'episode_seconds must be > 0, not {self.episode_seconds!r}')
 

@@ -31,7 +31,8 @@ class FoosballEnv(gymnasium.Env):
     {'handicap_frames': n} changes the opponent's handicap from this episode on (thesis
     Algorithm 3 lowers it over training). step(action) applies the learner's targets, lets
     the opponent decide on the same state (synchronous, as foosball_sim.match.run_match),
-    steps the game once (1/120 s) and returns the learner's observation, reward, whether a
+    steps the game once (1/120 s; config.action_repeat times, the rewards summed, unless the
+    episode ends first) and returns the learner's observation, reward, whether a
     goal ended the episode, whether its time ran out, and info: score (home, away), scorer
     (Team value, -1 for none), phase (Phase value) and step (game steps).
     """
@@ -76,11 +77,17 @@ class FoosballEnv(gymnasium.Env):
         return self._input.vector.copy(), self._match.info()
 
     def step(self, action):
-        match = self._match
-        match.apply(self.team, action)
+        match, team = self._match, self.team
+        match.apply(team, action)
         terminated, truncated = match.advance()
-        return (self._input.vector.copy(), match.reward(self.team), terminated, truncated,
-                match.info())
+        reward = match.reward(team)
+        for _ in range(self.config.action_repeat - 1):  # held for action_repeat frames
+            if terminated or truncated:
+                break
+            match.apply(team, action)
+            terminated, truncated = match.advance()
+            reward += match.reward(team)
+        return self._input.vector.copy(), reward, terminated, truncated, match.info()
 
     def render(self) -> np.ndarray | None:
         """render_mode 'rgb_array': the table as `foosball video` draws it (H x W x 3 RGB)."""

@@ -27,9 +27,9 @@ class FoosballParallelEnv(ParallelEnv):
     """Self-play: agents 'home' and 'away', each with FoosballEnv's spaces in its own team
     frame and its own reward; a goal terminates both, the time limit truncates both.
 
-    Uses the table options of EnvConfig (action_mode, reward, frames, episode_seconds);
-    team, opponent, opponent_params and handicap_frames do not apply. reset options are
-    accepted and not used. An agent left out of step's actions keeps its targets.
+    Uses the table options of EnvConfig (action_mode, reward, frames, episode_seconds,
+    action_repeat); team, opponent, opponent_params and handicap_frames do not apply. reset
+    options are accepted and not used. An agent left out of step's actions keeps its targets.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -80,12 +80,20 @@ class FoosballParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError('step() after the episode ended: call reset()')
-        match = self._match
+        match, teams = self._match, self._teams
         for agent in self.agents:
-            match.apply(self._teams[agent], actions.get(agent))
+            match.apply(teams[agent], actions.get(agent))
         terminated, truncated = match.advance()
+        rewards = {agent: match.reward(teams[agent]) for agent in self.agents}
+        for _ in range(self.config.action_repeat - 1):  # held for action_repeat frames
+            if terminated or truncated:
+                break
+            for agent in self.agents:
+                match.apply(teams[agent], actions.get(agent))
+            terminated, truncated = match.advance()
+            for agent in self.agents:
+                rewards[agent] += match.reward(teams[agent])
         observations = self._observations()
-        rewards = {agent: match.reward(self._teams[agent]) for agent in self.agents}
         terminations = dict.fromkeys(self.agents, terminated)
         truncations = dict.fromkeys(self.agents, truncated)
         info = match.info()

@@ -30,23 +30,27 @@ from foosball_learning.envs.match import Match, observation_box
 
 
 def make_sync_vector_env(num_envs: int, config: EnvConfig | None = None,
-                         table: Table | None = None) -> gymnasium.vector.SyncVectorEnv:
-    """Gymnasium's SyncVectorEnv of FoosballEnv with same-step autoreset (the behaviour of
-    VectorFoosballEnv, at a higher cost per step)."""
+                         table: Table | None = None,
+                         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP
+                         ) -> gymnasium.vector.SyncVectorEnv:
+    """Gymnasium's SyncVectorEnv of FoosballEnv, autoreset as VectorFoosballEnv's (NEXT_STEP
+    by default): the behaviour of VectorFoosballEnv, at a higher cost per step."""
     config = config or EnvConfig()
     return gymnasium.vector.SyncVectorEnv(
         [functools.partial(FoosballEnv, config, table) for _ in range(num_envs)],
-        autoreset_mode=AutoresetMode.SAME_STEP)
+        autoreset_mode=AutoresetMode(autoreset_mode))
 
 
 def make_async_vector_env(num_envs: int, config: EnvConfig | None = None,
-                          table: Table | None = None) -> gymnasium.vector.AsyncVectorEnv:
-    """Gymnasium's AsyncVectorEnv of FoosballEnv (one process per table, same-step
-    autoreset): the way to use several cores; same results as make_sync_vector_env."""
+                          table: Table | None = None,
+                          autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP
+                          ) -> gymnasium.vector.AsyncVectorEnv:
+    """Gymnasium's AsyncVectorEnv of FoosballEnv (one process per table): the way to use
+    several cores; same results as make_sync_vector_env with the same autoreset_mode."""
     config = config or EnvConfig()
     return gymnasium.vector.AsyncVectorEnv(
         [functools.partial(FoosballEnv, config, table) for _ in range(num_envs)],
-        autoreset_mode=AutoresetMode.SAME_STEP)
+        autoreset_mode=AutoresetMode(autoreset_mode))
 
 
 class _VectorTables:
@@ -148,6 +152,27 @@ class _VectorTables:
         return (observations, np.array(rewards), np.array(terminations, dtype=np.bool_),
                 np.array(ended, dtype=np.bool_))
 
+    def _step_decision(self, actions, stepped: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """_step_tables held for config.action_repeat frames (FoosballEnv.step's repeat): the
+        rewards summed, a table whose episode ends stepped no further in this decision."""
+        result = self._step_tables(actions, stepped)
+        if self.config.action_repeat == 1:
+            return result
+        observations, rewards, terminations, ended = result
+        streams = len(self.learners)
+        live = np.ones(self.num_envs, dtype=np.bool_) if stepped is None else stepped.copy()
+        for _ in range(self.config.action_repeat - 1):
+            live &= ~ended[::streams]
+            if not live.any():
+                break
+            observations, step_rewards, step_terminations, step_ended = self._step_tables(
+                actions, live)
+            rewards += step_rewards
+            terminations |= step_terminations
+            ended |= step_ended
+        return observations, rewards, terminations, ended
+
 
 class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
     """N tables, each a FoosballEnv's episode logic, stepped in one loop on batched arrays.
@@ -158,24 +183,28 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
     truncations (N,) bool, and infos as Gymnasium's vector envs batch them (score (N, 2),
     scorer, phase, step (N,), each with its `_key` mask).
 
-    Autoreset (`autoreset_mode`, also in metadata): SAME_STEP (the default, what the project's
-    trainers use): a table whose episode ended is reset within the same step (drawing its next
-    seed from its own generator) and returns the new episode's first observation; the last
-    observation of the ended episode is in infos['final_obs'][i] and its info in
-    infos['final_info'], present only in a step where an episode ended. Results equal
-    make_sync_vector_env(N, config) and N FoosballEnv reset with the same seeds, bit for bit.
-    NEXT_STEP (Gymnasium's default, which its vector wrappers such as NormalizeObservation
-    and RecordEpisodeStatistics require): the step that ends an episode returns its last
+    Autoreset (`autoreset_mode`, also in metadata['autoreset_mode']): NEXT_STEP (the default:
+    Gymnasium's, which its vector wrappers such as NormalizeObservation and
+    RecordEpisodeStatistics require): the step that ends an episode returns its last
     observation; the table's next step ignores its action and returns the new episode's first
-    observation with reward 0, not terminated, not truncated.
+    observation (its seed drawn from the table's own generator) with reward 0, not
+    terminated, not truncated. SAME_STEP (what the project's trainers ask for): a table whose
+    episode ended is reset within the same step and returns the new episode's first
+    observation; the last observation of the ended episode is in infos['final_obs'][i] and
+    its info in infos['final_info'], present only in a step where an episode ended. Either
+    way results equal make_sync_vector_env(N, config, autoreset_mode=...) and N FoosballEnv
+    reset with the same seeds, bit for bit.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
-        'render_modes': [], 'render_fps': 120, 'autoreset_mode': AutoresetMode.SAME_STEP}
+        'render_modes': [], 'render_fps': 120, 'autoreset_mode': AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int, config: EnvConfig | None = None,
                  table: Table | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP) -> None:
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 render_mode: str | None = None) -> None:
+        if render_mode is not None:
+            raise ValueError(f'VectorFoosballEnv does not render (render_mode {render_mode!r})')
         super().__init__(num_envs, config, table, self_play=False)
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         if self.autoreset_mode not in (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP):
@@ -219,7 +248,7 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
     def step(self, actions):
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             return self._step_next_reset(actions)
-        observations, rewards, terminations, ended = self._step_tables(actions)
+        observations, rewards, terminations, ended = self._step_decision(actions)
         final: dict[str, Any] = {}
         for index in np.flatnonzero(ended).tolist():
             final = self._add_info(final, {'final_obs': observations[index].copy(),
@@ -235,7 +264,7 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
         first = np.empty((self.num_streams, self._size), dtype=np.float32)
         for index in np.flatnonzero(resetting).tolist():
             self._reset_one(index, None, first)
-        observations, rewards, terminations, ended = self._step_tables(actions, ~resetting)
+        observations, rewards, terminations, ended = self._step_decision(actions, ~resetting)
         observations[resetting] = first[resetting]
         self._pending_reset = ended
         return observations, rewards, terminations, ended & ~terminations, self._infos()
@@ -274,7 +303,7 @@ class VectorSelfPlayEnv(_VectorTables):
         }
 
     def step(self, actions):
-        observations, rewards, terminations, ended = self._step_tables(actions)
+        observations, rewards, terminations, ended = self._step_decision(actions)
         infos = {}
         if ended.any():
             final = np.full(self.num_streams, None, dtype=object)

@@ -1,0 +1,135 @@
+"""SB3 PPO on the default `Foosball-v0`, then 20 games against Simple Block on held-out seeds.
+
+Issue 27's target: 1 M steps on one core, then >= 80 % wins in 20 held-out games against SB.
+The environment is `gymnasium.make('Foosball-v0')` with nothing changed (residual actions,
+shaped reward, a decision every 8 frames: foosball_learning.registration) and PPO is SB3's
+with its default hyperparameters (one table, CPU, one torch thread). The games are
+`foosball match`'s: 120 s or 10 goals, SB as the registry makes it, sides swapped (the PPO
+policy plays away in the odd games), game seeds FIRST_SEED ... FIRST_SEED + 19 = 900200 ...
+900219 (held out: foosball_evaluation.game.HELD_OUT_SEEDS; no training touches them). In
+the games the policy decides every 8 frames as in training, restarting its count at each
+kickoff, and its residual slides follow Interpolated Block every frame, as the env decodes.
+
+    taskset -c 1 python benchmarks/ppo_default_env.py --steps 1000000
+    taskset -c 1 python benchmarks/ppo_default_env.py --steps 50000 --save /tmp/ppo_v0.zip
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium
+import numpy as np
+import torch
+
+import foosball_learning  # noqa: F401  (registers Foosball-v0)
+from foosball_agents.encoding import ActionCodec, observation_vector, starts_episode
+from foosball_agents.reference import InterpolatedBlock
+from foosball_agents.registry import make_agent
+from foosball_core.table import Team, load_table
+from foosball_core.types import Observation, RodTargets
+from foosball_evaluation.game import HELD_OUT_SEEDS, agent_seed
+from foosball_learning.envs import FoosballEnv
+from foosball_sim.match import run_match
+
+FIRST_SEED = 900_200  # issue 27's held-out seeds start here
+GAME_SECONDS = 120.0
+GOAL_LIMIT = 10
+
+
+class Sb3Policy:
+    """A trained SB3 model as a project Policy, deciding as the env it learnt in does."""
+
+    def __init__(self, model, env: FoosballEnv) -> None:
+        self.model, self.table = model, env.table
+        self.repeat = env.config.action_repeat
+        self.codec = ActionCodec(env.table, env.config.action_mode)
+        self.blocker = InterpolatedBlock(env.table) if self.codec.needs_blocker else None
+        self._action: np.ndarray | None = None
+        self._moment = None
+        self._frames = 0
+
+    def act(self, observation: Observation) -> RodTargets:
+        moment = (observation.step, observation.own_score, observation.opponent_score)
+        if starts_episode(self._moment, moment):
+            self._frames = 0  # a kickoff: the env's episodes start here
+        self._moment = moment
+        if self._frames % self.repeat == 0:
+            vector = observation_vector(observation, table=self.table)
+            self._action, _ = self.model.predict(vector, deterministic=True)
+        self._frames += 1
+        current = (self.blocker.act(observation).slide if self.blocker is not None
+                   else observation.targets.slide)
+        slide, spin = self.codec.decode(self._action, np.asarray(current, dtype=float))
+        return RodTargets(slide, spin)
+
+
+def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int) -> list[tuple]:
+    """(seed, PPO side, PPO goals, SB goals) per game, sides swapped."""
+    table = load_table()
+    results = []
+    for index in range(games):
+        seed = first_seed + index
+        ppo_team = Team.AWAY if index % 2 else Team.HOME
+        ppo = Sb3Policy(model, env)
+        sb = make_agent('sb', table, None, agent_seed(seed, ppo_team.opponent))
+        home, away = (ppo, sb) if ppo_team == Team.HOME else (sb, ppo)
+        record = run_match(home, away, seed, table, GAME_SECONDS, GOAL_LIMIT)
+        score = record.score
+        results.append((seed, ppo_team.label, score[ppo_team], score[ppo_team.opponent]))
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--steps', type=int, default=1_000_000,
+                        help='PPO environment steps (decisions of 8 frames each)')
+    parser.add_argument('--seed', type=int, default=0, help='PPO and training env seed')
+    parser.add_argument('--games', type=int, default=20, help='games against SB')
+    parser.add_argument('--first-seed', type=int, default=FIRST_SEED,
+                        help='seed of the first game (held-out seeds: 900000-900999)')
+    parser.add_argument('--save', help='save the trained model here (.zip)')
+    parser.add_argument('--load', help='skip training: play this saved model')
+    args = parser.parse_args()
+    if not all(seed in HELD_OUT_SEEDS for seed in (args.first_seed,
+                                                    args.first_seed + args.games - 1)):
+        parser.error('the games must be on held-out seeds (900000-900999)')
+
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = gymnasium.make('Foosball-v0')
+    config = env.unwrapped.config
+    print(f'Foosball-v0: action_mode={config.action_mode} reward={config.reward} '
+          f'action_repeat={config.action_repeat} opponent={config.opponent}')
+    if args.load:
+        model = PPO.load(args.load, device='cpu')
+        print(f'loaded {args.load}')
+    else:
+        model = PPO('MlpPolicy', env, seed=args.seed, device='cpu', verbose=0)
+        started, cpu_started = time.perf_counter(), time.process_time()
+        model.learn(total_timesteps=args.steps)
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
+        steps = model.num_timesteps
+        print(f'trained {steps} steps ({steps * config.action_repeat} frames) in {wall:.0f} s '
+              f'wall, {cpu:.0f} s CPU: {steps / wall:.0f} steps/s wall, {steps / cpu:.0f} '
+              f'steps/s CPU; 1 M steps at this rate: {1e6 / (steps / wall) / 60:.0f} min wall')
+        if args.save:
+            model.save(args.save)
+    started = time.perf_counter()
+    results = play_against_sb(model, env.unwrapped, args.games, args.first_seed)
+    wins = draws = 0
+    for seed, side, goals, against in results:
+        outcome = 'W' if goals > against else ('D' if goals == against else 'L')
+        wins += outcome == 'W'
+        draws += outcome == 'D'
+        print(f'game seed {seed}  PPO {side:4}  {goals}:{against}  {outcome}')
+    losses = len(results) - wins - draws
+    print(f'against SB, seeds {args.first_seed}-{args.first_seed + args.games - 1}, sides '
+          f'swapped, {GAME_SECONDS:.0f} s games: W-D-L {wins}-{draws}-{losses}, win rate '
+          f'{100 * wins / len(results):.0f} % ({time.perf_counter() - started:.0f} s)')
+
+
+if __name__ == '__main__':
+    main()
