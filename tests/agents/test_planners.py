@@ -190,3 +190,46 @@ def test_coordinate_search_keeps_ib_targets_when_no_change_gains(table, observat
     chosen = agent.act(observation)
     assert np.array_equal(chosen.slide, baseline.slide)
     assert np.array_equal(chosen.spin, baseline.spin)
+
+
+# --- the real table's deadline --------------------------------------------------------------
+
+
+def _decisions(agent, observations):
+    return [agent.act(observation) for observation in observations]
+
+
+def _same(first, second):
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a.slide, b.slide)
+        np.testing.assert_array_equal(a.spin, b.spin)
+
+
+@pytest.mark.parametrize('agent_class, config, unbounded', [
+    (EvolutionaryAgent, EAConfig(), EAConfig(generations=0)),
+    (RollingHorizonAgent, RHEAConfig(), RHEAConfig(generations=0)),
+])
+def test_a_passed_deadline_starts_no_generation(table, agent_class, config, unbounded):
+    observations = sample_states(table, 4, seed=9)
+    bounded = agent_class(table, config, seed=3)
+    bounded.deadline = 0.0
+    _same(_decisions(bounded, observations),
+          _decisions(agent_class(table, unbounded, seed=3), observations))
+
+
+@pytest.mark.parametrize('agent_class, config', [
+    (EvolutionaryAgent, EAConfig()), (RollingHorizonAgent, RHEAConfig()),
+    (CoordinateSearchAgent, CoordinateSearchConfig())])
+def test_a_deadline_never_reached_changes_no_decision(table, agent_class, config):
+    observations = sample_states(table, 4, seed=9)
+    bounded = agent_class(table, config, seed=3)
+    bounded.deadline = 1e6
+    _same(_decisions(bounded, observations),
+          _decisions(agent_class(table, config, seed=3), observations))
+
+
+def test_coordinate_search_past_its_deadline_plays_interpolated_block(table):
+    observations = sample_states(table, 4, seed=9)
+    agent = CoordinateSearchAgent(table)
+    agent.deadline = 0.0
+    _same(_decisions(agent, observations), _decisions(InterpolatedBlock(table), observations))

@@ -31,6 +31,11 @@ Parameters:
   game state and joints in one message) instead of /ball, /rods/state and /game/state: one
   message per step instead of three. sim_match sets it; with a camera (sim_pipeline) the ball
   is the tracker's, so the three topics.
+- decision_deadline (float, 0.005): reading the latest inputs (sync_inputs false), the
+  seconds of wall clock a planner's decision may start new work in (EA and RHEA
+  generations, Coordinate Search's rods: foosball_agents.planners); the rest of the 8.3 ms
+  frame is for the work under way and the answer's way out. 0 turns it off; in lockstep it
+  is never applied, so seeded games stay bit-identical.
 - stats_period (float, 5.0): seconds (wall clock, also under use_sim_time) between logs of
   the decision times (p50/p99/max, count); 0 turns them off.
 - use_sim_time (bool, false; ROS's own): the node clock follows /clock. In lockstep
@@ -72,6 +77,7 @@ from foosball_interfaces.msg import BallState, GameState, TableState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 DECISION_BUDGET = 1.0 / 120.0  # one camera frame (design brief)
+DECISION_DEADLINE = 0.005  # s a planner may start new work in, reading the latest inputs
 
 
 class AgentNode(FoosballNode):
@@ -88,6 +94,8 @@ class AgentNode(FoosballNode):
         self.declare_parameter('sync_inputs', True)
         self.declare_parameter('wait_subscribers', 0, ParameterDescriptor(dynamic_typing=True))
         self.declare_parameter('table_state', False)
+        self.declare_parameter('decision_deadline', DECISION_DEADLINE,
+                               ParameterDescriptor(dynamic_typing=True))
         self.declare_parameter('stats_period', 5.0,
                                ParameterDescriptor(dynamic_typing=True))  # 5 or 5.0
 
@@ -109,6 +117,9 @@ class AgentNode(FoosballNode):
         if checkpoint:
             self.params['checkpoint'] = checkpoint  # make_agent rejects it for other agents
         self.policy = make_agent(self.agent, self.table, self.params, seed=self.seed)
+        deadline = float(self._param('decision_deadline'))
+        if not self.sync_inputs and deadline > 0.0 and hasattr(self.policy, 'deadline'):
+            self.policy.deadline = deadline  # real time: bounded decisions (docstring)
         self.builder = ObservationBuilder(self.table, self.team)
         self._block = self.table.spin_presets.block
         self.targets = RodTargets.hold(spin=self._block)

@@ -8,10 +8,17 @@ static) and keep the one whose fitness, eq. 3.1, is lowest:
     dist(b) = (b.x - 1.2)^2 + (b.y - 0.34)^2                         (eq. 3.2, team frame)
 
 Hyperparameter defaults are the thesis' final values (Tables 3.2 and 3.4).
+
+`deadline` (seconds of wall clock per decision, None by default) bounds a decision on the real
+table: EA and RHEA start no further generation past it, Coordinate Search rolls out no further
+rod's candidates (the rods left keep Interpolated Block's targets). agent_node sets it when it
+reads the latest inputs; lockstep and in-process games leave it None, so they stay seeded and
+bit-identical (a deadline that is never reached changes nothing either).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +37,16 @@ def fitness(table: Table, ball: np.ndarray, goals_for: np.ndarray, goals_against
     goal_x, goal_y = table.field.length, table.field.width / 2
     distance = (ball[:, 0] - goal_x) ** 2 + (ball[:, 1] - goal_y) ** 2
     return distance - goal_weight * goals_for + goal_weight * goals_against
+
+
+def past(deadline_at: float | None) -> bool:
+    """Whether a decision's deadline (a time.perf_counter() value, or None) has passed."""
+    return deadline_at is not None and time.perf_counter() >= deadline_at
+
+
+def deadline_at(deadline: float | None) -> float | None:
+    """The perf_counter time a decision starting now must end by, or None (unbounded)."""
+    return None if deadline is None else time.perf_counter() + deadline
 
 
 # --- genetic operators --------------------------------------------------------------------
@@ -130,6 +147,7 @@ class EvolutionaryAgent:
         self._presets = table.spin_presets.as_array()
         self._plan: RodTargets | None = None
         self._age = 0
+        self.deadline: float | None = None  # s per decision (module docstring)
 
     def act(self, observation: Observation) -> RodTargets:
         if self._plan is None or self._age >= self.config.macro_action:
@@ -151,10 +169,13 @@ class EvolutionaryAgent:
     def plan(self, observation: Observation) -> RodTargets:
         """One decision: evolve from a fresh population and return the fittest targets."""
         config = self.config
+        ends = deadline_at(self.deadline)
         population = self.initial_population(config.population)
         scores = self.evaluate(observation, population)
         pairs = (config.children + 1) // 2
         for _ in range(config.generations):
+            if past(ends):
+                break
             mothers = tournament(self.rng, scores, pairs, config.tournament_size)
             fathers = tournament(self.rng, scores, pairs, config.tournament_size)
             first, second = sbx_crossover(self.rng, population[mothers], population[fathers],
@@ -215,6 +236,7 @@ class RollingHorizonAgent:
         self.population: np.ndarray | None = None  # (population, length, 3) int actions
         self._action: np.ndarray | None = None
         self._age = 0
+        self.deadline: float | None = None  # s per decision (module docstring)
 
     def random_actions(self, shape: tuple[int, ...]) -> np.ndarray:
         actions = np.empty((*shape, 3), dtype=np.int64)
@@ -287,6 +309,7 @@ class RollingHorizonAgent:
     def plan(self, observation: Observation) -> RodTargets:
         """Evolve the rolling population, then execute the best plan's first action."""
         config = self.config
+        ends = deadline_at(self.deadline)
         if self.population is None:
             self.population = self.random_actions((config.population, self.length))
         else:
@@ -294,6 +317,8 @@ class RollingHorizonAgent:
         scores = self.evaluate(observation, self.population)
         newcomers = round(config.diversity * config.population)
         for _ in range(config.generations):
+            if past(ends):
+                break
             mothers = tournament(self.rng, scores, config.children, config.tournament_size)
             fathers = tournament(self.rng, scores, config.children, config.tournament_size)
             children = self.mutate(self.uniform_crossover(self.population[mothers],
@@ -356,6 +381,7 @@ class CoordinateSearchAgent:
         self._members = [np.flatnonzero(self._rod == rod) for rod in range(ROD_COUNT)]
         # Candidates, then IB's targets unchanged as the last row.
         self._candidates = np.empty((len(rods) + 1, 1, 2 * ROD_COUNT))
+        self.deadline: float | None = None  # s per decision (module docstring)
 
     def act(self, observation: Observation) -> RodTargets:
         base = self.baseline.act(observation)
@@ -364,13 +390,33 @@ class CoordinateSearchAgent:
         candidates[:, 0, ROD_COUNT:] = base.spin
         candidates[self._rows, 0, self._rod] = self._slide
         candidates[self._rows, 0, self._rod + ROD_COUNT] = self._spin
-        result = self.model.rollout(observation, candidates, self.steps)
-        scores = fitness(self.table, result.ball, result.goals_for, result.goals_against,
-                         self.config.goal_weight)
-        threshold = scores[-1] - self.config.min_gain
         slide, spin = base.slide.copy(), base.spin.copy()
+        if self.deadline is None:  # every candidate in one rollout
+            scores = self._scores(observation, candidates)
+            threshold = scores[-1] - self.config.min_gain
+            for rod, members in enumerate(self._members):
+                self._adopt(rod, members, scores[members], threshold, slide, spin)
+            return RodTargets(slide, spin)
+        # Bounded: IB's targets first, then rod by rod while time is left (candidates are
+        # independent, so the scores are those of the single rollout).
+        ends = deadline_at(self.deadline)
+        threshold = self._scores(observation, candidates[-1:])[0] - self.config.min_gain
         for rod, members in enumerate(self._members):
-            best = members[np.argmin(scores[members])]
-            if scores[best] < threshold:
-                slide[rod], spin[rod] = self._slide[best], self._spin[best]
+            if past(ends):
+                break
+            scores = self._scores(observation, candidates[members])
+            self._adopt(rod, members, scores, threshold, slide, spin)
         return RodTargets(slide, spin)
+
+    def _scores(self, observation: Observation, candidates: np.ndarray) -> np.ndarray:
+        result = self.model.rollout(observation, candidates, self.steps)
+        return fitness(self.table, result.ball, result.goals_for, result.goals_against,
+                       self.config.goal_weight)
+
+    def _adopt(self, rod: int, members: np.ndarray, scores: np.ndarray, threshold: float,
+               slide: np.ndarray, spin: np.ndarray) -> None:
+        """The rod takes its best candidate (of `members`, scored `scores`) where it beats
+        `threshold`."""
+        best = int(np.argmin(scores))
+        if scores[best] < threshold:
+            slide[rod], spin[rod] = self._slide[members[best]], self._spin[members[best]]
