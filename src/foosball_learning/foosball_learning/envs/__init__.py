@@ -4,8 +4,9 @@ and a batched vector form over the simulator's Game.
 - FoosballEnv: one team learns, the other is a project agent (registry name, default SB),
   optionally handicapped (thesis 4.1.12). Gymnasium API.
 - FoosballParallelEnv: both teams learn ('home', 'away'): self-play. PettingZoo parallel API.
-- VectorFoosballEnv: N tables stepped per call on batched numpy arrays, with same-step
-  autoreset; it equals N FoosballEnv stepped alike, minus their per-call overhead.
+- VectorFoosballEnv: N tables stepped per call on batched numpy arrays, autoreset NEXT_STEP
+  (Gymnasium's default) or SAME_STEP (the project's trainers); it equals N FoosballEnv
+  stepped alike, minus their per-call overhead. `gymnasium.make_vec('Foosball-v0', n)`.
 
 Per rod one discrete choice (gymnasium.spaces.MultiDiscrete with four entries), so the four
 per-rod DQNs of the thesis (Figure 4.1) each own one entry:
