@@ -1,7 +1,7 @@
 """Benchmarks of the project's hot paths, on one core of this machine.
 
   foosball bench sim             simulator steps per second and real-time factor
-  foosball bench agents          decision time p50/p99/max per agent (budget: 8.3 ms)
+  foosball bench agents          decision time p50/p99/max per agent (every one within 8.3 ms?)
   foosball bench forward-model   the planners' forward model against the simulator
   foosball bench tracker         ball tracker time per frame and accuracy against truth, on
                                  the simulator's camera and on independent footage
@@ -201,8 +201,8 @@ def bench_agents(args: argparse.Namespace) -> int:
     entrants = [Entrant.parse(name) for name in args.names]
     width = max(8, *(len(entrant.label) + 1 for entrant in entrants))
     print(f'decision time per agent (default hyperparameters unless given), vs '
-          f'{args.opponent}, {args.games} x {args.seconds:g} s, one core; budget '
-          f'{FRAME_BUDGET_MS:.1f} ms')
+          f'{args.opponent}, {args.games} x {args.seconds:g} s, one core; budget: the max '
+          f'within the {FRAME_BUDGET_MS:.1f} ms frame')
     print(f'{"agent":<{width}}{"decisions":>10}{"p50 ms":>10}{"p99 ms":>10}{"max ms":>10}'
           f'  budget')
     for entrant in entrants:

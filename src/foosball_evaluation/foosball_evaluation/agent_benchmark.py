@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from foosball_core.table import Table, Team
-from foosball_sim.game import Game
 from foosball_sim.match import run_match
 
 FRAME_BUDGET_MS = 1000.0 / 120  # one camera frame at 120 fps
@@ -29,7 +28,8 @@ class DecisionTimes:
 
     @property
     def within_budget(self) -> bool:
-        return self.p99_ms <= FRAME_BUDGET_MS
+        """Every decision within the frame: the maximum, not a percentile (issue 27)."""
+        return self.max_ms <= FRAME_BUDGET_MS
 
 
 def benchmark_agent(name: str, table: Table, seconds: float = 30.0, games: int = 1,
@@ -42,7 +42,8 @@ def benchmark_agent(name: str, table: Table, seconds: float = 30.0, games: int =
     times = []
     for game_index in range(games):
         agent = make_agent(name, table, params, seed=seed + game_index)
-        agent.act(Game(table, seed).observe(Team.HOME))  # warm-up, not timed
+        # No warm-up call: agents compile their kernels when made (ForwardModel.warm_up), and
+        # an extra decision would consume the agent's random stream before the seeded game.
         record = run_match(agent, make_agent(opponent, table, seed=seed), seed=seed + game_index,
                            table=table, time_limit=seconds)
         times.append(record.decision_times[Team.HOME])
