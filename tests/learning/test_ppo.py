@@ -129,6 +129,7 @@ def test_smoke_run_gives_a_checkpoint_the_dqn_agent_plays_on_the_env_inputs(tmp_
     env = FoosballEnv(EnvConfig(frames=config.network.frames, episode_seconds=1.0), TABLE)
     intercepts = InterceptInputs(TABLE)
     observation, _ = env.reset(seed=7)
+    env.action_space.seed(7)  # unseeded samples could score a goal and end the episode
     for _ in range(60):
         live = env.game.observe(Team.HOME)
         trained_on = np.concatenate([observation, intercepts(live)])
