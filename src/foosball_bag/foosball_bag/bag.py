@@ -449,6 +449,17 @@ def format_info(info: BagInfo) -> str:
 # --- CLI ---------------------------------------------------------------------------------------
 
 
+def add_lockstep_arguments(parser: argparse.ArgumentParser, when: str = '') -> None:
+    """--lockstep / --no-lockstep: whether every team's answer to every step is required
+    (`args.lockstep` None: as the bag's custom_data says). `when` prefixes the help."""
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument('--lockstep', dest='lockstep', action='store_true', default=None,
+                      help=f"{when}require every team's answer to every step (default: when "
+                           "the bag's custom_data says mode=lockstep)")
+    mode.add_argument('--no-lockstep', dest='lockstep', action='store_false',
+                      help=f'{when}do not check the answers')
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     verbs = parser.add_subparsers(dest='verb', metavar='VERB', required=True)
     info = verbs.add_parser('info', help='topics, types, counts and duration of a bag')
@@ -456,12 +467,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     info.add_argument('--check', action='store_true',
                       help='verify every CRC, decode every message, and check that every '
                            'game has every step on every topic (exit 1 if not)')
-    mode = info.add_mutually_exclusive_group()
-    mode.add_argument('--lockstep', dest='lockstep', action='store_true', default=None,
-                      help="with --check: also require every team's answer to every step "
-                           "(default: when the bag's custom_data says mode=lockstep)")
-    mode.add_argument('--no-lockstep', dest='lockstep', action='store_false',
-                      help='with --check: do not check the answers')
+    add_lockstep_arguments(info, 'with --check: ')
     info.add_argument('--json', action='store_true', help='print JSON')
     recover = verbs.add_parser(
         'recover', aliases=['reindex'],

@@ -313,18 +313,15 @@ def _head(steps: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from foosball_bag.bag import add_lockstep_arguments
+
     parser.add_argument('bag', metavar='DIR', help='bag directory')
     parser.add_argument('--json', action='store_true', help='print JSON (a list of games)')
     parser.add_argument('--table', default=None,
                         help='table YAML for the field length (default: config/table.yaml)')
     parser.add_argument('--allow-incomplete', action='store_true',
                         help='exit 0 even when a game lacks steps (the gaps are still shown)')
-    mode = parser.add_mutually_exclusive_group()
-    mode.add_argument('--lockstep', dest='lockstep', action='store_true', default=None,
-                      help="require every team's answer to every step (default: when the "
-                           "bag's custom_data says mode=lockstep)")
-    mode.add_argument('--no-lockstep', dest='lockstep', action='store_false',
-                      help='do not check the answers')
+    add_lockstep_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
