@@ -390,14 +390,13 @@ class _Context:
 
 
 def launch_dir() -> Path:
-    """Where launch files are found by name: the launch/ of the configuration tree named by
-    $FOOSBALL_CONFIG_DIR (a checkout's config/), else share/foosball_bringup/launch."""
+    """Where launch files are found by name: the launch/ of the configuration tree in use (a
+    checkout's config/ has one; the installed tree has not), else share/foosball_bringup/launch."""
     from foosball_core.share import config_dir, package_share
 
-    if os.environ.get('FOOSBALL_CONFIG_DIR'):
-        return config_dir() / 'launch'
+    in_tree = config_dir() / 'launch'
     share = package_share('foosball_bringup')
-    return share / 'launch' if share is not None else config_dir() / 'launch'
+    return in_tree if in_tree.is_dir() or share is None else share / 'launch'
 
 
 def available_launch_files() -> list[str]:
