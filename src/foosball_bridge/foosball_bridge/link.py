@@ -369,14 +369,15 @@ class SerialLink:
             handle = self._handle
             if handle is None:
                 return
-            handle.write(data)
-            now = self._clock()
-            with self._lock:
-                self._written.append((index, now))
-                self._stats.frames_sent += 1
-                self._pending[seq] = (msg_type, now, index)
+            with self._lock:  # before the write: the reply can beat a lock taken after it
+                start = self._clock()
+                self._pending[seq] = (msg_type, start, index)
                 if self._unanswered_since is None:
-                    self._unanswered_since = now
+                    self._unanswered_since = start
+            handle.write(data)
+            with self._lock:
+                self._written.append((index, self._clock()))
+                self._stats.frames_sent += 1
 
     def _check_timeouts(self) -> None:
         now = self._clock()
