@@ -60,6 +60,8 @@ from foosball_core.joints import JointController
 
 FIRMWARE = (1, 0, 0)
 MODEL_DT = 0.001  # s, motor model substep
+# s without a byte after which a partial frame is discarded (docs/protocol.md, as the firmware)
+PARTIAL_FRAME_TIMEOUT = 0.020
 DEFAULT_LIMITS = AxisLimits(-(2**31), 2**31 - 1, 50_000, 1_000_000)
 
 
@@ -290,6 +292,7 @@ class EmulatorServer:
         self.slave: int | None = None
         self.path: str | None = None
         self.decoder = FrameDecoder()
+        self._last_byte_at = 0.0
         self.counts = {'dropped_rx': 0, 'dropped_tx': 0, 'corrupted_rx': 0, 'corrupted_tx': 0,
                        'overflow_tx': 0}
 
@@ -357,6 +360,10 @@ class EmulatorServer:
         self.firmware.advance()
 
     def _received(self, data: bytes) -> None:
+        now = time.monotonic()
+        if self.decoder.pending and now - self._last_byte_at > PARTIAL_FRAME_TIMEOUT:
+            self.decoder.reset()  # the rest of that frame is not coming
+        self._last_byte_at = now
         frames = self.decoder.feed(data)
         if self.muted:
             return

@@ -1,0 +1,401 @@
+"""The two implementations of the microcontroller side behind one interface, for the
+firmware-in-the-loop scenarios: the Python emulator (`foosball mcu-emulator --link`, what
+`python -m foosball_bridge.emulator` runs) and the C firmware in the simavr harness
+(firmware/build/foosball_sim, the contract in firmware/README.md). Both put a pty behind a
+symlink that bridge_node or a SerialLink opens. Also: Host, a SerialLink with the handshake
+and request helpers the protocol-level scenarios use, and the `device` fixture.
+
+No ROS here: tests that start bridge_node get their ROS fixtures from tests/conftest.py.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import select
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import REPO_ROOT, wait_until
+from pinlog import AXES, StepEvents, read_pin_log, step_events
+
+from foosball_bridge.calibration import HardwareConfig, load_hardware
+from foosball_bridge.link import LinkEvent, LinkState, Reply, SerialLink, open_serial
+from foosball_bridge.protocol import (
+    CHANNELS,
+    AxisLimits,
+    Configure,
+    Enable,
+    Heartbeat,
+    Hello,
+    Home,
+    Message,
+    Nack,
+    SetTargets,
+    Status,
+)
+
+FIRMWARE_BUILD = REPO_ROOT / 'firmware' / 'build'
+SIM = FIRMWARE_BUILD / 'foosball_sim'
+ELF = FIRMWARE_BUILD / 'foosball_firmware.elf'
+ALL = (1 << CHANNELS) - 1
+
+
+def firmware_missing_reason() -> str | None:
+    """Why the firmware cannot run here (None: it can)."""
+    for path in (SIM, ELF):
+        if not path.exists():
+            return (f'{path.relative_to(REPO_ROOT)} is not built (needs gcc-avr, avr-libc, '
+                    'simavr, libsimavr-dev: `bash scripts/setup.sh` installs and builds them)')
+    return None
+
+
+def require_firmware() -> None:
+    """Skip without the built harness, except under CI=true where setup has installed the
+    tools: there a missing harness is a failure, not a reason to skip."""
+    reason = firmware_missing_reason()
+    if reason is None:
+        return
+    if os.environ.get('CI', '').lower() == 'true':
+        pytest.fail(f'CI=true but {reason}')
+    pytest.skip(reason)
+
+
+# --- the devices ------------------------------------------------------------------------------
+
+
+class Device:
+    """One microcontroller implementation behind a pty (the symlink `link`)."""
+
+    kind: str
+    link: Path
+    process: subprocess.Popen
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def output(self) -> str:
+        raise NotImplementedError
+
+
+class EmulatorDevice(Device):
+    """foosball_bridge.emulator as a process, reporting positions (--positions), logging its
+    commands as JSON lines."""
+
+    kind = 'emulator'
+
+    def __init__(self, tmp_path: Path, *options: str) -> None:
+        self.link = tmp_path / 'emulator.tty'
+        self.log = tmp_path / 'emulator.jsonl'
+        self._stderr = open(tmp_path / 'emulator.stderr', 'w+')  # noqa: SIM115
+        self.process = subprocess.Popen(
+            [sys.executable, '-m', 'foosball_bridge.emulator', '--link', str(self.link),
+             '--log', str(self.log), '--quiet', '--positions', '--homing-time', '0.2',
+             '--seed', '3', *options],
+            stdout=subprocess.DEVNULL, stderr=self._stderr, text=True)
+        wait_until(lambda: self.link.exists() or not self.alive(), 20,
+                   describe=lambda: 'the emulator made no pty')
+        assert self.alive(), self.output()
+
+    def events(self, kind: str | None = None) -> list[dict]:
+        if not self.log.exists():
+            return []
+        events = [json.loads(line) for line in self.log.read_text().splitlines() if line]
+        return [e for e in events if kind is None or e['event'] == kind]
+
+    def output(self) -> str:
+        self._stderr.seek(0)
+        return self._stderr.read()
+
+    def close(self) -> None:
+        if self.alive():
+            self.process.terminate()
+        try:
+            self.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self._stderr.close()
+
+
+class FirmwareDevice(Device):
+    """The firmware ELF in the simavr harness, recording its pins; commands over stdin."""
+
+    kind = 'firmware'
+
+    def __init__(self, tmp_path: Path, *, bounce_us: int = 0, speed: float = 1.0,
+                 start: list[int] | None = None) -> None:
+        self.link = tmp_path / 'firmware.tty'
+        self.pins = tmp_path / 'pins.bin'
+        self._stderr = open(tmp_path / 'harness.stderr', 'w+')  # noqa: SIM115
+        args = [str(SIM), '--firmware', str(ELF), '--link', str(self.link),
+                '--pins-log', str(self.pins), '--speed', str(speed),
+                '--bounce-us', str(bounce_us)]
+        if start is not None:
+            args += ['--start', ','.join(str(p) for p in start)]
+        self.process = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        stderr=self._stderr, text=True, bufsize=1)
+        ready = self._line(20)
+        assert ready.startswith('READY '), f'harness said {ready!r}: {self.output()}'
+        self.slave = ready.split(' ', 1)[1]
+        wait_until(lambda: self.link.exists(), 5, describe=lambda: 'no --link symlink')
+
+    def _line(self, timeout: float) -> str:
+        readable, _, _ = select.select([self.process.stdout], [], [], timeout)
+        assert readable, f'harness silent for {timeout} s: {self.output()}'
+        line = self.process.stdout.readline()
+        assert line, f'harness exited ({self.process.poll()}): {self.output()}'
+        return line.strip()
+
+    def command(self, line: str, timeout: float = 5.0) -> str:
+        """One harness command and its one-line answer."""
+        assert self.alive(), self.output()
+        self.process.stdin.write(line + '\n')
+        self.process.stdin.flush()
+        return self._line(timeout)
+
+    def positions(self) -> tuple[int, list[int]]:
+        """(simulated ns, the 16 true positions of the harness' motor model)."""
+        words = self.command('position').split()
+        assert words[0] == 'POSITION' and len(words) == 2 + AXES, words
+        return int(words[1]), [int(w) for w in words[2:]]
+
+    def sim_time(self) -> tuple[int, int]:
+        """(simulated ns, lag ns behind the wall clock)."""
+        words = self.command('time').split()
+        assert words[0] == 'TIME', words
+        return int(words[1]), int(words[2])
+
+    def set_estop(self, pressed: bool) -> None:
+        assert self.command(f'estop {int(pressed)}') == 'OK'
+
+    def set_bounce(self, microseconds: int) -> None:
+        assert self.command(f'bounce {microseconds}') == 'OK'
+
+    def records(self) -> np.ndarray:
+        return read_pin_log(self.pins)
+
+    def steps(self) -> list[StepEvents]:
+        return step_events(self.records())
+
+    def output(self) -> str:
+        self._stderr.seek(0)
+        return self._stderr.read()
+
+    def close(self) -> None:
+        if self.alive():
+            with contextlib.suppress(OSError, ValueError):
+                self.process.stdin.write('quit\n')
+                self.process.stdin.flush()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.terminate()
+        try:
+            self.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self._stderr.close()
+
+
+def start_device(kind: str, tmp_path: Path, **options) -> Device:
+    """A fresh device of `kind` ('emulator' or 'firmware'). Options: bounce_us (firmware;
+    the emulator has no switches and ignores it), emulator_args."""
+    if kind == 'emulator':
+        return EmulatorDevice(tmp_path, *options.get('emulator_args', ()))
+    require_firmware()
+    return FirmwareDevice(tmp_path, bounce_us=options.get('bounce_us', 0))
+
+
+# Fixtures (a test module imports them by these names; the fixtures' own names are the
+# `name=` ones): device_kind, make_device, device.
+
+
+@pytest.fixture(name='device_kind', params=[
+    'emulator', pytest.param('firmware', marks=pytest.mark.slow)])
+def device_kind_fixture(request) -> str:
+    """'emulator' or 'firmware': the scenario runs against each."""
+    if request.param == 'firmware':
+        require_firmware()
+    return request.param
+
+
+@pytest.fixture(name='make_device')
+def make_device_fixture(device_kind: str, tmp_path: Path) -> Iterator:
+    """Start the parametrised device with options (see start_device); stopped at the end."""
+    started: list[Device] = []
+
+    def make(**options) -> Device:
+        device = start_device(device_kind, tmp_path, **options)
+        started.append(device)
+        return device
+
+    yield make
+    for device in started:
+        device.close()
+
+
+@pytest.fixture(name='device')
+def device_fixture(make_device) -> Device:
+    """The parametrised device with default options."""
+    return make_device()
+
+
+# --- the host side ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Timed:
+    """A reply and the link's clock when it arrived."""
+
+    message: Message
+    at: float
+
+
+class Host:
+    """The table computer's SerialLink on a device's pty, plus raw writes for the byte-level
+    scenarios (through the same port, while no request is being written)."""
+
+    def __init__(self, device: Device, *, watchdog_ms: int = 0,
+                 reply_timeout: float = 0.5) -> None:
+        self.device = device
+        self.handle = None
+        self.link = SerialLink(str(device.link), 1_000_000, Hello(1, watchdog_ms),
+                               reply_timeout=reply_timeout, backoff_min=0.05,
+                               backoff_max=0.2, opener=self._open)
+        self.hello_status: Status | None = None
+        self.replies: list[Reply] = []  # every reply polled, in order
+        self.link.start()
+        wait_until(lambda: self._poll() or self.link.state == LinkState.UP, 20,
+                   describe=lambda: f'link {self.link.stats()}, device: {device.output()}')
+        self._poll()
+
+    def _open(self, port: str, baud: int, write_timeout: float):
+        self.handle = open_serial(port, baud, write_timeout)
+        return self.handle
+
+    def _poll(self) -> bool:
+        for item in self.link.poll():
+            if isinstance(item, LinkEvent):
+                if item.up:
+                    self.hello_status = item.status
+            else:
+                self.replies.append(item)
+        return False
+
+    def close(self) -> None:
+        self.link.close()
+
+    def request(self, message: Message, timeout: float = 2.0) -> Message:
+        """Send a request and return its reply (fails without one)."""
+        reply = self.link.send_and_wait(message, timeout)
+        assert reply is not None, (f'no reply to {message} within {timeout} s '
+                                   f'({self.link.stats()}); device: {self.device.output()}')
+        self._poll()
+        return reply.message
+
+    def status(self) -> Status:
+        status = self.request(Heartbeat())
+        assert isinstance(status, Status), status
+        return status
+
+    def raw(self, data: bytes) -> None:
+        """Bytes straight onto the wire (garbage, damaged or partial frames)."""
+        self.handle.write(data)
+        self.handle.flush()
+
+    def mark(self) -> int:
+        """A bookmark in the replies, for new_replies()."""
+        self._poll()
+        return len(self.replies)
+
+    def new_replies(self, mark: int, expect: int, timeout: float = 1.0,
+                    grace: float = 0.05) -> list[Reply]:
+        """The replies that arrived since `mark` (for frames written raw: nothing else is in
+        flight then, so they answer those): waits until `expect` are there or `timeout`
+        passes, then `grace` more for any unexpected extra one."""
+        deadline = time.monotonic() + timeout
+        while len(self.replies) - mark < expect and time.monotonic() < deadline:
+            time.sleep(0.005)
+            self._poll()
+        time.sleep(grace)
+        self._poll()
+        return self.replies[mark:]
+
+    # --- the set-up every motion scenario starts from ---------------------------------------
+
+    def configure(self, limits: dict[int, tuple[AxisLimits, AxisLimits]]) -> None:
+        for channel, (slide, spin) in limits.items():
+            reply = self.request(Configure(channel, slide, spin))
+            assert not isinstance(reply, Nack), (channel, reply)
+
+    def home(self, mask: int = ALL, timeout: float = 30.0, send: bool = True) -> Status:
+        """HOME the mask (unless already sent) and wait until STATUS says they are homed."""
+        if send:
+            reply = self.request(Home(mask))
+            assert not isinstance(reply, Nack), reply
+        statuses: list[Status] = []
+
+        def done() -> bool:
+            statuses.append(self.status())
+            return statuses[-1].homed & mask == mask and not statuses[-1].homing & mask
+
+        wait_until(done, timeout, interval=0.05,
+                   describe=lambda: f'{statuses[-1] if statuses else None}')
+        return statuses[-1]
+
+    def enable(self, mask: int = ALL) -> None:
+        reply = self.request(Enable(mask))
+        assert not isinstance(reply, Nack), reply
+
+    def set_targets(self, targets: dict[int, tuple[int, int]]) -> Message:
+        return self.request(SetTargets(targets))
+
+
+def hardware() -> HardwareConfig:
+    return load_hardware()
+
+
+def configured_limits(config: HardwareConfig | None = None
+                      ) -> dict[int, tuple[AxisLimits, AxisLimits]]:
+    """CONFIGURE's limits of every channel, from config/hardware.yaml (as bridge_node sends)."""
+    config = config or hardware()
+    return {r.channel: (r.slide.limits_in_steps(), r.spin.limits_in_steps())
+            for r in config.rods}
+
+
+def axis_limits(limits: dict[int, tuple[AxisLimits, AxisLimits]], axis: int) -> AxisLimits:
+    """The limits of axis 0-15 (0-7 slide channel 0-7, 8-15 spin)."""
+    return limits[axis % CHANNELS][axis // CHANNELS]
+
+
+def ready_host(device: Device, *, watchdog_ms: int = 0) -> Host:
+    """A host that said HELLO, configured every channel from hardware.yaml, homed and
+    enabled them all."""
+    host = Host(device, watchdog_ms=watchdog_ms)
+    host.configure(configured_limits())
+    host.home()
+    host.enable()
+    return host
+
+
+def device_positions(device: Device, host: Host | None) -> list[int]:
+    """The 16 axes' step counts as the device knows them (emulator: STATUS positions; firmware:
+    the harness' true positions, the home switch at 0)."""
+    if isinstance(device, FirmwareDevice):
+        return device.positions()[1]
+    assert host is not None
+    status = host.status()
+    assert status.positions is not None, 'the emulator runs with --positions'
+    return [p[0] for p in status.positions] + [p[1] for p in status.positions]
