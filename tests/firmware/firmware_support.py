@@ -18,7 +18,6 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +44,11 @@ from foosball_bridge.protocol import (
 FIRMWARE_BUILD = REPO_ROOT / 'firmware' / 'build'
 SIM = FIRMWARE_BUILD / 'foosball_sim'
 ELF = FIRMWARE_BUILD / 'foosball_firmware.elf'
+# The firmware is built from its own hardware description (slides at 400 steps per turn: the
+# Mega cannot sustain config/hardware.yaml's 40 000 steps/s on 16 axes; firmware/README.md);
+# the host must CONFIGURE it from the same file. The emulator takes the project's.
+FIRMWARE_HARDWARE = REPO_ROOT / 'firmware' / 'config' / 'hardware.yaml'
+PROJECT_HARDWARE = REPO_ROOT / 'config' / 'hardware.yaml'
 ALL = (1 << CHANNELS) - 1
 
 
@@ -77,6 +81,10 @@ class Device:
     kind: str
     link: Path
     process: subprocess.Popen
+    hardware_config: Path  # what bridge_node and the scenarios CONFIGURE this device from
+
+    def hardware(self) -> HardwareConfig:
+        return load_hardware(self.hardware_config)
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -93,6 +101,7 @@ class EmulatorDevice(Device):
     commands as JSON lines."""
 
     kind = 'emulator'
+    hardware_config = PROJECT_HARDWARE
 
     def __init__(self, tmp_path: Path, *options: str) -> None:
         self.link = tmp_path / 'emulator.tty'
@@ -132,6 +141,7 @@ class FirmwareDevice(Device):
     """The firmware ELF in the simavr harness, recording its pins; commands over stdin."""
 
     kind = 'firmware'
+    hardware_config = FIRMWARE_HARDWARE
 
     def __init__(self, tmp_path: Path, *, bounce_us: int = 0, speed: float = 1.0,
                  start: list[int] | None = None) -> None:
@@ -255,14 +265,6 @@ def device_fixture(make_device) -> Device:
 # --- the host side ----------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Timed:
-    """A reply and the link's clock when it arrived."""
-
-    message: Message
-    at: float
-
-
 class Host:
     """The table computer's SerialLink on a device's pty, plus raw writes for the byte-level
     scenarios (through the same port, while no request is being written)."""
@@ -363,16 +365,11 @@ class Host:
         return self.request(SetTargets(targets))
 
 
-def hardware() -> HardwareConfig:
-    return load_hardware()
-
-
-def configured_limits(config: HardwareConfig | None = None
-                      ) -> dict[int, tuple[AxisLimits, AxisLimits]]:
-    """CONFIGURE's limits of every channel, from config/hardware.yaml (as bridge_node sends)."""
-    config = config or hardware()
+def configured_limits(device: Device) -> dict[int, tuple[AxisLimits, AxisLimits]]:
+    """CONFIGURE's limits of every channel from the device's hardware description (what
+    bridge_node sends)."""
     return {r.channel: (r.slide.limits_in_steps(), r.spin.limits_in_steps())
-            for r in config.rods}
+            for r in device.hardware().rods}
 
 
 def axis_limits(limits: dict[int, tuple[AxisLimits, AxisLimits]], axis: int) -> AxisLimits:
@@ -381,10 +378,10 @@ def axis_limits(limits: dict[int, tuple[AxisLimits, AxisLimits]], axis: int) -> 
 
 
 def ready_host(device: Device, *, watchdog_ms: int = 0) -> Host:
-    """A host that said HELLO, configured every channel from hardware.yaml, homed and
-    enabled them all."""
+    """A host that said HELLO, configured every channel from the device's hardware
+    description, homed and enabled them all."""
     host = Host(device, watchdog_ms=watchdog_ms)
-    host.configure(configured_limits())
+    host.configure(configured_limits(device))
     host.home()
     host.enable()
     return host

@@ -62,10 +62,10 @@ def nack(reply, request: MsgType, error: ErrorCode) -> bool:
     return isinstance(reply, Nack) and reply.request == request and reply.error == error
 
 
-def in_range_targets(offset: int = 0) -> dict[int, tuple[int, int]]:
+def in_range_targets(device: Device, offset: int = 0) -> dict[int, tuple[int, int]]:
     """A target of every channel inside its CONFIGURE'd range: the slide near its range's low
     end, the spin a little positive."""
-    limits = configured_limits()
+    limits = configured_limits(device)
     return {c: (limits[c][0].minimum + 400 + offset, 200 + offset) for c in range(CHANNELS)}
 
 
@@ -96,10 +96,10 @@ def test_hello_configure_home_enable_handshake(device: Device) -> None:
         assert hello is not None and hello.version == 1
         assert hello.enabled == 0 and hello.homed == 0 and hello.homing == 0
         assert not hello.flags & (StatusFlags.ESTOP | StatusFlags.WATCHDOG)
-        targets = in_range_targets()
+        targets = in_range_targets(device)
         # Before homing: refused, whatever the channel.
         assert nack(host.set_targets(targets), MsgType.SET_TARGETS, ErrorCode.NOT_HOMED)
-        host.configure(configured_limits())
+        host.configure(configured_limits(device))
         reply = host.request(Home(ALL))
         assert reply == Ack(MsgType.HOME)
         homing = host.status()
@@ -130,12 +130,12 @@ def test_hello_configure_home_enable_handshake(device: Device) -> None:
 def test_out_of_range_and_bad_length_frames_are_refused_all_or_nothing(device: Device) -> None:
     host = ready_host(device)
     try:
-        start = in_range_targets()
+        start = in_range_targets(device)
         assert host.set_targets(start) == Ack(MsgType.SET_TARGETS)
         before = wait_still(device, host)
         bad_before = host.status().rx_bad_frames
-        limits = configured_limits()
-        moved = in_range_targets(offset=300)
+        limits = configured_limits(device)
+        moved = in_range_targets(device, offset=300)
         # Channel 0 fine, channel 5's spin one step beyond its maximum: nothing applied.
         outside = dict(moved)
         outside[5] = (moved[5][0], limits[5][1].maximum + 1)
@@ -268,7 +268,7 @@ WATCHDOG_MS = 200
 def test_watchdog_stops_every_axis_when_the_host_goes_silent(device: Device) -> None:
     host = ready_host(device, watchdog_ms=WATCHDOG_MS)
     try:
-        limits = configured_limits()
+        limits = configured_limits(device)
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
@@ -313,7 +313,7 @@ def test_watchdog_stops_every_axis_when_the_host_goes_silent(device: Device) -> 
 def test_estop_message_stops_and_latches(device: Device) -> None:
     host = ready_host(device)
     try:
-        limits = configured_limits()
+        limits = configured_limits(device)
         far = {c: (limits[c][0].maximum - 10, limits[c][1].minimum + 10)
                for c in range(CHANNELS)}
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
@@ -341,7 +341,7 @@ def test_estop_pin_stops_and_latches(device: Device) -> None:
                     'test_estop_message_stops_and_latches)')
     host = ready_host(device)
     try:
-        limits = configured_limits()
+        limits = configured_limits(device)
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
@@ -382,7 +382,7 @@ def test_homing_with_bouncing_switches_finds_step_zero(make_device, bounce_us: i
     device = make_device(bounce_us=bounce_us)
     host = ready_host(device)
     try:
-        targets = in_range_targets()
+        targets = in_range_targets(device)
         assert host.set_targets(targets) == Ack(MsgType.SET_TARGETS)
         # The device's own count (emulator) or the true position in the harness (firmware:
         # the home switch sits at step 0): equal to the target, to the step.
@@ -397,7 +397,7 @@ def test_homing_with_bouncing_switches_finds_step_zero(make_device, bounce_us: i
 @pytest.mark.slow
 def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> None:
     host = ready_host(device)
-    limits = configured_limits()
+    limits = configured_limits(device)
     try:
         samples: list[tuple[float, list[int]]] = []
 
@@ -411,7 +411,7 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
         # at 120 Hz that jump back and forth faster than the axes can follow.
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
-        near = in_range_targets()
+        near = in_range_targets(device)
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
         deadline = time.monotonic() + 0.6
         while time.monotonic() < deadline:
