@@ -1,7 +1,7 @@
 # The two commands of README.md are `make run` and `make test`; both set up what they need.
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
-.PHONY: setup run test test-fast lint lock stress-test
+.PHONY: setup run test test-fast lint lock stress-test firmware test-firmware
 
 setup:
 	@bash scripts/setup.sh
@@ -23,6 +23,14 @@ test-fast: setup
 
 lint: setup
 	@source scripts/env.sh && ruff check . && ruff format --check .
+
+# The firmware and its simavr harness (firmware/README.md; setup builds them too), its
+# firmware-in-the-loop tests against the emulator and the firmware, and their timing figures.
+firmware: setup
+	@$(MAKE) -C firmware PYTHON=$(CURDIR)/.venv/bin/python && $(MAKE) -C firmware sim PYTHON=$(CURDIR)/.venv/bin/python
+
+test-firmware: firmware
+	@source scripts/env.sh && python -m pytest tests/firmware && python benchmarks/firmware_timing.py
 
 # Re-resolve requirements.in into requirements.lock, and requirements-table.in (the table
 # computer's set) within it into requirements-table.lock (needs the venv's pip).

@@ -2,7 +2,9 @@
 # Set up the workspace from nothing but the package registries, idempotently:
 #   1. .venv with every package of requirements.lock (re-installed only when the lock changes);
 #   2. the ROS wheels' CMake export files pointed at this venv's include directories;
-#   3. `colcon build` of src/ into build/ and install/.
+#   3. `colcon build` of src/ into build/ and install/;
+#   4. the firmware's Debian packages (cross compiler, C library, simavr; apt-get, as root) and
+#      `make -C firmware` + `make -C firmware sim` (the ELF and its simulator harness).
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -68,5 +70,35 @@ if ! "$venv/bin/colcon" --log-base build/log build \
   tail -n 60 build/colcon.log
   log "colcon build failed; the full log is build/colcon.log and build/log/latest_build/"
   exit 1
+fi
+
+# The firmware (firmware/README.md): gcc-avr and avr-libc cross-compile it, simavr with
+# libsimavr runs it in tests/firmware/. Installed only when a tool or header is missing;
+# without root or apt the firmware tests skip (outside CI) and set-up goes on.
+firmware_packages=(gcc-avr avr-libc simavr libsimavr-dev libelf-dev pkg-config)
+firmware_tools_present() {
+  command -v avr-gcc >/dev/null && command -v simavr >/dev/null \
+    && command -v pkg-config >/dev/null && [ -f /usr/lib/avr/include/avr/io.h ] \
+    && [ -f /usr/include/simavr/sim_avr.h ] && [ -f /usr/include/libelf.h ]
+}
+if ! firmware_tools_present; then
+  apt_install() { DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${firmware_packages[@]}"; }
+  if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null \
+      && { apt_install || { apt-get update -q && apt_install; }; } >build/apt.log 2>&1; then
+    log "installed ${firmware_packages[*]}"
+  else
+    log "warning: could not install ${firmware_packages[*]} (needs root and apt-get;" \
+        "build/apt.log): the firmware is not built and its tests skip"
+  fi
+fi
+if firmware_tools_present && [ -f firmware/Makefile ]; then
+  log "make -C firmware, make -C firmware sim (log: build/firmware.log)"
+  if ! { make -C firmware PYTHON="$venv/bin/python" && make -C firmware sim PYTHON="$venv/bin/python"; } \
+      > build/firmware.log 2>&1; then
+    tail -n 40 build/firmware.log
+    log "the firmware build failed; the full log is build/firmware.log"
+    # Fatal in CI (its tests would test an old build or none); elsewhere the rest still works.
+    if [ "${CI:-}" = true ]; then exit 1; fi
+  fi
 fi
 log "done"
