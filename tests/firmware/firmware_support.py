@@ -52,6 +52,16 @@ PROJECT_HARDWARE = REPO_ROOT / 'config' / 'hardware.yaml'
 ALL = (1 << CHANNELS) - 1
 
 
+def generated_constant(name: str) -> int:
+    """A number #defined in the firmware's generated hardware.h (e.g. HW_INDEX_WIDTH)."""
+    import re
+
+    text = (FIRMWARE_BUILD / 'generated' / 'hardware.h').read_text()
+    match = re.search(rf'^#define {name} (-?\d+)[UL]*\b', text, re.MULTILINE)
+    assert match, f'{name} not in hardware.h'
+    return int(match.group(1))
+
+
 def firmware_missing_reason() -> str | None:
     """Why the firmware cannot run here (None: it can)."""
     for path in (SIM, ELF):
@@ -148,11 +158,16 @@ class FirmwareDevice(Device):
         self.link = tmp_path / 'firmware.tty'
         self.pins = tmp_path / 'pins.bin'
         self._stderr = open(tmp_path / 'harness.stderr', 'w+')  # noqa: SIM115
+        # The harness' default start, written out: slides at their centre, spins 1000 steps
+        # past an index.
+        self.start = start or ([r.slide.zero_offset for r in self.hardware().rods]
+                               + [1000] * CHANNELS)
+        # True positions where the firmware's step count is 0 (set when homing completes).
+        self.zero = [0] * AXES
+        self.homed_ns = 0  # simulated time of that
         args = [str(SIM), '--firmware', str(ELF), '--link', str(self.link),
                 '--pins-log', str(self.pins), '--speed', str(speed),
-                '--bounce-us', str(bounce_us)]
-        if start is not None:
-            args += ['--start', ','.join(str(p) for p in start)]
+                '--bounce-us', str(bounce_us), '--start', ','.join(map(str, self.start))]
         self.process = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                         stderr=self._stderr, text=True, bufsize=1)
         ready = self._line(20)
@@ -355,6 +370,8 @@ class Host:
 
         wait_until(done, timeout, interval=0.05,
                    describe=lambda: f'{statuses[-1] if statuses else None}')
+        if isinstance(self.device, FirmwareDevice):  # homed axes stand at step 0
+            self.device.zero = self.device.positions()[1]
         return statuses[-1]
 
     def enable(self, mask: int = ALL) -> None:
@@ -388,10 +405,10 @@ def ready_host(device: Device, *, watchdog_ms: int = 0) -> Host:
 
 
 def device_positions(device: Device, host: Host | None) -> list[int]:
-    """The 16 axes' step counts as the device knows them (emulator: STATUS positions; firmware:
-    the harness' true positions, the home switch at 0)."""
+    """The 16 axes' step counts (emulator: its STATUS positions; firmware: the harness' true
+    positions from where homing left them, where the firmware counts 0)."""
     if isinstance(device, FirmwareDevice):
-        return device.positions()[1]
+        return [p - z for p, z in zip(device.positions()[1], device.zero, strict=True)]
     assert host is not None
     status = host.status()
     assert status.positions is not None, 'the emulator runs with --positions'

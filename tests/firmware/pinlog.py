@@ -6,7 +6,8 @@ received and 'T' one it sent. From it: the step events of the 16 axes (rising ST
 direction from the DIR port at that moment, ignored while the channel's driver is disabled, as
 the harness' motor model does), positions over time, and checks of speed and acceleration
 against limits that allow for the quantisation of a step count (see check_motion_limits).
-Plain numpy: the tests and benchmarks/firmware_timing.py share it.
+Plain numpy (and the host's frame decoder): the tests and benchmarks/firmware_timing.py
+share it.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from foosball_bridge.protocol import Frame, FrameDecoder
 
 RECORD = np.dtype([('t_ns', '<u8'), ('kind', 'u1'), ('value', 'u1'), ('pad', 'V6')])
 AXES = 16  # 0-7 slide channels 0-7, 8-15 spin channels 0-7
@@ -214,3 +217,15 @@ def sampled_positions(events: StepEvents, start: int, t0_ns: int, t1_ns: int,
     inside = events.t_ns[(events.t_ns >= t0_ns) & (events.t_ns <= t1_ns)]
     times = np.union1d(grid, inside)
     return times * 1e-9, events.position_at(times, start)
+
+
+def uart_frames(records: np.ndarray, direction: bytes) -> list[tuple[int, Frame]]:
+    """The valid frames of one direction of the UART (RX: host to AVR, TX: AVR to host), each
+    with the simulated time (ns) of its last byte, decoded as docs/protocol.md says."""
+    selected = records[records['kind'] == kind(direction)]
+    decoder = FrameDecoder()
+    frames: list[tuple[int, Frame]] = []
+    for t_ns, value in zip(selected['t_ns'].tolist(), selected['value'].tolist(), strict=True):
+        for frame in decoder.feed(bytes((value,))):
+            frames.append((t_ns, frame))
+    return frames

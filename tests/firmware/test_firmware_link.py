@@ -26,6 +26,7 @@ from firmware_support import (  # noqa: F401  (the *_fixture imports register th
     device_fixture,
     device_kind_fixture,
     device_positions,
+    generated_constant,
     make_device_fixture,
     ready_host,
 )
@@ -382,10 +383,18 @@ def test_homing_with_bouncing_switches_finds_step_zero(make_device, bounce_us: i
     device = make_device(bounce_us=bounce_us)
     host = ready_host(device)
     try:
+        if isinstance(device, FirmwareDevice):
+            # Where the firmware counts 0 in the harness' true positions: each slide exactly
+            # at its home switch (LOW from step 0 down), each spin at an edge of its index
+            # (LOW for the first INDEX_WIDTH steps of a turn), the same edge on every axis.
+            turn = generated_constant('HW_SPIN_STEPS_PER_TURN')
+            width = generated_constant('HW_INDEX_WIDTH')
+            assert device.zero[:CHANNELS] == [0] * CHANNELS, device.zero
+            phases = {z % turn for z in device.zero[CHANNELS:]}
+            assert phases in ({0}, {width - 1}), device.zero
+            assert device.positions()[1] == device.zero  # standing still
         targets = in_range_targets(device)
         assert host.set_targets(targets) == Ack(MsgType.SET_TARGETS)
-        # The device's own count (emulator) or the true position in the harness (firmware:
-        # the home switch sits at step 0): equal to the target, to the step.
         assert wait_still(device, host) == as_axes(targets)
     finally:
         host.close()
