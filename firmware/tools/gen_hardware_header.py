@@ -38,6 +38,9 @@ BOARD_MAX_STEP_RATE = TICK_HZ * (TICKS_PER_SEGMENT - 1) // TICKS_PER_SEGMENT
 BOARD = 'Arduino Mega 2560 (ATmega2560, 16 MHz)'
 DEFAULT_WATCHDOG_MS = 500
 DEFAULT_INDEX_WIDTH_TURNS = 1 / 64  # index sensor window as a fraction of a turn
+HOMING_SLIDE_SPEED = 0.25  # m/s towards the home switch (overtravel past it ~2 mm)
+HOMING_SPIN_SPEED = 2 * math.pi  # rad/s towards the index: one turn a second
+HOMING_APPROACH_SPEED = 200  # steps/s onto the edge: no step while a switch bounces (<4 ms)
 
 # Pin map (docs: firmware/README.md). Enable bits per channel: (port, bit).
 ENABLE_PINS = [('H', 3), ('H', 4), ('H', 5), ('H', 6), ('G', 0), ('G', 1), ('G', 2), ('G', 5)]
@@ -49,13 +52,13 @@ ESTOP_PIN = ('D', 0)
 PROBE_PIN = ('E', 3)
 
 
-class ConfigRefused(ValueError):
+class ConfigRefusedError(ValueError):
     """The configuration asks for more than the board sustains."""
 
 
 def check_sustainable(name: str, axis: str, speed: int, unit_key: str) -> None:
     if speed > BOARD_MAX_STEP_RATE:
-        raise ConfigRefused(
+        raise ConfigRefusedError(
             f'{name}.{axis}: max_speed needs {speed} steps/s, but the {BOARD} sustains '
             f'{BOARD_MAX_STEP_RATE} steps/s per axis with all 16 axes moving; lower '
             f'{unit_key} (e.g. half the microsteps) or max_speed (firmware/README.md)')
@@ -85,6 +88,8 @@ def generate(hardware_path: Path, table_path: Path | None) -> str:
     watchdog_ms = int(extra.get('watchdog_ms', DEFAULT_WATCHDOG_MS))
     # A slide axis' centre (joint 0) is zero_offset steps from the home switch.
     centre = [rod.slide.zero_offset for rod in by_channel]
+    slide_homing = round(HOMING_SLIDE_SPEED * by_channel[0].slide.steps_per_unit)
+    spin_homing = round(HOMING_SPIN_SPEED * by_channel[0].spin.steps_per_unit)
 
     def column(axis: int, field: str) -> list[int]:
         return [getattr(limits[c][axis], field) for c in range(CHANNELS)]
@@ -102,6 +107,9 @@ def generate(hardware_path: Path, table_path: Path | None) -> str:
         f'#define HW_DEFAULT_WATCHDOG_MS {watchdog_ms}U',
         f'#define HW_SPIN_STEPS_PER_TURN {steps_per_turn}L',
         f'#define HW_INDEX_WIDTH {index_width}L  /* steps of a turn the index sensor is LOW */',
+        f'#define HW_SLIDE_HOMING_SPEED {min(slide_homing, BOARD_MAX_STEP_RATE)}UL  /* steps/s */',
+        f'#define HW_SPIN_HOMING_SPEED {min(spin_homing, BOARD_MAX_STEP_RATE)}UL',
+        f'#define HW_HOMING_APPROACH_SPEED {HOMING_APPROACH_SPEED}UL',
         '',
         '/* Channel c: rod ' + ', '.join(f'{r.channel}={r.name}' for r in by_channel) + ' */',
         c_array('HW_SLIDE_ZERO_OFFSET', 'int32_t', centre),
@@ -149,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         text = generate(args.hardware, args.table)
-    except (ConfigRefused, ValueError, OSError) as error:
+    except (ConfigRefusedError, ValueError, OSError) as error:
         print(f'gen_hardware_header: {args.hardware}: {error}', file=sys.stderr)
         return 1
     args.output.parent.mkdir(parents=True, exist_ok=True)
