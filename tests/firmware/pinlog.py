@@ -140,8 +140,8 @@ class LimitReport:
     worst_acceleration: str
 
     @property
-    def ok(self) -> bool:
-        return self.speed_excess_steps <= 0.0 and self.acceleration_ratio <= 1.0
+    def ok(self) -> bool:  # (a rounding error's leeway)
+        return self.speed_excess_steps <= 1e-6 and self.acceleration_ratio <= 1.0 + 1e-9
 
 
 def _max_rise(values: np.ndarray) -> tuple[float, int, int]:
@@ -156,19 +156,23 @@ def _max_rise(values: np.ndarray) -> tuple[float, int, int]:
 
 def check_motion_limits(t_s: np.ndarray, position: np.ndarray, max_speed: float,
                         max_acceleration: float, *, count_error: float = 1.0,
+                        tick_s: float = 0.0,
                         spacings: tuple[float, ...] = (0.002, 0.005, 0.01, 0.02)
                         ) -> LimitReport:
     """Check a sampled step count x(t) against a speed and an acceleration limit, allowing the
-    count to be off by up to `count_error` steps from some profile that keeps both limits
-    exactly (one step for a pin log: a count is a whole number of steps, and a pulse comes on
-    the firmware's timer tick, not at the ideal instant):
+    count to be off from some profile that keeps both limits exactly by one step's
+    quantisation: the count is a whole number of steps (`count_error`, 1 step), and a step
+    comes on the firmware's timer tick, up to `tick_s` after the ideal instant (at most
+    max_speed * tick_s steps more: 0.78 step at 20 000 steps/s on a 25.6 kHz tick). With
+    w = count_error + max_speed * tick_s:
 
-    - speed: for every pair of samples, |x_j - x_i| <= v (t_j - t_i) + count_error
-      (all pairs in O(n): x - v t may never rise by more than count_error, nor fall for -x);
+    - speed: for every pair of samples, |x_j - x_i| <= v (t_j - t_i) + w
+      (all pairs in O(n): x - v t may never rise by more than w, nor fall for -x);
     - acceleration: the second divided difference over samples about h apart (each spacing
-      of `spacings`), |2 x[t0, t1, t2]| <= a + 2 count_error / (h1 h2): the bound of a curve
-      with |x''| <= a whose samples each err by up to count_error / 2 around a common offset.
+      of `spacings`), |2 x[t0, t1, t2]| <= a + 2 w / (h1 h2): the bound of a curve with
+      |x''| <= a whose samples each err by up to w / 2 around a common offset.
     """
+    count_error = count_error + max_speed * tick_s
     t_s = np.asarray(t_s, dtype=float)
     x = np.asarray(position, dtype=float)
     worst_speed, where_speed = -count_error, 'no motion'
@@ -178,7 +182,8 @@ def check_motion_limits(t_s: np.ndarray, position: np.ndarray, max_speed: float,
             worst_speed = rise - count_error
             span = t_s[j] - t_s[i]
             where_speed = (f'{abs(x[j] - x[i]):.0f} steps in {span * 1e3:.3f} ms from '
-                           f't={t_s[i]:.6f} s (limit {max_speed:g}/s, +{count_error:g} step)')
+                           f't={t_s[i]:.6f} s (limit {max_speed:g}/s, +{count_error:.2f} '
+                           'steps)')
     worst_acc, where_acc = 0.0, 'no motion'
     for spacing in spacings:
         picked = _thin(t_s, spacing)

@@ -20,6 +20,7 @@ from firmware_support import (  # noqa: F401  (the *_fixture imports register th
     configured_limits,
     device_fixture,
     device_kind_fixture,
+    generated_constant,
     make_device_fixture,
 )
 from pinlog import AXES, check_motion_limits, sampled_positions, step_events, uart_frames
@@ -144,7 +145,8 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
             limit = axis_limits(limits, axis)
             t, x = sampled_positions(steps[axis], device.start[axis], device.homed_ns,
                                      int(records['t_ns'][-1]))
-            report = check_motion_limits(t, x, limit.max_speed, limit.max_acceleration)
+            report = check_motion_limits(t, x, limit.max_speed, limit.max_acceleration,
+                                             tick_s=1 / generated_constant('HW_TICK_HZ'))
             if not report.ok:
                 failures.append((axis, report))
         assert not failures, failures

@@ -449,7 +449,8 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
             for axis in range(AXES):
                 t, x = sampled_positions(steps[axis], 0, t0, t1)
                 limit = axis_limits(limits, axis)
-                report = check_motion_limits(t, x, limit.max_speed, limit.max_acceleration)
+                report = check_motion_limits(t, x, limit.max_speed, limit.max_acceleration,
+                                             tick_s=1 / generated_constant('HW_TICK_HZ'))
                 if not report.ok:
                     failures.append((axis, report))
         else:
