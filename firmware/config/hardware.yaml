@@ -1,6 +1,6 @@
 # The table's hardware as the Arduino Mega 2560 firmware drives it (firmware/README.md): the
 # same as config/hardware.yaml but with the slide motor controllers at 400 steps per turn
-# (half of 800): the Mega sustains 24 800 steps/s per axis with all 16 axes moving, the
+# (half of 800): the Mega sustains 25 200 steps/s per axis with all 16 axes moving, the
 # slides' 2 m/s need 20 000 steps/s here (40 000 at 800 steps per turn).
 # Run bridge_node with hardware_config:=firmware/config/hardware.yaml against this firmware;
 # `make -C firmware` builds from it (HARDWARE=...); config/hardware.yaml itself is refused.

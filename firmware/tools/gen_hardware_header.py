@@ -31,16 +31,17 @@ from foosball_core.table import load_table  # noqa: E402
 CHANNELS = 8
 # Step generator: a timer ISR at TICK_HZ runs a DDA over the 16 axes; the motion planner hands
 # it one segment of TICKS_PER_SEGMENT ticks at a time (a power of two: exactly n steps per
-# segment), so an axis makes at most TICKS_PER_SEGMENT - 1 steps per segment.
+# segment), so an axis makes at most TICKS_PER_SEGMENT - 1 steps per segment: 25 200 steps/s,
+# measured sustained on all 16 axes at once in simavr (firmware/README.md; ISR ~62 % of the CPU).
 TICK_HZ = 25_600
-TICKS_PER_SEGMENT = 32
+TICKS_PER_SEGMENT = 64
 BOARD_MAX_STEP_RATE = TICK_HZ * (TICKS_PER_SEGMENT - 1) // TICKS_PER_SEGMENT
 BOARD = 'Arduino Mega 2560 (ATmega2560, 16 MHz)'
 DEFAULT_WATCHDOG_MS = 500
 DEFAULT_INDEX_WIDTH_TURNS = 1 / 64  # index sensor window as a fraction of a turn
 HOMING_SLIDE_SPEED = 0.25  # m/s towards the home switch (overtravel past it ~2 mm)
 HOMING_SPIN_SPEED = 2 * math.pi  # rad/s towards the index: one turn a second
-HOMING_APPROACH_SPEED = 200  # steps/s onto the edge: no step while a switch bounces (<4 ms)
+HOMING_APPROACH_SPEED = 100  # steps/s onto the edge: no step while a switch bounces (<7 ms)
 
 # Pin map (docs: firmware/README.md). Enable bits per channel: (port, bit).
 ENABLE_PINS = [('H', 3), ('H', 4), ('H', 5), ('H', 6), ('G', 0), ('G', 1), ('G', 2), ('G', 5)]
