@@ -24,13 +24,14 @@ SIM_CFLAGS := -O2 -std=gnu11 -Wall -Wextra -Wno-unused-parameter -I$(BUILD)/gene
               $(shell pkg-config --cflags simavr 2>/dev/null || echo -I/usr/include/simavr)
 SIM_LIBS   := $(shell pkg-config --libs simavr 2>/dev/null || echo -lsimavr) -lelf -lutil
 
-.PHONY: all sim flash clean size
+.PHONY: all sim flash clean size FORCE
 
 all: $(BUILD)/foosball_firmware.elf $(BUILD)/foosball_firmware.hex
 
 sim: $(BUILD)/foosball_sim
 
-$(HEADER): tools/gen_hardware_header.py $(HARDWARE) $(TABLE)
+# Generated every time (rewritten only when its text changes), so another HARDWARE is seen.
+$(HEADER): FORCE
 	$(PYTHON) tools/gen_hardware_header.py --hardware $(HARDWARE) --table $(TABLE) --output $@
 
 $(BUILD)/avr/%.o: src/%.c $(wildcard src/*.h) $(HEADER)
