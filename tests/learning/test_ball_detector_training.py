@@ -40,6 +40,25 @@ def test_a_patch_carries_its_ball_where_it_is_drawn():
     assert checked >= 20
 
 
+def test_mild_augmentation_keeps_the_cameras_colours():
+    """'mild' (a real camera's own frames): the felt's hue stays, where 'full' turns it."""
+    felt = np.zeros((200, 200, 3), np.uint8)
+    felt[:] = (60, 140, 40)  # green felt, BGR
+
+    def hue_spread(augment: str) -> float:
+        cutter = PatchCutter(8.0, np.random.default_rng(3), augment)
+        for _ in range(30):
+            cutter.cut(felt, (100.0, 100.0), 16.0, None)
+        hsv = cv2.cvtColor(cutter.result().images.reshape(-1, PATCH, 3), cv2.COLOR_BGR2HSV)
+        hues = hsv[..., 0].reshape(30, -1).mean(axis=1)
+        felt_hue = cv2.cvtColor(felt[:1, :1], cv2.COLOR_BGR2HSV)[0, 0, 0]
+        return float(np.abs(hues - felt_hue).max())
+
+    assert hue_spread('mild') < 6 < hue_spread('full')
+    with pytest.raises(ValueError, match='augment'):
+        RealSource(images='a', labels='b', augment='heavy')
+
+
 def _labelled_frame(tmp_path) -> RealSource:
     """A directory with one frame: a white ball at (150, 80) and a player box."""
     images, labels = tmp_path / 'pictures', tmp_path / 'labels'

@@ -93,6 +93,37 @@ def test_finds_the_ball_on_the_simulator_camera(table):
         assert np.median(errors) < 1.5, (colour, errors)  # px: 2.6 mm at 640 x 360
 
 
+def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
+    """search_parts=3: each detect() looks at the next band, and a sweep of three calls finds
+    every ball the whole-image search finds, in the band that holds it, at its place."""
+    cam = camera(table, noise=3.0, seed=900_004)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    tracker = BallTracker(cam.calibration, NET, table)
+    whole = tracker.detector
+    banded = NetDetector(NetDetectorConfig(search_parts=3), tracker.ball_radius_px)
+    banded.set_field_mask(tracker._field_mask())
+    rng = np.random.default_rng(900_005)
+    found_whole = found_banded = 0
+    for _ in range(6):
+        x = rng.uniform(0.05, table.field.length - 0.05)
+        y = rng.uniform(0.05, table.field.width - 0.05)
+        physics.set_ball(x, y)
+        frame = cam.capture(physics)
+        u, v = cam.calibration.table_to_pixel([[x, y]])[0]
+
+        def on_ball(detection, u=u, v=v) -> bool:
+            return detection is not None and math.hypot(detection.u - u, detection.v - v) < 2
+
+        found_whole += on_ball(whole.detect(frame))
+        hits = [on_ball(banded.detect(frame)) for _ in range(3)]
+        assert sum(hits) <= 1  # the bands do not overlap
+        found_banded += any(hits)
+    assert found_whole >= 4 and found_banded >= found_whole, (found_whole, found_banded)
+    with pytest.raises(ValueError, match='search_parts'):
+        NetDetectorConfig(search_parts=0)
+
+
 @pytest.mark.slow
 def test_tracks_the_ball_through_independent_footage(table):
     """A clip of the independent renderer at a seed and pose never trained on: nearly every

@@ -369,7 +369,9 @@ def detector_factory(config: VisionConfig, table: Table, calibration: Calibratio
     foosball_vision.detector, or 'net', the learned foosball_vision.ball_net) for each image
     size: with a calibration the tracker's own (ball radius, field and rod masks from the
     calibration), else with the ball's diameter given in pixels at REFERENCE_LINES (scaled
-    with the image height) and no field mask."""
+    with the image height) and no field mask. Every detect() searches the whole image (no
+    `search_parts` sweep: each frame stands alone here)."""
+    config = replace(config, net=replace(config.net, search_parts=1))
     if calibration is None and ball_diameter_px is None:
         raise FootageError('the detector needs the ball size in the image: give '
                            '--calibration FILE or --ball-diameter-px')

@@ -35,6 +35,7 @@ from foosball_core.config import config_from_mapping
 
 PATCH = 48  # network pixels a side of a training patch
 PATCHES_VERSION = 2  # of the patch cutting: cached patches of another version are cut again
+AUGMENTS = ('full', 'mild')  # photometric augmentation strengths (_photometric)
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,11 @@ class RealSource:
     ball_class: int = 0
     player_class: int = 1  # the labelled players: hard negatives
     copies: int = 4  # augmented patches per labelled ball (and as many without)
+    augment: str = 'full'  # 'full': any felt and ball colour; 'mild': this camera's colours
+
+    def __post_init__(self) -> None:
+        if self.augment not in AUGMENTS:
+            raise ValueError(f'real augment must be one of {AUGMENTS}, got {self.augment!r}')
 
 
 @dataclass(frozen=True)
@@ -104,9 +110,11 @@ class PatchSet:
 class PatchCutter:
     """Cuts augmented network-scale patches out of frames."""
 
-    def __init__(self, ball_diameter: float, rng: np.random.Generator) -> None:
+    def __init__(self, ball_diameter: float, rng: np.random.Generator,
+                 augment: str = 'full') -> None:
         self.ball_diameter = ball_diameter
         self.rng = rng
+        self.augment = augment
         self.images: list[np.ndarray] = []
         self.balls: list[tuple[float, float, float]] = []
 
@@ -137,7 +145,7 @@ class PatchCutter:
             bv = (ball[1] - v0 + 0.5) * sy - 0.5 - ov
             visible = float(-0.5 <= bu <= PATCH - 0.5 and -0.5 <= bv <= PATCH - 0.5)
         patch, bu, bv = _turn(patch, bu, bv, int(rng.integers(8)))
-        self.images.append(_photometric(patch, rng))
+        self.images.append(_photometric(patch, rng, mild=self.augment == 'mild'))
         self.balls.append((bu, bv, visible))
 
     def result(self) -> PatchSet:
@@ -156,18 +164,24 @@ def _turn(patch: np.ndarray, u: float, v: float, turn: int) -> tuple[np.ndarray,
     return np.ascontiguousarray(patch), u, v
 
 
-def _photometric(patch: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Random colours, exposure, blur, noise and JPEG: felt, ball, light and camera vary."""
+def _photometric(patch: np.ndarray, rng: np.random.Generator, mild: bool = False
+                 ) -> np.ndarray:
+    """Random colours, exposure, blur, noise and JPEG: felt, ball, light and camera vary.
+    `mild` keeps the picture's own colours (a real camera's frames: the look to be learned)
+    and draws exposure, gamma and white balance from a third of the range."""
     image = patch
-    if rng.random() < 0.6:  # hue turned, saturation scaled: another felt and ball colour
+    if not mild and rng.random() < 0.6:  # hue turned, saturation scaled: another felt, ball
         hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV).astype(np.int16)
         hsv[..., 0] = (hsv[..., 0] + int(rng.integers(0, 180))) % 180
         hsv[..., 1] = np.clip(hsv[..., 1] * rng.uniform(0.3, 1.3), 0, 255)
         image = cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2BGR)
+    spread = 1 / 3 if mild else 1.0
     values = image.astype(np.float32) / 255.0
-    values = values ** math.exp(rng.uniform(-0.5, 0.5))  # gamma
-    values *= rng.uniform(0.5, 1.5) * rng.uniform(0.85, 1.15, 3)  # exposure, white balance
-    values += rng.uniform(-0.08, 0.08)
+    values = values ** math.exp(rng.uniform(-0.5, 0.5) * spread)  # gamma
+    exposure = rng.uniform(0.8, 1.25) if mild else rng.uniform(0.5, 1.5)
+    balance = rng.uniform(0.95, 1.05, 3) if mild else rng.uniform(0.85, 1.15, 3)
+    values *= exposure * balance
+    values += rng.uniform(-0.08, 0.08) * spread
     if rng.random() < 0.3:  # a gradient of light across the patch (a lamp's hot spot)
         ramp = np.linspace(-1, 1, PATCH, dtype=np.float32)
         angle = rng.uniform(0, 2 * math.pi)
@@ -327,7 +341,7 @@ def real_patches(cfg: BallDetectorTraining, source: RealSource,
     """Patches of labelled real frames: each ball `copies` times, as many at random places
     and as many on the labelled players (the hard look-alikes: heads, feet)."""
     frames = list(yolo_frames(source))
-    cutter = PatchCutter(cfg.ball_diameter, rng)
+    cutter = PatchCutter(cfg.ball_diameter, rng, source.augment)
     for (frame, balls, others), diameter in zip(frames, ball_sizes(frames, source),
                                                 strict=True):
         height, width = frame.shape[:2]

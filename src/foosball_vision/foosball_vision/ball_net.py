@@ -73,11 +73,12 @@ class BallNet:
 class NetDetectorConfig:
     """`detector: {kind: net, ...}` in a vision config."""
 
-    model: str = ''  # the .npz file; '' is models/ball_detector.npz
+    model: str = ''  # the .onnx file; '' is models/ball_detector.onnx
     threshold: float = 0.5  # ball score (probability) at least this ...
     tracked_threshold: float = 0.0  # ... next to a live track's prediction; 0: threshold
     roi_margin_px: int = 6  # pixels added around the tracker's region of interest
     context_diameters: float = 2.0  # ball diameters of picture around a region searched
+    search_parts: int = 1  # the whole-image search in this many bands, one per call
 
     def __post_init__(self) -> None:
         for name in ('threshold', 'tracked_threshold'):
@@ -86,6 +87,9 @@ class NetDetectorConfig:
                 raise ValueError(f'net {name} must be a probability in (0, 1), got {value!r}')
         if self.roi_margin_px < 0 or self.context_diameters < 0:
             raise ValueError('net roi_margin_px and context_diameters must be >= 0')
+        if not (isinstance(self.search_parts, int) and 1 <= self.search_parts <= 16):
+            raise ValueError(f'net search_parts must be an integer from 1 to 16, got '
+                             f'{self.search_parts!r}')
 
 
 class NetDetector:
@@ -108,6 +112,7 @@ class NetDetector:
         self._context = math.ceil(self.config.context_diameters * 2.0 * self.radius_px)
         self._field: np.ndarray | None = None
         self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
+        self._part = 0  # the band of the whole-image search the next detect() looks at
 
     def set_field_mask(self, field: np.ndarray | None, rod_angle: float | None = None,
                        rods: np.ndarray | None = None) -> None:
@@ -122,9 +127,15 @@ class NetDetector:
                          int(rows.max()) + 1)
 
     def detect(self, frame: np.ndarray) -> Detection | None:
-        """Search the whole image (the field's bounding box when a field is set)."""
+        """Search the whole image (the field's bounding box when a field is set), or with
+        `search_parts` > 1 the next of that many bands across it: a lost ball then costs
+        a bounded share of the frame time, and is found again within search_parts frames."""
         height, width = frame.shape[:2]
         box = self._box if self._box is not None else (0, 0, width, height)
+        parts = self.config.search_parts
+        if parts > 1:
+            box = _band(box, self._part, parts)
+            self._part = (self._part + 1) % parts
         return self._search(frame, box, None)
 
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
@@ -173,6 +184,14 @@ class NetDetector:
         v = cv0 + ((row + dv[row, col]) * stride + 0.5) / sy - 0.5
         score = 1.0 / (1.0 + math.exp(-best))
         return Detection(float(u), float(v), math.pi * self.radius_px**2, 1.0, score=score)
+
+
+def _band(box: tuple[int, int, int, int], index: int, parts: int) -> tuple[int, int, int, int]:
+    """Band `index` of `parts` equal bands across the box's longer side."""
+    u0, v0, u1, v1 = box
+    if u1 - u0 >= v1 - v0:
+        return (u0 + (u1 - u0) * index // parts, v0, u0 + (u1 - u0) * (index + 1) // parts, v1)
+    return (u0, v0 + (v1 - v0) * index // parts, u1, v0 + (v1 - v0) * (index + 1) // parts)
 
 
 def _logit(probability: float) -> float:
