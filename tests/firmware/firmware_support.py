@@ -162,8 +162,10 @@ class FirmwareDevice(Device):
         # past an index.
         self.start = start or ([r.slide.zero_offset for r in self.hardware().rods]
                                + [1000] * CHANNELS)
-        # True positions where the firmware's step count is 0 (set when homing completes).
+        # True positions where the firmware counts step 0: the slides' home switch is at 0
+        # (the contract); the spins' index edge is found by Host.park().
         self.zero = [0] * AXES
+        self.homed_positions: list[int] = []  # true positions when homing completed
         self.homed_ns = 0  # simulated time of that
         args = [str(SIM), '--firmware', str(ELF), '--link', str(self.link),
                 '--pins-log', str(self.pins), '--speed', str(speed),
@@ -370,9 +372,19 @@ class Host:
 
         wait_until(done, timeout, interval=0.05,
                    describe=lambda: f'{statuses[-1] if statuses else None}')
-        if isinstance(self.device, FirmwareDevice):  # homed axes stand at step 0
-            self.device.zero = self.device.positions()[1]
+        if isinstance(self.device, FirmwareDevice):
+            self.device.homed_positions = self.device.positions()[1]
         return statuses[-1]
+
+    def park(self) -> None:
+        """Slides to the low end of their range, spins to step 0, and wait for them; for the
+        firmware this finds where its spins count 0 in the harness' true positions."""
+        limits = configured_limits(self.device)
+        reply = self.set_targets({c: (limits[c][0].minimum, 0) for c in range(CHANNELS)})
+        assert not isinstance(reply, Nack), reply
+        still = wait_still(self.device, self)
+        if isinstance(self.device, FirmwareDevice):
+            self.device.zero = [0] * CHANNELS + list(still[CHANNELS:])
 
     def enable(self, mask: int = ALL) -> None:
         reply = self.request(Enable(mask))
@@ -401,15 +413,29 @@ def ready_host(device: Device, *, watchdog_ms: int = 0) -> Host:
     host.configure(configured_limits(device))
     host.home()
     host.enable()
+    host.park()
     return host
 
 
 def device_positions(device: Device, host: Host | None) -> list[int]:
     """The 16 axes' step counts (emulator: its STATUS positions; firmware: the harness' true
-    positions from where homing left them, where the firmware counts 0)."""
+    positions from where the firmware counts 0)."""
     if isinstance(device, FirmwareDevice):
         return [p - z for p, z in zip(device.positions()[1], device.zero, strict=True)]
     assert host is not None
     status = host.status()
     assert status.positions is not None, 'the emulator runs with --positions'
     return [p[0] for p in status.positions] + [p[1] for p in status.positions]
+
+
+def wait_still(device: Device, host: Host, timeout: float = 10.0) -> list[int]:
+    """Wait until the device's positions stop changing (0.1 s apart); returns them."""
+    seen = [device_positions(device, host)]
+
+    def still() -> bool:
+        time.sleep(0.1)
+        seen.append(device_positions(device, host))
+        return seen[-1] == seen[-2]
+
+    wait_until(still, timeout, interval=0, describe=lambda: f'{seen[-2:]}')
+    return seen[-1]

@@ -139,6 +139,11 @@ class LimitReport:
     worst_speed: str
     worst_acceleration: str
 
+    def __str__(self) -> str:
+        return (f'speed {self.speed_excess_steps:+.2f} steps beyond ({self.worst_speed}); '
+                f'acceleration {self.acceleration_ratio:.2f} x the limit '
+                f'({self.worst_acceleration})')
+
     @property
     def ok(self) -> bool:  # (a rounding error's leeway)
         return self.speed_excess_steps <= 1e-6 and self.acceleration_ratio <= 1.0 + 1e-9

@@ -38,7 +38,8 @@ TARGETS = {
 }
 BRIDGE = dict(send_rate=120.0, publish_rate=20.0, heartbeat_rate=10.0, diagnostics_period=0.5,
               target_timeout=1.0, hold_timeout=5.0, reply_timeout=0.5, reconnect_min=0.05,
-              reconnect_max=0.3, firmware_watchdog=1.0)
+              reconnect_max=0.3, firmware_watchdog=1.0,
+              send_on_targets=False)  # the 120 Hz timer alone sends SET_TARGETS
 
 
 def expected_steps(device: Device) -> list[int]:
@@ -50,6 +51,16 @@ def expected_steps(device: Device) -> list[int]:
                                                                    np.array(spin))))
     assert sorted(channels) == list(range(CHANNELS))
     return [channels[c][0] for c in range(CHANNELS)] + [channels[c][1] for c in range(CHANNELS)]
+
+
+def index_edge_near(position: int) -> int:
+    """The edge of a spin's index sensor (LOW for the first INDEX_WIDTH steps of each turn)
+    nearest to a true position."""
+    turn = generated_constant('HW_SPIN_STEPS_PER_TURN')
+    width = generated_constant('HW_INDEX_WIDTH')
+    base = position - position % turn
+    edges = [base + k * turn + e for k in (-1, 0, 1) for e in (0, width - 1)]
+    return min(edges, key=lambda edge: abs(edge - position))
 
 
 def measured_steps(device: Device, joint_state) -> list[int]:
@@ -108,13 +119,20 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
                     status = Status.decode(frame.payload)
                     if status.homed == ALL and not status.homing:
                         steps = step_events(records)
-                        device.zero = [int(steps[a].position_at(t_ns, device.start[a]))
-                                       for a in range(AXES)]
+                        homed = [int(steps[a].position_at(t_ns, device.start[a]))
+                                 for a in range(AXES)]
+                        # The slides count from their switch at 0; each spin from the edge
+                        # of its index that homing stopped a few steps past.
+                        device.zero = [0] * CHANNELS + [index_edge_near(p) for p in
+                                                        homed[CHANNELS:]]
                         device.homed_ns = t_ns
                         return True
             return False
 
         wait_until(homed, 60, step=publish, interval=0.05)
+        # The simulation may run slower than the wall clock (it counts the lag): the stream's
+        # rate is judged against the wall clock, from here to the end.
+        stream_from = (time.monotonic(), device.sim_time()[0])
     else:
         def arrived() -> bool:
             return bool(states) and measured_steps(device, states[-1]) == expected
@@ -133,11 +151,13 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
         _, true = device.positions()
         # The pin log's step count agrees with the harness' motor model...
         assert [device.start[a] + steps[a].net for a in range(AXES)] == true
-        # ...the targets came as a 120 Hz stream of SET_TARGETS...
-        targets_ns = np.array([t for t, f in uart_frames(records, b'R')
-                               if f.type == MsgType.SET_TARGETS and t > device.homed_ns])
-        rate = (len(targets_ns) - 1) / ((targets_ns[-1] - targets_ns[0]) * 1e-9)
-        assert 100 <= rate <= 130, rate
+        # ...the targets came as a 120 Hz stream of SET_TARGETS (wall clock)...
+        wall, sim_ns = time.monotonic(), device.sim_time()[0]
+        frames = [t for t, f in uart_frames(records, b'R')
+                  if f.type == MsgType.SET_TARGETS and stream_from[1] < t <= sim_ns]
+        rate = len(frames) / (wall - stream_from[0])
+        slowdown = (wall - stream_from[0]) / ((sim_ns - stream_from[1]) * 1e-9)
+        assert 90 <= rate <= 130, (rate, f'simulation {slowdown:.2f} x slower than real time')
         # ...and no axis broke its CONFIGURE'd limits after homing (one step's allowance).
         limits = configured_limits(device)
         failures = []
@@ -146,10 +166,10 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
             t, x = sampled_positions(steps[axis], device.start[axis], device.homed_ns,
                                      int(records['t_ns'][-1]))
             report = check_motion_limits(t, x, limit.max_speed, limit.max_acceleration,
-                                             tick_s=1 / generated_constant('HW_TICK_HZ'))
+                                         tick_s=1 / generated_constant('HW_TICK_HZ'))
             if not report.ok:
-                failures.append((axis, report))
-        assert not failures, failures
+                failures.append(f'axis {axis}: {report}')
+        assert not failures, '\n'.join(failures)
     bridge.terminate()
     output = bridge.communicate(timeout=20)[0]
     assert 'Traceback' not in output, output

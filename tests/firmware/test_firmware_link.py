@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 import pytest
-from conftest import wait_until
 from firmware_support import (  # noqa: F401  (the *_fixture imports register the fixtures)
     ALL,
     Device,
@@ -29,6 +28,7 @@ from firmware_support import (  # noqa: F401  (the *_fixture imports register th
     generated_constant,
     make_device_fixture,
     ready_host,
+    wait_still,
 )
 from pinlog import (
     AXES,
@@ -74,19 +74,6 @@ def as_axes(targets: dict[int, tuple[int, int]]) -> list[int]:
     return [targets[c][0] for c in range(CHANNELS)] + [targets[c][1] for c in range(CHANNELS)]
 
 
-def wait_still(device: Device, host: Host, timeout: float = 10.0) -> list[int]:
-    """Wait until the device's positions stop changing; returns them."""
-    seen = [device_positions(device, host)]
-
-    def still() -> bool:
-        time.sleep(0.1)
-        seen.append(device_positions(device, host))
-        return seen[-1] == seen[-2]
-
-    wait_until(still, timeout, interval=0, describe=lambda: f'{seen[-2:]}')
-    return seen[-1]
-
-
 # --- handshake ----------------------------------------------------------------------------------
 
 
@@ -112,6 +99,7 @@ def test_hello_configure_home_enable_handshake(device: Device) -> None:
         host.enable(0)
         assert nack(host.set_targets(targets), MsgType.SET_TARGETS, ErrorCode.DISABLED)
         host.enable(ALL)
+        host.park()
         assert host.set_targets(targets) == Ack(MsgType.SET_TARGETS)
         assert wait_still(device, host) == as_axes(targets)
         # An unknown type is refused, never fatal.
@@ -284,17 +272,21 @@ def test_watchdog_stops_every_axis_when_the_host_goes_silent(device: Device) -> 
             last_frame_ns = int(rx_times(records)[-1])
             latest_step = max(int(s.t_ns[-1]) for s in step_events(records) if len(s.t_ns))
             assert latest_step > last_frame_ns + 50e6, 'the axes were not moving any more'
-            assert latest_step <= last_frame_ns + (WATCHDOG_MS + 5) * 1e6, (
-                (latest_step - last_frame_ns) / 1e6)
+            # Within the configured time (and the 1 ms of the firmware's millisecond clock).
+            assert latest_step <= last_frame_ns + (WATCHDOG_MS + 1) * 1e6, (
+                f'last step {(latest_step - last_frame_ns) / 1e6} ms after the last frame')
             for channel, (letter, bit) in enumerate(ENABLE_PINS):
                 times, values = port_series(records, letter)
                 disabled_at = times[(times > last_frame_ns) & ((values >> bit & 1) == 1)]
                 assert len(disabled_at), f'channel {channel} never disabled'
-                assert disabled_at[0] <= last_frame_ns + (WATCHDOG_MS + 5) * 1e6
+                assert disabled_at[0] <= last_frame_ns + (WATCHDOG_MS + 1) * 1e6, (
+                    f'channel {channel} disabled {(disabled_at[0] - last_frame_ns) / 1e6} ms '
+                    'after the last frame')
         else:
             tripped = device.events('watchdog')
             assert tripped, device.events()
-            assert WATCHDOG_MS / 1000 <= tripped[0]['silent_s'] <= WATCHDOG_MS / 1000 + 0.1
+            # (its loop runs every 2 ms, a Python process on a shared machine: 50 ms leeway)
+            assert WATCHDOG_MS / 1000 <= tripped[0]['silent_s'] <= WATCHDOG_MS / 1000 + 0.05
             first = device_positions(device, host)
             time.sleep(0.2)
             assert device_positions(device, host) == first
@@ -356,7 +348,9 @@ def test_estop_pin_stops_and_latches(device: Device) -> None:
         pressed_at = int(times[(values & 1) == 1][0])
         latest_step = max(int(s.t_ns[-1]) for s in step_events(records) if len(s.t_ns))
         assert latest_step > pressed_at - 20e6, 'nothing was moving'
-        assert latest_step <= pressed_at + 1e6, (latest_step - pressed_at) / 1e6  # within 1 ms
+        # "At once": within 1 ms of the input changing (the INT0 edge).
+        assert latest_step <= pressed_at + 1e6, (
+            f'last step {(latest_step - pressed_at) / 1e6} ms after the e-stop input')
         stopped = device.positions()[1]
         assert stopped != as_axes(far)
         assert nack(host.set_targets(far), MsgType.SET_TARGETS, ErrorCode.ESTOPPED)
@@ -384,15 +378,16 @@ def test_homing_with_bouncing_switches_finds_step_zero(make_device, bounce_us: i
     host = ready_host(device)
     try:
         if isinstance(device, FirmwareDevice):
-            # Where the firmware counts 0 in the harness' true positions: each slide exactly
-            # at its home switch (LOW from step 0 down), each spin at an edge of its index
-            # (LOW for the first INDEX_WIDTH steps of a turn), the same edge on every axis.
+            # Where the firmware counts 0 in the harness' true positions: the slides' home
+            # switch is at 0 (LOW from there down) by the contract, checked by the move below;
+            # each spin at an edge of its index (LOW for the first INDEX_WIDTH steps of a
+            # turn), the same edge on every axis. Homing ends a few steps past the edge.
             turn = generated_constant('HW_SPIN_STEPS_PER_TURN')
             width = generated_constant('HW_INDEX_WIDTH')
-            assert device.zero[:CHANNELS] == [0] * CHANNELS, device.zero
             phases = {z % turn for z in device.zero[CHANNELS:]}
             assert phases in ({0}, {width - 1}), device.zero
-            assert device.positions()[1] == device.zero  # standing still
+            overshoot = [h - z for h, z in zip(device.homed_positions, device.zero, strict=True)]
+            assert all(abs(o) <= 5 for o in overshoot), overshoot
         targets = in_range_targets(device)
         assert host.set_targets(targets) == Ack(MsgType.SET_TARGETS)
         assert wait_still(device, host) == as_axes(targets)
@@ -421,6 +416,7 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
         near = in_range_targets(device)
+        begun_ns = device.sim_time()[0] if isinstance(device, FirmwareDevice) else 0
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
         deadline = time.monotonic() + 0.6
         while time.monotonic() < deadline:
@@ -444,15 +440,14 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
         if isinstance(device, FirmwareDevice):
             records = device.records()
             steps = step_events(records)
-            t0 = int(rx_times(records)[0])
-            t1 = int(records['t_ns'][-1])
+            t0, t1 = begun_ns, int(records['t_ns'][-1])  # from the first jump (not homing)
             for axis in range(AXES):
                 t, x = sampled_positions(steps[axis], 0, t0, t1)
                 limit = axis_limits(limits, axis)
                 report = check_motion_limits(t, x, limit.max_speed, limit.max_acceleration,
                                              tick_s=1 / generated_constant('HW_TICK_HZ'))
                 if not report.ok:
-                    failures.append((axis, report))
+                    failures.append(f'axis {axis}: {report}')
         else:
             t = np.array([s[0] for s in samples])
             x = np.array([s[1] for s in samples], dtype=float)
@@ -465,8 +460,8 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
                                              count_error=1 + limit.max_speed * 0.002,
                                              spacings=(0.02, 0.05))
                 if not report.ok:
-                    failures.append((axis, report))
+                    failures.append(f'axis {axis}: {report}')
             assert len(samples) > 100
-        assert not failures, failures
+        assert not failures, '\n'.join(failures)
     finally:
         host.close()
