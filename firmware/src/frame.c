@@ -120,7 +120,8 @@ void frame_feed(uint8_t byte)
 
 void frame_check_timeout(uint32_t now_ms, uint32_t last_byte_ms)
 {
-	if (buffered && now_ms - last_byte_ms >= FRAME_TIMEOUT_MS) {
+	/* Signed: a byte that arrived after now_ms was read must not count as 49 days ago. */
+	if (buffered && (int32_t)(now_ms - last_byte_ms) >= FRAME_TIMEOUT_MS) {
 		buffered = 0;
 		later_count = 0;
 	}

@@ -43,8 +43,9 @@ int main(void)
 		uint8_t byte;
 		while (!stepper_free_segment() && uart_read(&byte))
 			frame_feed(byte);
+		uint32_t last_byte = uart_last_rx_ms();
 		uint32_t now = clock_ms();
-		frame_check_timeout(now, uart_last_rx_ms());
+		frame_check_timeout(now, last_byte);
 		control_poll(now);
 		cli();
 		if (!stepper_free_segment()) {
