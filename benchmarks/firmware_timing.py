@@ -171,7 +171,15 @@ def latency(link: SerialLink, harness: Harness, limits, frames: int) -> None:
             delays.append(later[0] - t_ns)
     if len(delays) < frames:
         print(f'(a) {frames - len(delays)} of {frames} frames were followed by no step')
-    print('(a) SET_TARGETS last byte -> first STEP edge:', percentiles(np.array(delays)))
+    delays_ns = np.array(delays)
+    axes = np.array(commanded[:len(delays)])
+    print('(a) SET_TARGETS last byte -> first STEP edge:', percentiles(delays_ns))
+    for name, chosen, group in (('slide', axes < CHANNELS, 0), ('spin', axes >= CHANNELS, 1)):
+        # From rest at the acceleration limit the first step is due sqrt(2 / a) after the
+        # start: that much of the latency is the profile, the rest the firmware's.
+        floor_us = 1e6 * np.sqrt(2 / limits[0][group].max_acceleration)
+        print(f'    {name:5}: {percentiles(delays_ns[chosen])}; the profile itself needs '
+              f'{floor_us:.0f} us (sqrt(2/a))')
 
 
 def full_speed(link: SerialLink, harness: Harness, speeds: dict[str, int], title: str,
