@@ -369,9 +369,7 @@ def detector_factory(config: VisionConfig, table: Table, calibration: Calibratio
     foosball_vision.detector, or 'net', the learned foosball_vision.ball_net) for each image
     size: with a calibration the tracker's own (ball radius, field and rod masks from the
     calibration), else with the ball's diameter given in pixels at REFERENCE_LINES (scaled
-    with the image height) and no field mask. Every detect() searches the whole image (no
-    `search_parts` sweep: each frame stands alone here)."""
-    config = replace(config, net=replace(config.net, search_parts=1))
+    with the image height) and no field mask."""
     if calibration is None and ball_diameter_px is None:
         raise FootageError('the detector needs the ball size in the image: give '
                            '--calibration FILE or --ball-diameter-px')
@@ -736,6 +734,8 @@ def run_labelled(paths: Sequence[str | Path], table: Table, mode: str = 'detecto
         config = replace(config, ball_detector=detector)
     if model is not None:
         config = replace(config, net=replace(config.net, model=str(model)))
+    if mode == 'detector':  # each frame stands alone: its detect() searches all of it
+        config = replace(config, net=replace(config.net, search_parts=1))
     camera = load_calibration(calibration) if calibration is not None else None
     finders = detector_factory(config, table, camera, ball_diameter_px)
     first = clips[0].frames[0]
