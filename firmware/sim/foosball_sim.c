@@ -36,9 +36,11 @@
 #define AXES 16
 #define CHANNELS 8
 #define F_CPU_HZ 16000000UL
-/* simavr's UART counts 11 bits per byte (start, 8 data, parity, stop): at UBRR 1 with U2X
- * that is 16 * 11 cycles per byte; bytes are fed to RX no faster. */
-#define RX_BYTE_CYCLES 176
+/* simavr's UART delivers a received byte to the AVR every 352 cycles at UBRR 1 with U2X
+ * (measured: it counts 11 bits of 32 cycles); bytes are fed to RX at that pace, so the pin
+ * log's 'R' record is when the AVR gets the byte (a faster feed queues them in simavr's FIFO
+ * and the AVR sees each up to a millisecond after its record). */
+#define RX_BYTE_CYCLES 352
 #define POLL_CYCLES 4000          /* 250 us of simulated time between I/O polls */
 #define LAG_REANCHOR_NS 5000000LL /* behind by more than this: count it as lag, go on */
 #define QUEUE_SIZE 65536

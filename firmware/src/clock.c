@@ -1,13 +1,20 @@
-/* Timer0 in CTC mode: 16 MHz / 64 / 250 = 1 kHz. */
+/* Timer0 in CTC mode: 16 MHz / 64 / 250 = 1 kHz; each tick also checks the host watchdog. */
 #include "clock.h"
 
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <util/atomic.h>
 
-static volatile uint32_t milliseconds;
+#include "control.h"
 
-ISR(TIMER0_COMPA_vect) { milliseconds++; }
+volatile uint32_t clock_milliseconds;
+
+ISR(TIMER0_COMPA_vect)
+{
+	uint32_t now = clock_milliseconds + 1;
+	clock_milliseconds = now;
+	control_watchdog_tick(now); /* the host watchdog at millisecond resolution */
+}
 
 void clock_init(void)
 {
@@ -17,9 +24,15 @@ void clock_init(void)
 	TIMSK0 = _BV(OCIE0A);
 }
 
+uint32_t clock_expand_ms(uint16_t low)
+{
+	uint32_t now = clock_ms();
+	return now - (uint16_t)((uint16_t)now - low);
+}
+
 uint32_t clock_ms(void)
 {
 	uint32_t now;
-	ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { now = milliseconds; }
+	ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { now = clock_milliseconds; }
 	return now;
 }

@@ -22,6 +22,7 @@ static uint16_t later_starts[MAX_LATER_STARTS]; /* offsets > 0 of 0xA5 bytes in 
 static uint8_t later_count;
 static uint16_t crc_errors;
 static frame_handler_t on_frame;
+static uint16_t last_arrival; /* of the byte fed last: it completes any frame delivered */
 
 void frame_init(frame_handler_t handler) { on_frame = handler; }
 
@@ -64,7 +65,7 @@ static void drop(uint16_t n)
 static void deliver(void)
 {
 	frame_t frame = {.type = buffer[2], .seq = buffer[3], .length = buffer[1],
-	                 .payload = buffer + FRAME_HEADER};
+	                 .payload = buffer + FRAME_HEADER, .arrived_ms = last_arrival};
 	on_frame(&frame);
 }
 
@@ -95,8 +96,9 @@ static void process(void)
 	}
 }
 
-void frame_feed(uint8_t byte)
+void frame_feed(uint8_t byte, uint16_t arrived_ms)
 {
+	last_arrival = arrived_ms;
 	if (!buffered && byte != FRAME_START)
 		return; /* rule 1 */
 	if (buffered == BUFFER_SIZE)

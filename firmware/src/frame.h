@@ -13,13 +13,14 @@
 typedef struct {
 	uint8_t type, seq, length;
 	const uint8_t *payload;
+	uint16_t arrived_ms; /* low 16 bits of clock_ms() when its last byte came */
 } frame_t;
 
 /* Called for every frame with a valid CRC, in the order they arrived. */
 typedef void (*frame_handler_t)(const frame_t *frame);
 
 void frame_init(frame_handler_t handler);
-void frame_feed(uint8_t byte);
+void frame_feed(uint8_t byte, uint16_t arrived_ms);
 void frame_check_timeout(uint32_t now_ms, uint32_t last_byte_ms);
 uint16_t frame_crc_errors(void); /* saturating */
 

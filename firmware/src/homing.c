@@ -149,8 +149,10 @@ void homing_update(void)
 			continue;
 		bool finished = true, failed = ++elapsed[channel] > TIMEOUT_SEGMENTS;
 		for (uint8_t axis = channel; axis < AXES; axis += CHANNELS) {
-			/* The sample was taken when the running segment began: before its steps. */
-			int32_t position = motion_position(axis) - (b.steps ? b.steps[axis] : 0);
+			/* The sample was taken when the running segment began: before its steps
+			 * and those of the one queued after it. */
+			int32_t position = motion_position(axis) - (b.steps ? b.steps[axis] : 0) -
+			                   (b.queued ? b.queued[axis] : 0);
 			bool active = axis < CHANNELS ? !(b.home & bit) : !(b.index & bit);
 			step_axis(axis, active, position);
 			finished = finished && axes[axis].phase == DONE;

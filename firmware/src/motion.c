@@ -1,9 +1,11 @@
 /* Fixed point, per segment of T = HW_TICKS_PER_SEGMENT / HW_TICK_HZ seconds:
  *   velocity in steps per segment * 65536 (Q16), acceleration in steps per segment^2 * 65536,
- *   position = whole steps + a Q16 fraction.
+ *   position = whole steps + a fraction in 1/256 steps, which is the DDA accumulator's state.
  * Each segment an axis accelerates towards its target, cruises at its speed limit, or brakes
  * when v^2 >= 2 a d (d the distance left); it lands exactly on the target once it can stop
- * within a segment. The whole steps the position crosses are the segment's steps. */
+ * within a segment. Each segment moves at a whole DDA increment (1/256 step per tick, 100
+ * steps/s), so the motors' steps fall exactly where this position crosses whole steps: no step
+ * train runs ahead of the profile by more than the one step of counting. */
 #include "motion.h"
 
 #include <avr/io.h>
@@ -12,13 +14,13 @@
 
 #define SEGMENT_HZ (HW_TICK_HZ / HW_TICKS_PER_SEGMENT)
 #define MAX_STEPS_PER_SEGMENT (HW_TICKS_PER_SEGMENT - 1)
-#define INCREMENT_PER_STEP (65536UL / HW_TICKS_PER_SEGMENT)
+#define INCREMENT_PER_STEP (256U / HW_TICKS_PER_SEGMENT)
 #define JOG_DISTANCE 100000L
 #define MAX_ACCELERATION_Q16 (1UL << 24)
 
 typedef struct {
 	int32_t position, target, minimum, maximum;
-	uint16_t fraction;    /* Q16 part of the position */
+	uint8_t fraction;     /* 1/256 steps: the DDA accumulator's state (up frame) */
 	int32_t velocity;     /* Q16 steps per segment */
 	uint32_t speed_limit; /* Q16 steps per segment: the configured one */
 	uint32_t cruise;      /* Q16: the limit now (lower while jogging) */
@@ -64,6 +66,7 @@ void motion_init(void)
 	static const uint32_t acceleration[2][CHANNELS] = {HW_SLIDE_MAX_ACCELERATION,
 	                                                   HW_SPIN_MAX_ACCELERATION};
 	memset(axes, 0, sizeof axes);
+	dir_slide = dir_spin = 0xFF; /* every DDA frame up: accumulator 0 = fraction 0 */
 	/* Until CONFIGURE: no position limits (docs/protocol.md), the config's speed limits. */
 	for (uint8_t axis = 0; axis < AXES; axis++)
 		motion_configure(axis, INT32_MIN, INT32_MAX, speed[axis / CHANNELS][axis % CHANNELS],
@@ -94,8 +97,7 @@ void motion_stop(uint8_t axis)
 {
 	axis_t *a = &axes[axis];
 	end_jog(a);
-	a->velocity = 0;
-	a->fraction = 0;
+	a->velocity = 0; /* the fraction stays: it is the DDA's state */
 	a->target = a->position;
 }
 
@@ -145,64 +147,106 @@ static int32_t next_velocity(const axis_t *a, int32_t v, uint32_t d)
 	return (uint32_t)v > a->cruise ? (int32_t)a->cruise : v;
 }
 
-/* One segment of one axis: its signed steps. */
-static int8_t plan_axis(axis_t *a)
+/* Travel of one segment at `increment` (1/256 step per tick) in direction `up`: the DDA's
+ * accumulator is the position's fraction in the frame of the direction (up: f, down: 255 - f,
+ * so a step falls exactly where the position crosses a whole step); returns the signed steps
+ * and leaves the fraction where the DDA's accumulator ends. */
+static int8_t travel(axis_t *a, uint8_t increment, bool up)
+{
+	uint8_t accumulator = up ? a->fraction : (uint8_t)~a->fraction;
+	uint16_t total = accumulator + ((uint16_t)increment << 6);
+	uint8_t end = (uint8_t)total;
+	a->fraction = up ? end : (uint8_t)~end;
+	int8_t steps = (int8_t)(total >> 8);
+	a->position += up ? steps : -steps;
+	return up ? steps : (int8_t)-steps;
+}
+
+/* One segment of one axis: its DDA increment and direction (the steps follow from them). */
+static uint8_t plan_axis(axis_t *a, bool *up)
 {
 	if (a->jog)
 		a->target = a->position + a->jog * JOG_DISTANCE;
-	if (a->velocity == 0 && a->position == a->target) {
-		a->fraction = 0;
+	if (a->velocity == 0 && a->position == a->target)
 		return 0;
-	}
 	int32_t distance = a->target - a->position;
 	bool reverse = distance < 0 || (distance == 0 && a->velocity < 0);
 	uint32_t d = (uint32_t)(reverse ? -distance : distance);
 	int32_t before = reverse ? -a->velocity : a->velocity;
 	int32_t v = next_velocity(a, before, d);
-	/* Land once the target is within this segment's travel and the axis can stop in it. */
+	*up = !reverse;
+	/* Land once the target is within this segment's travel and the axis can stop in it: the
+	 * least increment that makes exactly d steps (the fraction ends below a quarter step). */
 	if (d < 64 && v >= 0 && before >= 0 && (uint32_t)before <= a->acceleration) {
-		int32_t left = ((int32_t)d << 16) - (reverse ? -(int32_t)a->fraction : (int32_t)a->fraction);
+		uint8_t accumulator = reverse ? (uint8_t)~a->fraction : a->fraction;
+		int32_t left = ((int32_t)d << 16) - ((int32_t)accumulator << 8);
 		if (v >= left) {
-			int32_t steps = a->target - a->position;
-			a->position = a->target;
-			a->fraction = 0;
 			a->velocity = 0;
-			return (int8_t)steps;
+			int16_t needed = (int16_t)((d << 8) - accumulator); /* 1/256 steps */
+			return needed > 0 ? (uint8_t)((needed + 63) >> 6) : 0;
 		}
 	}
 	a->velocity = reverse ? -v : v;
-	int32_t moved = (int32_t)a->fraction + a->velocity; /* Q16 */
-	int32_t steps = moved >> 16;                       /* floor */
-	a->fraction = (uint16_t)(moved & 0xFFFF);
-	a->position += steps;
-	return (int8_t)steps;
+	*up = a->velocity > 0; /* (v < 0: still moving away from the target) */
+	uint32_t speed = (uint32_t)(v < 0 ? -v : v);
+	uint8_t increment = (uint8_t)(speed >> 14); /* Q16 per segment -> 1/256 per tick */
+	return increment || !speed ? increment : 1; /* slowest motion: 100 steps/s */
+}
+
+void motion_advance(const segment_t *segment, uint8_t times)
+{
+	while (times--)
+		for (uint8_t axis = 0; axis < AXES; axis++) {
+			uint8_t dir = axis < CHANNELS ? segment->dir_slide : segment->dir_spin;
+			if (segment->increment[axis])
+				travel(&axes[axis], segment->increment[axis],
+				       dir & (1u << (axis % CHANNELS)));
+		}
+}
+
+void motion_resume(const int16_t unmade[AXES])
+{
+	dir_slide = DIR_SLIDE_PORT; /* the queued segments' directions never applied */
+	dir_spin = DIR_SPIN_PORT;
+	for (uint8_t axis = 0; axis < AXES; axis++) {
+		axes[axis].position -= unmade[axis];
+		axes[axis].fraction = 0; /* stepper_resume() set the accumulators to match */
+	}
 }
 
 bool motion_plan(uint8_t enabled_mask)
 {
 	segment_t *segment = stepper_free_segment();
 	if (!segment)
-		return false;
+		return false; /* a halt came while planning */
+	uint8_t flip_slide = 0, flip_spin = 0;
+	bool slides_move = false, spins_move = false;
 	for (uint8_t axis = 0; axis < AXES; axis++) {
 		uint8_t channel_bit = (uint8_t)(1u << (axis % CHANNELS));
-		int8_t steps = 0;
+		bool slide = axis < CHANNELS;
+		uint8_t *dir = slide ? &dir_slide : &dir_spin;
+		uint8_t increment = 0;
+		bool up = *dir & channel_bit;
 		if (enabled_mask & channel_bit)
-			steps = plan_axis(&axes[axis]);
+			increment = plan_axis(&axes[axis], &up);
 		else if (axes[axis].velocity || axes[axis].jog)
 			motion_stop(axis);
-		uint8_t magnitude = (uint8_t)(steps < 0 ? -steps : steps);
+		int8_t steps = 0;
+		if (increment) {
+			if (up != (bool)(*dir & channel_bit)) { /* the DDA's frame turns round */
+				*dir ^= channel_bit;
+				*(slide ? &flip_slide : &flip_spin) |= channel_bit;
+			}
+			steps = travel(&axes[axis], increment, up);
+			*(slide ? &slides_move : &spins_move) = true;
+		}
 		segment->steps[axis] = steps;
-		segment->increment[axis] = (uint16_t)(magnitude * INCREMENT_PER_STEP);
-		uint8_t *dir = axis < CHANNELS ? &dir_slide : &dir_spin;
-		if (steps > 0)
-			*dir |= channel_bit; /* HIGH = counting up */
-		else if (steps < 0)
-			*dir &= (uint8_t)~channel_bit;
+		segment->increment[axis] = increment;
 	}
-	segment->slides_move = segment->spins_move = false;
-	for (uint8_t axis = 0; axis < AXES; axis++)
-		if (segment->steps[axis])
-			*(axis < CHANNELS ? &segment->slides_move : &segment->spins_move) = true;
+	segment->flip_slide = flip_slide;
+	segment->flip_spin = flip_spin;
+	segment->slides_move = slides_move;
+	segment->spins_move = spins_move;
 	segment->dir_slide = dir_slide;
 	segment->dir_spin = dir_spin;
 	uint8_t enable_h = ENABLE_H_MASK, enable_g = ENABLE_G_MASK; /* LOW = enabled */

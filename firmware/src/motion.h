@@ -21,6 +21,11 @@ void motion_jog(uint8_t axis, int8_t direction, uint32_t speed); /* until halted
 bool motion_at_rest(uint8_t axis);    /* not moving and at its target */
 int32_t motion_position(uint8_t axis);
 void motion_shift(uint8_t axis, int32_t origin); /* position origin becomes 0 */
+/* After a halt: the planned steps the motors did not make come off the positions, and the
+ * fractions and directions are the step generator's again (stepper_resume()). */
+void motion_resume(const int16_t unmade[AXES]);
+/* A segment the step generator ran `times` more (a late planner): the positions go on. */
+void motion_advance(const segment_t *segment, uint8_t times);
 
 /* Plans one segment if the step generator has room; channels outside enabled_mask are
  * disabled and do not move. Returns whether it planned one. */

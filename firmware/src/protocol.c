@@ -5,6 +5,7 @@
 #include "protocol.h"
 
 #include <string.h>
+#include <util/atomic.h>
 
 #include "clock.h"
 #include "config.h"
@@ -12,6 +13,7 @@
 #include "crc16.h"
 #include "homing.h"
 #include "motion.h"
+#include "stepper.h"
 #include "uart.h"
 
 enum {
@@ -80,7 +82,8 @@ static uint8_t hello(const frame_t *f)
 		return BAD_LENGTH;
 	if (f->payload[0] < 1)
 		return UNSUPPORTED_VERSION; /* there is no protocol 0 */
-	control.watchdog_ms = (uint16_t)(f->payload[1] | f->payload[2] << 8);
+	uint16_t watchdog_ms = (uint16_t)(f->payload[1] | f->payload[2] << 8);
+	ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { control.watchdog_ms = watchdog_ms; }
 	return OK;
 }
 
@@ -130,6 +133,10 @@ static uint8_t configure(const frame_t *f)
 	uint8_t channel = f->payload[0];
 	if (channel >= CHANNELS)
 		return BAD_CHANNEL;
+	/* A speed the step generator cannot make is refused, not silently capped. */
+	for (uint8_t i = 0; i < 2; i++)
+		if ((uint32_t)get_i32(f->payload + 1 + 16 * i + 8) > HW_MAX_STEP_RATE)
+			return OUT_OF_RANGE;
 	for (uint8_t i = 0; i < 2; i++) {
 		const uint8_t *p = f->payload + 1 + 16 * i;
 		motion_configure((uint8_t)(channel + CHANNELS * i), get_i32(p), get_i32(p + 4),
@@ -157,8 +164,8 @@ static uint8_t apply(const frame_t *f)
 	case ENABLE:
 		if (f->length != 1)
 			return BAD_LENGTH;
-		if (f->payload[0] && control_estop_input())
-			return ESTOPPED; /* the button is still pressed */
+		if (f->payload[0] && control_estop_active(clock_ms()))
+			return ESTOPPED; /* the button is still pressed (or was within 10 ms) */
 		control_enable(f->payload[0]);
 		return OK;
 	case ESTOP:
@@ -175,8 +182,12 @@ static uint8_t apply(const frame_t *f)
 
 void protocol_handle(const frame_t *frame)
 {
-	control_frame_received(clock_ms());
+	/* The watchdog counts from the frame's arrival, not from when the loop got to it. */
+	control_frame_received(clock_expand_ms(frame->arrived_ms));
+	planner_lock(); /* the planner does not see a half-applied frame */
+	control_settle();
 	uint8_t error = apply(frame);
+	planner_unlock();
 	if (error) {
 		if (bad_frames != UINT16_MAX)
 			bad_frames++;

@@ -10,18 +10,22 @@
 
 /* 256-entry rings indexed by uint8_t: the index wraps by itself. */
 static volatile uint8_t rx_ring[256], tx_ring[256];
+static volatile uint16_t rx_time[256]; /* low 16 bits of clock_ms() when each byte came */
 static volatile uint8_t rx_head, rx_tail, tx_head, tx_tail;
 static volatile uint32_t last_rx_ms;
 
 ISR(USART0_RX_vect)
 {
 	uint8_t byte = UDR0;
-	uint8_t next = (uint8_t)(rx_head + 1);
+	uint8_t head = rx_head;
+	uint8_t next = (uint8_t)(head + 1);
+	uint32_t now = clock_milliseconds; /* no call: this ISR runs for every byte */
 	if (next != rx_tail) { /* a full ring drops the byte: the CRC catches it */
-		rx_ring[rx_head] = byte;
+		rx_ring[head] = byte;
+		rx_time[head] = (uint16_t)now;
 		rx_head = next;
 	}
-	last_rx_ms = clock_ms();
+	last_rx_ms = now;
 }
 
 ISR(USART0_UDRE_vect)
@@ -42,12 +46,14 @@ void uart_init(void)
 	UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 }
 
-bool uart_read(uint8_t *byte)
+bool uart_read(uint8_t *byte, uint16_t *arrived_ms)
 {
-	if (rx_tail == rx_head)
+	uint8_t tail = rx_tail;
+	if (tail == rx_head)
 		return false;
-	*byte = rx_ring[rx_tail];
-	rx_tail = (uint8_t)(rx_tail + 1);
+	*byte = rx_ring[tail];
+	*arrived_ms = rx_time[tail];
+	rx_tail = (uint8_t)(tail + 1);
 	return true;
 }
 
@@ -62,6 +68,8 @@ void uart_write(const uint8_t *data, uint8_t n)
 		UCSR0B |= _BV(UDRIE0);
 	}
 }
+
+bool uart_pending(void) { return rx_tail != rx_head; }
 
 uint32_t uart_last_rx_ms(void)
 {
