@@ -57,9 +57,11 @@ int main(void)
 			frame_feed(byte, arrived_ms);
 		uint32_t last_byte = uart_last_rx_ms();
 		frame_check_timeout(clock_ms(), last_byte);
-		planner_lock();
-		control_poll();
-		planner_unlock();
+		if (control_estop_input() || stepper_halted()) { /* rare: no lock on every pass */
+			planner_lock();
+			control_poll();
+			planner_unlock();
+		}
 		cli();
 		if (!uart_pending() && !stepper_halted()) {
 			sleep_enable();

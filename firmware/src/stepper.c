@@ -167,7 +167,8 @@ void planner_unlock(void)
 	ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
 	{
 		planner_locked = false;
-		request_plan();
+		if (ready < AHEAD && !halted)
+			request_plan(); /* a segment freed while locked */
 	}
 }
 

@@ -428,12 +428,27 @@ def device_positions(device: Device, host: Host | None) -> list[int]:
     return [p[0] for p in status.positions] + [p[1] for p in status.positions]
 
 
+def device_sleep(device: Device, seconds: float) -> None:
+    """Let `seconds` of the device's own time pass: simulated time for the firmware (simavr
+    on a shared machine runs slower than the wall clock, and the stops and the watchdog are
+    judged in its time), the wall clock for the emulator."""
+    if not isinstance(device, FirmwareDevice):
+        time.sleep(seconds)
+        return
+    start = device.sim_time()[0]
+    while device.sim_time()[0] - start < seconds * 1e9:
+        time.sleep(0.005)
+
+
 def wait_still(device: Device, host: Host, timeout: float = 10.0) -> list[int]:
-    """Wait until the device's positions stop changing (0.1 s apart); returns them."""
+    """Wait until the device's positions stop changing (0.1 s of its time apart); returns
+    them."""
     seen = [device_positions(device, host)]
 
     def still() -> bool:
-        time.sleep(0.1)
+        device_sleep(device, 0.1)
+        if isinstance(device, FirmwareDevice):
+            host.status()  # a host keeps its watchdog fed while it waits
         seen.append(device_positions(device, host))
         return seen[-1] == seen[-2]
 

@@ -25,6 +25,7 @@ from firmware_support import (  # noqa: F401  (the *_fixture imports register th
     device_fixture,
     device_kind_fixture,
     device_positions,
+    device_sleep,
     generated_constant,
     make_device_fixture,
     ready_host,
@@ -252,6 +253,9 @@ def test_crc_errors_are_counted_exactly(device: Device) -> None:
 
 
 WATCHDOG_MS = 200
+# The harness logs a received byte ('R') when it hands it to simavr's UART; the AVR has it one
+# byte time later (352 cycles at 16 MHz, firmware/sim/foosball_sim.c).
+RX_BYTE_NS = 22_000
 
 
 def test_watchdog_stops_every_axis_when_the_host_goes_silent(device: Device) -> None:
@@ -261,10 +265,10 @@ def test_watchdog_stops_every_axis_when_the_host_goes_silent(device: Device) -> 
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
-        time.sleep(WATCHDOG_MS / 1000 + 0.4)  # the host says nothing
+        device_sleep(device, WATCHDOG_MS / 1000 + 0.4)  # the host says nothing
         if isinstance(device, FirmwareDevice):
             first = device.positions()[1]
-            time.sleep(0.2)
+            device_sleep(device, 0.2)
             assert device.positions()[1] == first, 'the axes moved on after the watchdog'
             # Judged from the pin log, before any HEARTBEAT: the last byte received is the
             # SET_TARGETS frame's.
@@ -273,13 +277,13 @@ def test_watchdog_stops_every_axis_when_the_host_goes_silent(device: Device) -> 
             latest_step = max(int(s.t_ns[-1]) for s in step_events(records) if len(s.t_ns))
             assert latest_step > last_frame_ns + 50e6, 'the axes were not moving any more'
             # Within the configured time (and the 1 ms of the firmware's millisecond clock).
-            assert latest_step <= last_frame_ns + (WATCHDOG_MS + 1) * 1e6, (
+            assert latest_step <= last_frame_ns + (WATCHDOG_MS + 1) * 1e6 + RX_BYTE_NS, (
                 f'last step {(latest_step - last_frame_ns) / 1e6} ms after the last frame')
             for channel, (letter, bit) in enumerate(ENABLE_PINS):
                 times, values = port_series(records, letter)
                 disabled_at = times[(times > last_frame_ns) & ((values >> bit & 1) == 1)]
                 assert len(disabled_at), f'channel {channel} never disabled'
-                assert disabled_at[0] <= last_frame_ns + (WATCHDOG_MS + 1) * 1e6, (
+                assert disabled_at[0] <= last_frame_ns + (WATCHDOG_MS + 1) * 1e6 + RX_BYTE_NS, (
                     f'channel {channel} disabled {(disabled_at[0] - last_frame_ns) / 1e6} ms '
                     'after the last frame')
         else:
@@ -338,9 +342,9 @@ def test_estop_pin_stops_and_latches(device: Device) -> None:
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
-        time.sleep(0.1)
+        device_sleep(device, 0.1)
         device.set_estop(True)
-        time.sleep(0.2)
+        device_sleep(device, 0.2)
         status = host.status()
         assert status.flags & StatusFlags.ESTOP and status.enabled == 0
         records = device.records()
@@ -357,7 +361,7 @@ def test_estop_pin_stops_and_latches(device: Device) -> None:
         # While the input is active, ENABLE is refused too.
         assert nack(host.request(Enable(ALL)), MsgType.ENABLE, ErrorCode.ESTOPPED)
         device.set_estop(False)
-        time.sleep(0.05)
+        device_sleep(device, 0.05)
         assert host.status().flags & StatusFlags.ESTOP  # released, still latched
         assert nack(host.set_targets(far), MsgType.SET_TARGETS, ErrorCode.ESTOPPED)
         assert device.positions()[1] == stopped
