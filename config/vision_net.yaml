@@ -11,7 +11,10 @@
 ball_detector: net
 net:
   model: ''               # the ONNX file; '' is models/ball_detector.onnx
-  threshold: 0.5          # ball probability of the best cell, at least (whole-image search)
+  # 0.7: on the training clip (Leonhart 01) fewest misses plus false frames of 0.5 and 0.7
+  threshold: 0.7          # ball probability of the best cell, at least (whole-image search)
   tracked_threshold: 0.0  # ... in the region of interest next to a live track (0: the same)
   roi_margin_px: 6        # pixels added around the tracker's region of interest
   context_diameters: 2.0  # ball diameters of picture the network sees around a region
+  search_parts: 1         # the whole-image search in this many bands, one per frame: a lost
+                         # ball costs 1/N of it per frame, found again within N frames

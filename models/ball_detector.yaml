@@ -2,23 +2,24 @@ ball_diameter: 10.0
 stride: 4
 input_mean: 127.5
 input_scale: 0.015625
+receptive_field: 63
 outputs: score logit, du, dv (cells)
-trained: foosball train, 18000 steps, 79813 patches, 1576 s
+trained: foosball train, 10000 steps, 76991 patches, 1369 s
 validation:
-  loss: 0.7604798674583435
-  found: 0.5142857142857142
-  'false': 0.02497027348394768
-  error_px: 0.5602893829345703
+  loss: 0.45490339398384094
+  found: 0.7345679012345679
+  'false': 0.024231127679403542
+  error_px: 0.6402022838592529
 config:
   algorithm: ball_detector
   seed: 1
   ball_diameter: 10.0
   channels:
-  - 16
   - 24
-  - 24
-  - 24
-  - 24
+  - 32
+  - 32
+  - 32
+  - 32
   dilations:
   - 1
   - 2
@@ -30,20 +31,24 @@ config:
   - images: data/foosball-dataset/data/leonhart/black-green/01/pictures
     labels: data/foosball-dataset/data/leonhart/black-green/01/out/YOLO_darknet
     ball_class: 0
-    copies: 16
+    player_class: 1
+    copies: 24
+    augment: mild
   - images: data/foosball-dataset/data/vector/black-white/01/pictures
     labels: data/foosball-dataset/data/vector/black-white/01/out/YOLO_darknet
     ball_class: 0
+    player_class: 1
     copies: 2
+    augment: mild
   min_visible: 0.4
-  steps: 18000
+  steps: 10000
   batch_size: 128
   learning_rate: 0.003
   weight_decay: 0.0005
   heat_sigma: 0.6
   offset_weight: 1.0
   validation_share: 0.05
-  mining_every: 3000
-  mining_per_frame: 4
+  mining_every: 2000
+  mining_per_frame: 6
   mining_copies: 2
   threads: 1

@@ -1,4 +1,4 @@
-# The learned ball detector (foosball_vision.ball_net; models/ball_detector.npz is this run's
+# The learned ball detector (foosball_vision.ball_net; models/ball_detector.onnx is this run's
 # result): foosball train config/train/ball_detector.yaml
 # Patches of the simulator's camera, of the independent footage (camera, lens, light and ball
 # drawn at random per clip) and of public labelled real frames, recoloured, blurred, noised and
@@ -10,27 +10,31 @@
 algorithm: ball_detector
 seed: 1
 ball_diameter: 10.0
-channels: [16, 24, 24, 24, 24]
+channels: [24, 32, 32, 32, 32]
 dilations: [1, 2, 4]
 sim_frames: 3000
 footage_clips: 36
 footage_frames: 30
 min_visible: 0.4
-steps: 18000
+steps: 10000
 batch_size: 128
 learning_rate: 0.003
 threads: 1
 real:
   # Leonhart table, white ball on pale green felt, 1920x1080 (clip 01 only).
+  # augment: mild keeps the real camera's own colours (no hue turn, a third of the exposure
+  # range): on clip 01 this took the frames found from 48 % to 85 % (docs/vision.md).
   - images: data/foosball-dataset/data/leonhart/black-green/01/pictures
     labels: data/foosball-dataset/data/leonhart/black-green/01/out/YOLO_darknet
-    copies: 16
+    copies: 24
+    augment: mild
   # Vector table, yellow ball: small crops around the ball.
   - images: data/foosball-dataset/data/vector/black-white/01/pictures
     labels: data/foosball-dataset/data/vector/black-white/01/out/YOLO_darknet
     copies: 2
+    augment: mild
 weight_decay: 0.0005
-# Hard negatives: every 3000 steps the network's 4 best false peaks of each real frame.
-mining_every: 3000
-mining_per_frame: 4
+# Hard negatives: every 2000 steps the network's 6 best false peaks of each real frame.
+mining_every: 2000
+mining_per_frame: 6
 mining_copies: 2

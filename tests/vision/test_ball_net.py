@@ -18,6 +18,7 @@ from foosball_learning.ball_detector import (
     export_onnx,
     make_network,
     normalise,
+    receptive_field,
 )
 from foosball_sim.physics import TablePhysics
 from foosball_vision.ball_net import BallNet, NetDetector, NetDetectorConfig
@@ -46,6 +47,22 @@ def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread):
             expected = network(normalise(torch.from_numpy(image).permute(2, 0, 1)[None]))[0]
         assert score.shape == (math.ceil(shape[0] / 4), math.ceil(shape[1] / 4))
         np.testing.assert_allclose(np.stack((score, du, dv)), expected.numpy(), atol=1e-4)
+
+
+def test_the_recorded_receptive_field_is_the_networks(one_torch_thread):
+    """A pixel changes a cell's output only within receptive_field / 2 of the cell centre."""
+    cfg = BallDetectorTraining()
+    network = make_network(cfg).eval()
+    field = receptive_field(cfg)
+    size, cell = 160, 20  # the cell at row 20, col 20: image pixel (80, 80)
+    base = torch.zeros(1, 3, size, size)
+    with torch.no_grad():
+        reference = network(base)[0, :, cell, cell]
+        for offset, seen in ((field // 2, True), (field // 2 + 1, False)):
+            changed = base.clone()
+            changed[0, :, 80, 80 + offset] = 50.0
+            moved = not torch.allclose(network(changed)[0, :, cell, cell], reference)
+            assert moved == seen, (offset, field)
 
 
 def test_a_missing_model_is_a_clear_error(tmp_path):

@@ -379,6 +379,11 @@ def make_network(cfg: BallDetectorTraining):
     return nn.Sequential(*layers)
 
 
+def receptive_field(cfg: BallDetectorTraining) -> int:
+    """Network pixels a cell's output sees across: two strided 3x3 layers, then the dilated."""
+    return 1 + 2 * (1 + 2) + sum(2 * dilation * STRIDE for dilation in cfg.dilations)
+
+
 STRIDE = 4
 INPUT_MEAN = 127.5  # network input = (BGR - INPUT_MEAN) * INPUT_SCALE
 INPUT_SCALE = 1 / 64
@@ -406,7 +411,8 @@ def export_onnx(network, cfg: BallDetectorTraining, path: Path,
                           dynamic_axes={'image': {2: 'height', 3: 'width'},
                                         'score_du_dv': {2: 'rows', 3: 'cols'}})
     meta = {'ball_diameter': cfg.ball_diameter, 'stride': STRIDE, 'input_mean': INPUT_MEAN,
-            'input_scale': INPUT_SCALE, 'outputs': 'score logit, du, dv (cells)',
+            'input_scale': INPUT_SCALE, 'receptive_field': receptive_field(cfg),
+            'outputs': 'score logit, du, dv (cells)',
             **dict(about or {})}
     path.with_suffix('.yaml').write_text(_yaml(meta))
     return path

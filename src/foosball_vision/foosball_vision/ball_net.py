@@ -53,6 +53,8 @@ class BallNet:
             self.stride = int(meta['stride'])
             self.mean = float(meta['input_mean'])
             self.scale = float(meta['input_scale'])
+            # Network px a cell sees across (models before it was recorded: 63).
+            self.receptive_field = float(meta.get('receptive_field', 63))
         except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f'{about}: needs ball_diameter, stride, input_mean and '
                              f'input_scale ({error})') from error
@@ -110,6 +112,10 @@ class NetDetector:
         self._logit = _logit(self.config.threshold)
         self._tracked_logit = _logit(self.config.tracked_threshold or self.config.threshold)
         self._context = math.ceil(self.config.context_diameters * 2.0 * self.radius_px)
+        # A band's edges get half the network's receptive field of picture: a ball next to
+        # one then scores as in the whole search.
+        self._band_context = max(self._context,
+                                 math.ceil(self.net.receptive_field / 2 / self.factor))
         self._field: np.ndarray | None = None
         self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
         self._part = 0  # the band of the whole-image search the next detect() looks at
@@ -133,10 +139,11 @@ class NetDetector:
         height, width = frame.shape[:2]
         box = self._box if self._box is not None else (0, 0, width, height)
         parts = self.config.search_parts
-        if parts > 1:
-            box = _band(box, self._part, parts)
-            self._part = (self._part + 1) % parts
-        return self._search(frame, box, None)
+        if parts == 1:
+            return self._search(frame, box, None)
+        band = _band(box, self._part, parts)
+        self._part = (self._part + 1) % parts
+        return self._search(frame, band, None, context=self._band_context)
 
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
                   near: tuple[float, float] | None = None) -> Detection | None:
@@ -148,12 +155,12 @@ class NetDetector:
                             self._tracked_logit)
 
     def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
-                near: tuple[float, float] | None, least: float | None = None
-                ) -> Detection | None:
+                near: tuple[float, float] | None, least: float | None = None,
+                context: int | None = None) -> Detection | None:
         height, width = frame.shape[:2]
         u0, v0, u1, v1 = box
         # The picture around the box too: the network needs context at the box's edges.
-        c = self._context
+        c = self._context if context is None else context
         cu0, cv0 = max(0, int(u0) - c), max(0, int(v0) - c)
         cu1, cv1 = min(width, int(u1) + c), min(height, int(v1) + c)
         if cu1 - cu0 < 4 or cv1 - cv0 < 4:
