@@ -24,6 +24,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <simavr/avr_extint.h>
 #include <simavr/avr_ioport.h>
 #include <simavr/avr_uart.h>
 #include <simavr/sim_avr.h>
@@ -485,6 +486,12 @@ int main(int argc, char **argv)
 	avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
 	                        uart_xoff_hook, NULL);
 
+	/* simavr polls a low INTn pin on every cycle while "strict" level triggering is on (its
+	 * default), whatever ISC mode the firmware chose: the e-stop input (INT0, closed = LOW)
+	 * and the probe outputs PE4/PE5 (INT4/INT5) made that poll most of the simulation's cost.
+	 * The firmware uses INT0 on any edge and no other INTn. */
+	for (uint8_t extint = 0; extint < 8; extint++)
+		avr_extint_set_strict_lvl_trig(avr, extint, 0);
 	input_byte['K'] = input_byte['B'] = 0xFF;
 	input_byte['D'] = 0xFE; /* e-stop closed (LOW); PD1-7 are not modelled */
 	for (int axis = 0; axis < AXES; axis++) {
