@@ -43,7 +43,10 @@
  * and the AVR sees each up to a millisecond after its record). */
 #define RX_BYTE_CYCLES 352
 #define POLL_CYCLES 4000          /* 250 us of simulated time between I/O polls */
-#define LAG_REANCHOR_NS 5000000LL /* behind by more than this: count it as lag, go on */
+/* Behind the wall clock by up to this much (a scheduling stall on a busy machine), the
+ * simulation runs flat out until it has caught up (it runs several times real time); behind by
+ * more, the deficit is counted as lag and pacing goes on from there. */
+#define LAG_REANCHOR_NS 50000000LL
 #define QUEUE_SIZE 65536
 
 /* --- options and state ------------------------------------------------------------------ */
@@ -375,7 +378,7 @@ static avr_cycle_count_t poll_io(avr_t *a, avr_cycle_count_t when, void *param)
 			struct timespec pause = {ahead / 1000000000LL, ahead % 1000000000LL};
 			nanosleep(&pause, NULL);
 		} else if (-ahead > LAG_REANCHOR_NS) {
-			lag_ns += -ahead; /* cannot keep up: count it and run as fast as we can */
+			lag_ns += -ahead; /* too far behind to make up: count it, go on from here */
 		}
 	}
 	static int64_t last_flush;

@@ -50,6 +50,15 @@ ELF = FIRMWARE_BUILD / 'foosball_firmware.elf'
 FIRMWARE_HARDWARE = REPO_ROOT / 'firmware' / 'config' / 'hardware.yaml'
 PROJECT_HARDWARE = REPO_ROOT / 'config' / 'hardware.yaml'
 ALL = (1 << CHANNELS) - 1
+# Simulated seconds per wall second the harness is held to (foosball_sim --speed): slow enough
+# that this 2-core machine keeps it with both cores busy (firmware/README.md: the simulation
+# alone runs several times real time), so that every host-side rate and timeout, divided by it,
+# reaches the firmware as the protocol's in the firmware's own time. FOOSBALL_SIM_SPEED
+# overrides it (e.g. to measure what a machine keeps).
+SIM_SPEED = float(os.environ.get('FOOSBALL_SIM_SPEED', '0.5'))
+# The share of a run's wall time the harness may fall behind before the run counts as
+# distorted (its 5 ms re-anchoring makes a few scheduling hiccups count as lag).
+KEPT_UP_SHARE = 0.05
 
 
 def generated_constant(name: str) -> int:
@@ -92,6 +101,11 @@ class Device:
     link: Path
     process: subprocess.Popen
     hardware_config: Path  # what bridge_node and the scenarios CONFIGURE this device from
+    speed = 1.0  # the device's seconds per wall second (the emulator runs on the wall clock)
+
+    def wall(self, seconds: float) -> float:
+        """Wall seconds that are `seconds` of the device's own time."""
+        return seconds / self.speed
 
     def hardware(self) -> HardwareConfig:
         return load_hardware(self.hardware_config)
@@ -153,8 +167,9 @@ class FirmwareDevice(Device):
     kind = 'firmware'
     hardware_config = FIRMWARE_HARDWARE
 
-    def __init__(self, tmp_path: Path, *, bounce_us: int = 0, speed: float = 1.0,
+    def __init__(self, tmp_path: Path, *, bounce_us: int = 0, speed: float = SIM_SPEED,
                  start: list[int] | None = None) -> None:
+        self.speed = speed
         self.link = tmp_path / 'firmware.tty'
         self.pins = tmp_path / 'pins.bin'
         self._stderr = open(tmp_path / 'harness.stderr', 'w+')  # noqa: SIM115
@@ -175,6 +190,7 @@ class FirmwareDevice(Device):
         ready = self._line(20)
         assert ready.startswith('READY '), f'harness said {ready!r}: {self.output()}'
         self.slave = ready.split(' ', 1)[1]
+        self.started = (time.monotonic(), *self.sim_time())  # (wall s, simulated ns, lag ns)
         wait_until(lambda: self.link.exists(), 5, describe=lambda: 'no --link symlink')
 
     def _line(self, timeout: float) -> str:
@@ -202,6 +218,24 @@ class FirmwareDevice(Device):
         words = self.command('time').split()
         assert words[0] == 'TIME', words
         return int(words[1]), int(words[2])
+
+    def assert_kept_up(self, since: tuple[float, int, int] | None = None) -> None:
+        """Fail unless the simulation kept to its --speed since `since` (a (wall, sim_ns,
+        lag_ns) mark; default: its start): a lagging harness shows the firmware a host that
+        is faster than the protocol's, and no check judged on it would mean anything."""
+        wall0, sim0, lag0 = since or self.started
+        sim_ns, lag_ns = self.sim_time()
+        wall = time.monotonic() - wall0
+        lag = (lag_ns - lag0) * 1e-9
+        assert lag <= KEPT_UP_SHARE * wall, (
+            f'the simulation could not keep --speed {self.speed:g}: {lag * 1e3:.0f} ms behind '
+            f'in {wall:.1f} s of wall time ({(sim_ns - sim0) * 1e-9:.2f} s simulated, '
+            f'{(sim_ns - sim0) * 1e-9 / wall:.3f} x); this machine is too busy for it '
+            '(FOOSBALL_SIM_SPEED lower)')
+
+    def mark_time(self) -> tuple[float, int, int]:
+        """(wall s, simulated ns, lag ns) now, for assert_kept_up."""
+        return (time.monotonic(), *self.sim_time())
 
     def set_estop(self, pressed: bool) -> None:
         assert self.command(f'estop {int(pressed)}') == 'OK'
@@ -238,11 +272,12 @@ class FirmwareDevice(Device):
 
 def start_device(kind: str, tmp_path: Path, **options) -> Device:
     """A fresh device of `kind` ('emulator' or 'firmware'). Options: bounce_us (firmware;
-    the emulator has no switches and ignores it), emulator_args."""
+    the emulator has no switches and ignores it), speed (firmware: --speed), emulator_args."""
     if kind == 'emulator':
         return EmulatorDevice(tmp_path, *options.get('emulator_args', ()))
     require_firmware()
-    return FirmwareDevice(tmp_path, bounce_us=options.get('bounce_us', 0))
+    return FirmwareDevice(tmp_path, bounce_us=options.get('bounce_us', 0),
+                          speed=options.get('speed', SIM_SPEED))
 
 
 # Fixtures (a test module imports them by these names; the fixtures' own names are the
@@ -288,10 +323,11 @@ class Host:
 
     def __init__(self, device: Device, *, watchdog_ms: int = 0,
                  reply_timeout: float = 0.5) -> None:
+        """`reply_timeout` and every wait below are in the device's time (wall / speed)."""
         self.device = device
         self.handle = None
         self.link = SerialLink(str(device.link), 1_000_000, Hello(1, watchdog_ms),
-                               reply_timeout=reply_timeout, backoff_min=0.05,
+                               reply_timeout=device.wall(reply_timeout), backoff_min=0.05,
                                backoff_max=0.2, opener=self._open)
         self.hello_status: Status | None = None
         self.replies: list[Reply] = []  # every reply polled, in order
@@ -318,8 +354,8 @@ class Host:
 
     def request(self, message: Message, timeout: float = 2.0) -> Message:
         """Send a request and return its reply (fails without one)."""
-        reply = self.link.send_and_wait(message, timeout)
-        assert reply is not None, (f'no reply to {message} within {timeout} s '
+        reply = self.link.send_and_wait(message, self.device.wall(timeout))
+        assert reply is not None, (f'no reply to {message} within {timeout} s (device time) '
                                    f'({self.link.stats()}); device: {self.device.output()}')
         self._poll()
         return reply.message
@@ -343,12 +379,12 @@ class Host:
                     grace: float = 0.05) -> list[Reply]:
         """The replies that arrived since `mark` (for frames written raw: nothing else is in
         flight then, so they answer those): waits until `expect` are there or `timeout`
-        passes, then `grace` more for any unexpected extra one."""
-        deadline = time.monotonic() + timeout
+        passes, then `grace` more for any unexpected extra one (the device's time)."""
+        deadline = time.monotonic() + self.device.wall(timeout)
         while len(self.replies) - mark < expect and time.monotonic() < deadline:
             time.sleep(0.005)
             self._poll()
-        time.sleep(grace)
+        time.sleep(self.device.wall(grace))
         self._poll()
         return self.replies[mark:]
 
@@ -370,7 +406,7 @@ class Host:
             statuses.append(self.status())
             return statuses[-1].homed & mask == mask and not statuses[-1].homing & mask
 
-        wait_until(done, timeout, interval=0.05,
+        wait_until(done, self.device.wall(timeout), interval=0.05,
                    describe=lambda: f'{statuses[-1] if statuses else None}')
         if isinstance(self.device, FirmwareDevice):
             self.device.homed_positions = self.device.positions()[1]
@@ -441,8 +477,8 @@ def device_sleep(device: Device, seconds: float) -> None:
 
 
 def wait_still(device: Device, host: Host, timeout: float = 10.0) -> list[int]:
-    """Wait until the device's positions stop changing (0.1 s of its time apart); returns
-    them."""
+    """Wait until the device's positions stop changing (0.1 s of its time apart; `timeout` in
+    its time too); returns them."""
     seen = [device_positions(device, host)]
 
     def still() -> bool:
@@ -452,5 +488,5 @@ def wait_still(device: Device, host: Host, timeout: float = 10.0) -> list[int]:
         seen.append(device_positions(device, host))
         return seen[-1] == seen[-2]
 
-    wait_until(still, timeout, interval=0, describe=lambda: f'{seen[-2:]}')
+    wait_until(still, device.wall(timeout), interval=0, describe=lambda: f'{seen[-2:]}')
     return seen[-1]

@@ -3,6 +3,11 @@ emulator and against the C firmware in simavr: it says HELLO, CONFIGUREs, HOMEs 
 every channel, then streams SET_TARGETS at 120 Hz; every axis arrives at the commanded step
 and, for the firmware, the pin log shows that no axis broke its CONFIGURE'd speed or
 acceleration on the way.
+
+The firmware runs at a fixed --speed (SIM_SPEED simulated seconds per wall second) and
+bridge_node's rates and timeouts are scaled by it, so the firmware sees the protocol's timing in
+its own time: the stream's rates are judged on the pin log's clock, and a run in which the
+simulation fell behind its --speed fails (its stream would be denser than a real board's).
 """
 
 from __future__ import annotations
@@ -36,10 +41,21 @@ TARGETS = {
     Team.HOME: ([0.1, -0.05, 0.02, 0.5], [0.5, -0.3, 0.0, 1.0]),
     Team.AWAY: ([-0.2, 0.1, -0.03, 0.05], [-0.8, 0.4, 0.2, -1.2]),
 }
-BRIDGE = dict(send_rate=120.0, publish_rate=20.0, heartbeat_rate=10.0, diagnostics_period=0.5,
-              target_timeout=1.0, hold_timeout=5.0, reply_timeout=0.5, reconnect_min=0.05,
-              reconnect_max=0.3, firmware_watchdog=1.0,
-              send_on_targets=False)  # the 120 Hz timer alone sends SET_TARGETS
+SEND_RATE, HEARTBEAT_RATE = 120.0, 10.0  # Hz of the device's time
+
+
+def bridge_parameters(speed: float) -> dict:
+    """bridge_node's parameters for a device running at `speed` (its seconds per wall second):
+    every rate and timeout in the device's time (the timeouts generous: a busy test process
+    publishes its targets unevenly). firmware_watchdog is counted by the firmware in its own
+    (simulated) time: not scaled."""
+    return dict(send_rate=SEND_RATE * speed, publish_rate=20.0 * speed,
+                heartbeat_rate=HEARTBEAT_RATE * speed, diagnostics_period=0.5 / speed,
+                target_timeout=1.0 / speed, hold_timeout=5.0 / speed,
+                reply_timeout=0.5 / speed, reconnect_min=0.05 / speed,
+                reconnect_max=0.3 / speed, homing_timeout=30.0 / speed,
+                firmware_watchdog=1.0,
+                send_on_targets=False)  # the timer alone sends SET_TARGETS
 
 
 def expected_steps(device: Device) -> list[int]:
@@ -93,7 +109,8 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
     publishers = {team: test_node.create_publisher(RodTargetsMsg, f'/{team.name.lower()}/'
                                                    'rod_targets', reliable) for team in Team}
     bridge = ros_node('foosball_bridge', 'bridge_node', port=str(device.link),
-                      hardware_config=str(device.hardware_config), driven=['all'], **BRIDGE)
+                      hardware_config=str(device.hardware_config), driven=['all'],
+                      **bridge_parameters(device.speed))
     expected = expected_steps(device)
 
     def publish() -> None:
@@ -129,19 +146,19 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
                         return True
             return False
 
-        wait_until(homed, 60, step=publish, interval=0.05)
-        # The simulation may run slower than the wall clock (it counts the lag): the stream's
-        # rate is judged against the wall clock, from here to the end.
-        stream_from = (time.monotonic(), device.sim_time()[0])
+        wait_until(homed, device.wall(30), step=publish, interval=0.05)
+        device.assert_kept_up()  # through the handshake and homing
+        stream_from = device.mark_time()
     else:
         def arrived() -> bool:
             return bool(states) and measured_steps(device, states[-1]) == expected
 
     started = time.monotonic()
-    wait_until(arrived, 60, step=publish, interval=0.05,
+    wait_until(arrived, device.wall(30), step=publish, interval=0.05,
                describe=lambda: f'{time.monotonic() - started:.1f} s, expected {expected}')
-    # Stays there (the setpoint stream goes on).
-    for _ in range(10):
+    # Stays there (the setpoint stream goes on, 0.5 s of the device's time).
+    stay_until = time.monotonic() + device.wall(0.5)
+    while time.monotonic() < stay_until:
         publish()
     assert arrived()
 
@@ -151,13 +168,22 @@ def test_bridge_node_streams_targets_that_every_axis_reaches_within_its_limits(
         _, true = device.positions()
         # The pin log's step count agrees with the harness' motor model...
         assert [device.start[a] + steps[a].net for a in range(AXES)] == true
-        # ...the targets came as a 120 Hz stream of SET_TARGETS (wall clock)...
-        wall, sim_ns = time.monotonic(), device.sim_time()[0]
-        frames = [t for t, f in uart_frames(records, b'R')
-                  if f.type == MsgType.SET_TARGETS and stream_from[1] < t <= sim_ns]
-        rate = len(frames) / (wall - stream_from[0])
-        slowdown = (wall - stream_from[0]) / ((sim_ns - stream_from[1]) * 1e-9)
-        assert 90 <= rate <= 130, (rate, f'simulation {slowdown:.2f} x slower than real time')
+        # ...the simulation kept its --speed all along (else the stream below was denser
+        # than a real board's)...
+        device.assert_kept_up()
+        # ...the targets came as a 120 Hz stream of SET_TARGETS and the heartbeats at 10 Hz,
+        # in the firmware's own time...
+        sim_ns = int(records['t_ns'][-1])
+        received = [(t, f.type) for t, f in uart_frames(records, b'R')
+                    if stream_from[1] < t <= sim_ns]
+        seconds = (sim_ns - stream_from[1]) * 1e-9
+        assert seconds > 0.6, f'a stream of only {seconds:.2f} s'
+        for kind, rate, low, high in ((MsgType.SET_TARGETS, SEND_RATE, 0.75, 1.08),
+                                      (MsgType.HEARTBEAT, HEARTBEAT_RATE, 0.6, 1.4)):
+            seen = sum(1 for _, t in received if t == kind) / seconds
+            assert low * rate <= seen <= high * rate, (
+                f'{kind.name} at {seen:.1f} Hz of simulated time (asked {rate:g} Hz) over '
+                f'{seconds:.2f} s')
         # ...and no axis broke its CONFIGURE'd limits after homing (one step's allowance).
         limits = configured_limits(device)
         failures = []

@@ -151,7 +151,7 @@ def test_out_of_range_and_bad_length_frames_are_refused_all_or_nothing(device: D
             host.raw(encode_frame(msg_type, 251, payload))
             replies = host.new_replies(mark, 1)
             assert [r.message for r in replies] == [Nack(msg_type, ErrorCode.BAD_LENGTH)]
-        time.sleep(0.2)
+        device_sleep(device, 0.2)
         assert device_positions(device, host) == before  # nothing moved
         status = host.status()
         assert status.enabled == ALL and status.homed == ALL
@@ -212,13 +212,13 @@ def test_corrupted_truncated_and_interleaved_bytes_are_resynchronised(device: De
         # Truncated: three bytes of a frame, then silence past the 20 ms partial-frame
         # timeout, then a frame whose first bytes would otherwise have completed it.
         host.raw(heartbeat(206)[:3])
-        time.sleep(0.15)
+        device_sleep(device, 0.15)
         assert len(answered(heartbeat(207), 207, 1)) == 1
         # A burst of random bytes (start bytes included), a pause, then a frame.
         rng = np.random.default_rng(5)
         noise = rng.integers(0, 256, 300, dtype=np.uint8).tobytes()
         host.raw(noise)
-        time.sleep(0.15)
+        device_sleep(device, 0.15)
         assert len(answered(heartbeat(208), 208, 1)) == 1
         status = host.status()
         # The noise may hold candidates of any length: each of its start bytes may cost one
@@ -240,9 +240,9 @@ def test_crc_errors_are_counted_exactly(device: Device) -> None:
             frame = bytearray(heartbeat(seq))
             frame[-1] ^= 0x01
             host.raw(bytes(frame))
-            time.sleep(0.03)
+            device_sleep(device, 0.03)
         host.raw(heartbeat(16)[:3])
-        time.sleep(0.15)
+        device_sleep(device, 0.15)
         status = host.status()
         assert status.rx_crc_errors - base == 5, status
     finally:
@@ -314,7 +314,7 @@ def test_estop_message_stops_and_latches(device: Device) -> None:
         far = {c: (limits[c][0].maximum - 10, limits[c][1].minimum + 10)
                for c in range(CHANNELS)}
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
-        time.sleep(0.1)
+        device_sleep(device, 0.1)
         assert host.request(EStop()) == Ack(MsgType.ESTOP)
         stopped = wait_still(device, host, timeout=2.0)
         assert stopped != as_axes(far)
@@ -402,6 +402,9 @@ def test_homing_with_bouncing_switches_finds_step_zero(make_device, bounce_us: i
 # --- motion profile -----------------------------------------------------------------------------
 
 
+EMULATOR_SAMPLE_RTT = 0.002  # s: the slowest STATUS answer kept as an emulator sample
+
+
 @pytest.mark.slow
 def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> None:
     host = ready_host(device)
@@ -411,22 +414,30 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
 
         def sample() -> None:  # emulator: its STATUS positions at its uptime
             if isinstance(device, EmulatorDevice):
+                asked = time.monotonic()
                 status = host.status()
-                samples.append((status.uptime_ms / 1000, [p[0] for p in status.positions]
-                                + [p[1] for p in status.positions]))
+                # Its positions are those of its last model step, its uptime the clock's when
+                # it answered: a slow answer (the process descheduled in between, on a busy
+                # machine) can put them any time apart, so only quick answers are samples.
+                if time.monotonic() - asked <= EMULATOR_SAMPLE_RTT:
+                    samples.append((status.uptime_ms / 1000, [p[0] for p in status.positions]
+                                    + [p[1] for p in status.positions]))
 
         # A jump across the travel (the profile alone limits it), then setpoints streamed
-        # at 120 Hz that jump back and forth faster than the axes can follow.
+        # at 120 Hz of the device's time that jump back and forth faster than the axes can
+        # follow.
         far = {c: (limits[c][0].maximum - 10, limits[c][1].maximum - 10)
                for c in range(CHANNELS)}
         near = in_range_targets(device)
-        begun_ns = device.sim_time()[0] if isinstance(device, FirmwareDevice) else 0
+        if isinstance(device, FirmwareDevice):
+            begun = device.mark_time()
+            begun_ns = begun[1]
         assert host.set_targets(far) == Ack(MsgType.SET_TARGETS)
-        deadline = time.monotonic() + 0.6
+        deadline = time.monotonic() + device.wall(0.6)
         while time.monotonic() < deadline:
             sample()
             time.sleep(0.002)
-        period = 1 / 120
+        period = device.wall(1 / 120)
         for frame in range(60):
             goal = near if (frame // 12) % 2 == 0 else far
             assert host.set_targets(goal) == Ack(MsgType.SET_TARGETS)
@@ -435,13 +446,14 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
                 sample()
                 time.sleep(0.001)
         assert host.set_targets(near) == Ack(MsgType.SET_TARGETS)
-        deadline = time.monotonic() + 0.6
+        deadline = time.monotonic() + device.wall(0.6)
         while time.monotonic() < deadline:
             sample()
             time.sleep(0.002)
         assert wait_still(device, host) == as_axes(near)
         failures = []
         if isinstance(device, FirmwareDevice):
+            device.assert_kept_up(begun)  # the stream reached it at 120 Hz of its time
             records = device.records()
             steps = step_events(records)
             t0, t1 = begun_ns, int(records['t_ns'][-1])  # from the first jump (not homing)
@@ -458,11 +470,13 @@ def test_motion_keeps_the_configured_speed_and_acceleration(device: Device) -> N
             for axis in range(AXES):
                 limit = axis_limits(limits, axis)
                 # The positions are those of the model's last 1 ms substep, the uptime the
-                # clock rounded to the ms: up to 2 ms apart, plus half a step of rounding.
+                # clock's when it answered (within the answer's round trip) rounded to the ms,
+                # plus half a step of rounding.
+                apart = 0.001 + EMULATOR_SAMPLE_RTT + 0.0005
                 report = check_motion_limits(t, x[:, axis], limit.max_speed,
                                              limit.max_acceleration,
-                                             count_error=1 + limit.max_speed * 0.002,
-                                             spacings=(0.02, 0.05))
+                                             count_error=1 + limit.max_speed * apart,
+                                             spacings=(0.05, 0.1))
                 if not report.ok:
                     failures.append(f'axis {axis}: {report}')
             assert len(samples) > 100
