@@ -57,7 +57,7 @@ ALL = (1 << CHANNELS) - 1
 # overrides it (e.g. to measure what a machine keeps).
 SIM_SPEED = float(os.environ.get('FOOSBALL_SIM_SPEED', '0.5'))
 # The share of a run's wall time the harness may fall behind before the run counts as
-# distorted (its 5 ms re-anchoring makes a few scheduling hiccups count as lag).
+# distorted (it catches up stalls under 50 ms; longer ones count as lag).
 KEPT_UP_SHARE = 0.05
 
 
@@ -114,10 +114,20 @@ class Device:
         return self.process.poll() is None
 
     def close(self) -> None:
-        raise NotImplementedError
+        """End the process (SIGTERM, then SIGKILL after 10 s) and close its stderr file."""
+        if self.alive():
+            self.process.terminate()
+        try:
+            self.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self._stderr.close()
 
     def output(self) -> str:
-        raise NotImplementedError
+        """What the process wrote to stderr so far."""
+        self._stderr.seek(0)
+        return self._stderr.read()
 
 
 class EmulatorDevice(Device):
@@ -146,19 +156,6 @@ class EmulatorDevice(Device):
         events = [json.loads(line) for line in self.log.read_text().splitlines() if line]
         return [e for e in events if kind is None or e['event'] == kind]
 
-    def output(self) -> str:
-        self._stderr.seek(0)
-        return self._stderr.read()
-
-    def close(self) -> None:
-        if self.alive():
-            self.process.terminate()
-        try:
-            self.process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        self._stderr.close()
 
 
 class FirmwareDevice(Device):
@@ -249,25 +246,15 @@ class FirmwareDevice(Device):
     def steps(self) -> list[StepEvents]:
         return step_events(self.records())
 
-    def output(self) -> str:
-        self._stderr.seek(0)
-        return self._stderr.read()
-
     def close(self) -> None:
+        """`quit` first (the harness flushes its pin log and exits), then as any device."""
         if self.alive():
             with contextlib.suppress(OSError, ValueError):
                 self.process.stdin.write('quit\n')
                 self.process.stdin.flush()
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 self.process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.process.terminate()
-        try:
-            self.process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        self._stderr.close()
+        super().close()
 
 
 def start_device(kind: str, tmp_path: Path, **options) -> Device:
