@@ -172,7 +172,7 @@ def test_coordinate_search_improves_on_ib_where_it_departs_from_it(table):
         result = agent.model.rollout(observation, candidates, agent.steps)
         scores = fitness(table, result.ball, result.goals_for, result.goals_against)
         gains += bool(scores[1] < scores[0])
-    assert departures >= 8
+    assert departures >= 6  # measured: 7 of 30 (8 before the forward model's substep rule)
     assert gains >= 0.9 * departures
 
 

@@ -193,20 +193,26 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             for j in range(joint_count):  # the simulator's joint law
                 joints[j], joint_velocity[j] = _joint_step(
                     joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
-            rod_speed = 0.0
             for r in range(rods):
                 new_offset[r] = depth * math.tan(min(max(joints[rods + r], -contact),
                                                      contact))
                 speed_x[r] = (new_offset[r] - offset[r]) * rate
                 offset[r] = new_offset[r]
-                rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
             for p in range(players):  # and how it moves during the frame
                 r = player_rod[p]
                 own_vx[p] = speed_x[r]
                 own_vy[p] = joint_velocity[r]
                 own_down[p] = abs(joints[rods + r]) < contact
             vx, vy = _ball_forces(x, y, vx, vy, params)
-            travel = (math.hypot(vx, vy) + rod_speed) * dt
+            ball_speed = math.hypot(vx, vy)
+            # Substeps for the fastest rod the ball can meet this frame: a rod whose feet
+            # stay out of the ball's reach in x cannot touch it, however fast it slides.
+            rod_speed = 0.0
+            for r in range(rods):
+                gap = abs(x - rod_x_own[r] - offset[r])
+                if gap <= reach_x + (ball_speed + abs(speed_x[r])) * dt:
+                    rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
+            travel = (ball_speed + rod_speed) * dt
             substeps = min(int(params[P_MAX_SUBSTEPS]),
                            max(1, math.ceil(travel / params[P_MAX_TRAVEL])))
             h = dt / substeps

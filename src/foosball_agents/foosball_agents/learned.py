@@ -175,18 +175,33 @@ class CheckedAgent(DQNAgent):
         self._members = self._rows.reshape(ROD_COUNT, per_rod)
         self._candidates = np.empty((len(self._rod) + 1, 1, 2 * ROD_COUNT))
 
+    @property
+    def check_count(self) -> int:
+        """Rows fill_checks writes: five per rod (module docstring)."""
+        return len(self._rows)
+
+    def fill_checks(self, candidates: np.ndarray, slide: np.ndarray, spin: np.ndarray,
+                    blocker_slide: np.ndarray) -> None:
+        """Write the per-rod candidates of the network's targets (slide, spin) into the first
+        check_count rows of candidates (N, 1, 8): each the network's targets with one rod
+        changed, to its other spins or to IB's slide (blocker_slide) with each spin."""
+        spin_choice = self._spin_choice.copy()
+        spin_choice[~self._from_ib] = self._other_spins[self.codec.spin_index(spin)].ravel()
+        rows = candidates[:len(self._rows), 0]
+        rows[:, :ROD_COUNT] = slide
+        rows[:, ROD_COUNT:] = spin
+        rows[self._rows, self._rod] = np.where(self._from_ib, blocker_slide[self._rod],
+                                               slide[self._rod])
+        rows[self._rows, self._rod + ROD_COUNT] = self.presets[spin_choice]
+
     def act(self, observation: Observation) -> RodTargets:
         proposal = super().act(observation)
         slide, spin = proposal.slide, proposal.spin
-        blocker = self.blocker.act(observation)
-        spin_choice = self._spin_choice.copy()
-        spin_choice[~self._from_ib] = self._other_spins[self.codec.spin_index(spin)].ravel()
         candidates = self._candidates
-        candidates[:, 0, :ROD_COUNT] = slide
-        candidates[:, 0, ROD_COUNT:] = spin
-        candidates[self._rows, 0, self._rod] = np.where(
-            self._from_ib, np.asarray(blocker.slide)[self._rod], slide[self._rod])
-        candidates[self._rows, 0, self._rod + ROD_COUNT] = self.presets[spin_choice]
+        self.fill_checks(candidates, slide, spin,
+                         np.asarray(self.blocker.act(observation).slide, dtype=float))
+        candidates[-1, 0, :ROD_COUNT] = slide
+        candidates[-1, 0, ROD_COUNT:] = spin
         result = self.model.rollout(observation, candidates, self.steps)
         scores = fitness(self.table, result.ball, result.goals_for, result.goals_against,
                          self.config.goal_weight)

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from foosball_agents.guided import GuidedSearchAgent, GuidedSearchConfig
 from foosball_agents.learned import CheckedAgent, CheckedAgentConfig, DQNAgent, DQNAgentConfig
 from foosball_agents.planners import (
     CoordinateSearchAgent,
@@ -44,6 +45,7 @@ _AGENTS: dict[str, tuple[type, type]] = {
     'cs': (CoordinateSearchAgent, CoordinateSearchConfig),  # the learned agent's teacher
     'dqn': (DQNAgent, DQNAgentConfig),  # a trained checkpoint (thesis 4, docs/learning.md)
     'learned': (CheckedAgent, CheckedAgentConfig),  # a checkpoint checked on the forward model
+    'guided': (GuidedSearchAgent, GuidedSearchConfig),  # Random Search with the network's picks
     # Further agents: one line each (plus its import above), with a config/agents/<name>.yaml.
 }
 

@@ -1,0 +1,13 @@
+# Network-guided search (foosball_agents.guided, docs/learning.md): Random Search's random
+# individuals, and beside them the learned network's targets, its per-rod checks (as the
+# `learned` agent's) and its next-best choices per rod, all rolled out on the forward model;
+# the fittest is played.
+agent: guided
+params:
+  checkpoint: models/learned.npz  # models/learned.pt exported: plays without torch
+  look_ahead: 0.25  # s simulated per candidate (Random Search's)
+  population: 32  # random individuals per decision (Random Search: 40)
+  alternatives: 2  # the network's next-best choices per rod
+  keep_previous: true  # last decision's targets among the candidates
+  min_gain: 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's targets
+  goal_weight: 5.0  # eq. 3.1

@@ -1,0 +1,112 @@
+"""'guided': Random Search with the learned network's proposals among its candidates.
+
+Random Search (thesis 3.1.2) wins by searching the whole travel; the learned agent wins by
+knowing where to look. This agent does both in one rollout of the planners' forward model:
+
+- the network's targets (the incumbent, as 'dqn' plays them);
+- the learned agent's per-rod checks of them (foosball_agents.learned: each rod alone to its
+  other spins, or to Interpolated Block's slide with each spin);
+- the network's next-best choices per rod (`alternatives` per rod, ranked by its predicted
+  gain: the network's own proposal distribution), each with the other rods at the incumbent;
+- last decision's targets, so a good plan is not lost to a fresh draw;
+- `population` individuals drawn as Random Search draws them (slides uniform over the travel,
+  spins from the presets).
+
+All are rolled `look_ahead` seconds ahead and scored by eq. 3.1; the fittest is played where it
+beats the incumbent by `min_gain`, else the incumbent. Seeded like the planners: the random
+individuals come from the agent's own generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from foosball_agents.encoding import starts_episode
+from foosball_agents.learned import CheckedAgent, CheckedAgentConfig
+from foosball_agents.planners import fitness
+from foosball_core.table import ROD_COUNT, Table
+from foosball_core.types import Observation, RodTargets
+
+
+@dataclass(frozen=True)
+class GuidedSearchConfig(CheckedAgentConfig):
+    """The network's checkpoint and the search around it (module docstring)."""
+
+    look_ahead: float = 0.25  # seconds simulated per candidate (Random Search's)
+    population: int = 32  # random individuals per decision (Random Search: 40)
+    alternatives: int = 2  # the network's next-best choices per rod
+    keep_previous: bool = True  # last decision's targets among the candidates
+    min_gain: float = 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's
+
+
+class GuidedSearchAgent(CheckedAgent):
+    """The network proposes, Random Search explores, the forward model decides."""
+
+    def __init__(self, table: Table, config: GuidedSearchConfig | None = None,
+                 seed: int = 0) -> None:
+        self.config = config or GuidedSearchConfig()
+        if self.config.population < 0 or self.config.alternatives < 0:
+            raise ValueError('population and alternatives must be >= 0')
+        super().__init__(table, self.config, seed)
+        self.rng = np.random.default_rng(seed)
+        self._alternatives = min(self.config.alternatives, int(self.codec.nvec.min()) - 1)
+        self._first_random = self.check_count + ROD_COUNT * self._alternatives
+        self._previous_row = self._first_random + self.config.population
+        rows = self._previous_row + 1 + 1  # last decision's targets, then the incumbent
+        self._candidates = np.empty((rows, 1, 2 * ROD_COUNT))
+        self._previous: np.ndarray | None = None
+        self._moment: tuple[int, int, int] | None = None
+
+    def act(self, observation: Observation) -> RodTargets:
+        values = self.policy.q_values(self.inputs(observation))
+        choices = np.array([int(np.argmax(rod_values)) for rod_values in values])
+        blocker_slide = np.asarray(self.blocker.act(observation).slide, dtype=float)
+        reference = blocker_slide if self.codec.needs_blocker else np.asarray(
+            observation.targets.slide, dtype=float)
+        slide, spin = self.codec.decode(choices, reference)
+        candidates = self._candidates
+        self.fill_checks(candidates, slide, spin, blocker_slide)
+        self._fill_alternatives(candidates, values, choices, reference)
+        self._fill_random(candidates)
+        moment = (observation.step, observation.own_score, observation.opponent_score)
+        if (self._previous is None or starts_episode(self._moment, moment)
+                or not self.config.keep_previous):
+            self._previous = np.concatenate([slide, spin])  # a new point: nothing to keep
+        self._moment = moment
+        candidates[self._previous_row, 0] = self._previous
+        candidates[-1, 0, :ROD_COUNT] = slide
+        candidates[-1, 0, ROD_COUNT:] = spin
+        result = self.model.rollout(observation, candidates, self.steps)
+        scores = fitness(self.table, result.ball, result.goals_for, result.goals_against,
+                         self.config.goal_weight)
+        best = int(np.argmin(scores))
+        if not scores[best] < scores[-1] - self.config.min_gain:
+            best = len(scores) - 1
+        self._previous = candidates[best, 0].copy()
+        return RodTargets(self._previous[:ROD_COUNT].copy(), self._previous[ROD_COUNT:].copy())
+
+    def _fill_alternatives(self, candidates: np.ndarray, values: list[np.ndarray],
+                           choices: np.ndarray, reference: np.ndarray) -> None:
+        """Rows after the checks: per rod its `alternatives` next-best choices by the
+        network's predicted gain, the other rods at the network's choices."""
+        count = self._alternatives
+        if count == 0:
+            return
+        start = self.check_count
+        block = np.repeat(choices[None], ROD_COUNT * count, axis=0)
+        for rod, rod_values in enumerate(values):
+            ranked = np.argsort(rod_values)[::-1]  # best first; the greedy choice leads
+            block[rod * count:(rod + 1) * count, rod] = ranked[1:count + 1]
+        slide, spin = self.codec.decode(block, reference)
+        candidates[start:self._first_random, 0, :ROD_COUNT] = slide
+        candidates[start:self._first_random, 0, ROD_COUNT:] = spin
+
+    def _fill_random(self, candidates: np.ndarray) -> None:
+        """Random Search's draw: slides uniform over each rod's travel, preset spins."""
+        count = self.config.population
+        rows = candidates[self._first_random:self._first_random + count, 0]
+        travel = self.table.slide_travel
+        rows[:, :ROD_COUNT] = self.rng.uniform(-1.0, 1.0, (count, ROD_COUNT)) * travel
+        rows[:, ROD_COUNT:] = self.rng.choice(self.presets, (count, ROD_COUNT))

@@ -1,0 +1,103 @@
+"""'guided': Random Search with the learned network's proposals among its candidates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from foosball_agents.encoding import ActionCodec
+from foosball_agents.forward_model import ForwardModel
+from foosball_agents.planners import fitness
+from foosball_agents.registry import make_agent
+from foosball_core.table import ROD_COUNT, load_table
+from foosball_evaluation.fidelity import sample_states
+
+
+@pytest.fixture(scope='module')
+def table():
+    return load_table()
+
+
+def _scorer(table, config):
+    """Eq. 3.1 of one candidate's targets, rolled out alone on a fresh forward model."""
+    model = ForwardModel(table)
+    steps = round(config.look_ahead * table.physics.rate)
+
+    def score(observation, slide, spin) -> float:
+        result = model.rollout(observation, np.concatenate([slide, spin])[None, None], steps)
+        return fitness(table, result.ball, result.goals_for, result.goals_against,
+                       config.goal_weight)[0]
+
+    return score
+
+
+def _network_candidates(table, network, blocker, observation):
+    """The candidates guided builds from the network, rebuilt one by one: the greedy
+    targets, each rod alone to another spin or to IB's slide with any spin, and each rod
+    alone to its next-best choices by the network's predicted gain (two)."""
+    codec = ActionCodec(table, network.network_config.action_mode)
+    values = network.policy.q_values(network.inputs(observation))
+    choices = np.array([int(np.argmax(rod_values)) for rod_values in values])
+    base = network.act(observation)
+    ib_slide = blocker.act(observation).slide
+    candidates = []
+    for rod in range(ROD_COUNT):
+        for slide in (base.slide[rod], ib_slide[rod]):
+            for spin in table.spin_presets.as_array():
+                changed_slide, changed_spin = base.slide.copy(), base.spin.copy()
+                changed_slide[rod], changed_spin[rod] = slide, spin
+                candidates.append((changed_slide, changed_spin))
+        for choice in np.argsort(values[rod])[::-1][1:3]:
+            action = choices.copy()
+            action[rod] = choice
+            candidates.append(codec.decode(action, np.asarray(observation.targets.slide)))
+    return base, candidates
+
+
+def test_guided_plays_a_target_no_network_candidate_beats(table):
+    """The played targets score, rolled out alone, no worse than the network's own and than
+    every per-rod check and next-best choice; and it departs from the network on some of
+    these states (its search does act)."""
+    agent = make_agent('guided', table, seed=3)
+    network, blocker = make_agent('dqn', table), make_agent('ib', table)
+    score = _scorer(table, agent.config)
+    departures = 0
+    for observation in sample_states(table, 30, seed=11):
+        base, candidates = _network_candidates(table, network, blocker, observation)
+        chosen = agent.act(observation)
+        played = score(observation, chosen.slide, chosen.spin)
+        assert played <= score(observation, base.slide, base.spin) + 1e-12
+        for slide, spin in candidates:
+            assert played <= score(observation, slide, spin) + 1e-12
+        departures += not (np.array_equal(chosen.slide, base.slide)
+                           and np.array_equal(chosen.spin, base.spin))
+    assert departures > 0
+
+
+def test_guided_with_no_search_and_an_unreachable_gain_plays_its_network(table):
+    network = make_agent('dqn', table)
+    guided = make_agent('guided', table, {'population': 0, 'alternatives': 0,
+                                          'keep_previous': False, 'min_gain': 1e9})
+    for observation in sample_states(table, 20, seed=8):
+        base, chosen = network.act(observation), guided.act(observation)
+        np.testing.assert_array_equal(chosen.slide, base.slide)
+        np.testing.assert_array_equal(chosen.spin, base.spin)
+
+
+def test_guided_is_seeded_like_the_planners(table):
+    """The same seed gives the same decisions; another seed draws other random
+    individuals, and so somewhere another decision."""
+    observations = sample_states(table, 15, seed=12)
+    runs = {}
+    for seed in (5, 5, 6):
+        agent = make_agent('guided', table, seed=seed)
+        runs.setdefault(seed, []).append(
+            np.array([np.concatenate([(t := agent.act(o)).slide, t.spin])
+                      for o in observations]))
+    np.testing.assert_array_equal(runs[5][0], runs[5][1])
+    assert not np.array_equal(runs[5][0], runs[6][0])
+
+
+def test_guided_refuses_a_negative_population(table):
+    with pytest.raises(ValueError, match='population'):
+        make_agent('guided', table, {'population': -1})
