@@ -1,6 +1,7 @@
 """Train a learning agent from a YAML config (docs/learning.md); the YAML's `algorithm` picks
 the trainer: 'dqn' (the thesis' DQN, foosball_learning.dqn), 'dagger' (imitation,
-foosball_learning.imitation) or 'ppo' (PPO from scratch, foosball_learning.ppo).
+foosball_learning.imitation), 'ppo' (PPO from scratch, foosball_learning.ppo) or 'league'
+(PPO against a growing pool of opponents, foosball_learning.league).
 
 examples:
   foosball train config/train/thesis_dqn.yaml                   the thesis' 2M-step run
@@ -27,6 +28,7 @@ TRAINERS = {
     'dqn': 'foosball_learning.dqn',
     'dagger': 'foosball_learning.imitation',
     'ppo': 'foosball_learning.ppo',
+    'league': 'foosball_learning.league',  # PPO against a pool with PFSP (issue 27)
     'ball_detector': 'foosball_learning.ball_detector',
 }
 

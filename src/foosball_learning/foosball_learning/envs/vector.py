@@ -5,8 +5,9 @@ VectorSelfPlayEnv: both teams learn)."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
 import gymnasium
@@ -174,6 +175,10 @@ class _VectorTables:
         return observations, rewards, terminations, ended
 
 
+# A table index -> the registry agent and parameters its next episode's opponent plays.
+OpponentChooser = Callable[[int], tuple[str, Mapping[str, Any] | None]]
+
+
 class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
     """N tables, each a FoosballEnv's episode logic, stepped in one loop on batched arrays.
 
@@ -215,6 +220,21 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
         self.team = self.config.learner
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self._choose_opponent: OpponentChooser | None = None
+
+    def choose_opponents(self, chooser: OpponentChooser | None) -> None:
+        """Per-table opponents (the league): at every episode start of table i, from the
+        next on, its opponent is the registry agent chooser(i) names, (agent, params or None);
+        None: config.opponent on every table, as without a chooser."""
+        self._choose_opponent = chooser
+
+    def _reset_one(self, index: int, seed: int | None, observations: np.ndarray) -> None:
+        if self._choose_opponent is not None:
+            agent, params = self._choose_opponent(index)
+            match = self._matches[index]
+            match.config = dataclasses.replace(match.config, opponent=agent,
+                                               opponent_params=params)
+        super()._reset_one(index, seed, observations)
 
     def set_handicap(self, frames: int) -> None:
         """Every table's opponent handicap from its next episode on."""
