@@ -51,7 +51,7 @@ import torch
 from gymnasium.vector import AutoresetMode
 from torch import nn
 
-from foosball_agents.learned import InterceptInputs
+from foosball_agents.learned import InterceptInputs, resolve_checkpoint
 from foosball_agents.networks import NetworkConfig, QNetworks, load_checkpoint, save_checkpoint
 from foosball_agents.registry import AGENT_NAMES
 from foosball_core.config import ConfigError
@@ -320,10 +320,11 @@ def log_columns(config: LeagueConfig) -> list[str]:
 
 
 def load_initial_actor(actor: QNetworks, checkpoint: str, config: NetworkConfig) -> None:
-    """The actor's weights from a checkpoint of the same network config, else ConfigError
-    naming the options that differ."""
+    """The actor's weights from a checkpoint of the same network config (a relative path from
+    here or the installed share, as the `dqn` agent finds it), else ConfigError naming the
+    options that differ."""
     try:
-        networks, _ = load_checkpoint(checkpoint)
+        networks, _ = load_checkpoint(resolve_checkpoint(checkpoint))
     except (FileNotFoundError, ValueError) as error:
         raise ConfigError(f'init_checkpoint: {error}') from error
     if networks.config != config:

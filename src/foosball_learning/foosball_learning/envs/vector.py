@@ -229,11 +229,13 @@ class VectorFoosballEnv(_VectorTables, gymnasium.vector.VectorEnv):
         self._choose_opponent = chooser
 
     def _reset_one(self, index: int, seed: int | None, observations: np.ndarray) -> None:
+        match = self._matches[index]
         if self._choose_opponent is not None:
             agent, params = self._choose_opponent(index)
-            match = self._matches[index]
-            match.config = dataclasses.replace(match.config, opponent=agent,
+            match.config = dataclasses.replace(self.config, opponent=agent,
                                                opponent_params=params)
+        else:
+            match.config = self.config
         super()._reset_one(index, seed, observations)
 
     def set_handicap(self, frames: int) -> None:
