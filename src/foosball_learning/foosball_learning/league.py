@@ -39,7 +39,6 @@ plots/league.png draws both (`plot_league`).
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -693,7 +692,3 @@ def plot_league(run_dir: str | Path) -> Path | None:
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return path
-
-
-if __name__ == '__main__':  # pragma: no cover
-    sys.exit('run it through `foosball train config/train/league.yaml`')
