@@ -38,6 +38,8 @@ class GuidedSearchConfig(CheckedAgentConfig):
     population: int = 32  # random individuals per decision (Random Search: 40)
     alternatives: int = 2  # the network's next-best choices per rod
     keep_previous: bool = True  # last decision's targets among the candidates
+    local: int = 0  # random variations of last decision's targets (a local search)
+    local_sigma: float = 0.02  # m, the slide noise of a variation (each spin redrawn at 1/4)
     min_gain: float = 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's
 
 
@@ -47,13 +49,14 @@ class GuidedSearchAgent(CheckedAgent):
     def __init__(self, table: Table, config: GuidedSearchConfig | None = None,
                  seed: int = 0) -> None:
         self.config = config or GuidedSearchConfig()
-        if self.config.population < 0 or self.config.alternatives < 0:
-            raise ValueError('population and alternatives must be >= 0')
+        if min(self.config.population, self.config.alternatives, self.config.local) < 0:
+            raise ValueError('population, alternatives and local must be >= 0')
         super().__init__(table, self.config, seed)
         self.rng = np.random.default_rng(seed)
         self._alternatives = min(self.config.alternatives, int(self.codec.nvec.min()) - 1)
         self._first_random = self.check_count + ROD_COUNT * self._alternatives
-        self._previous_row = self._first_random + self.config.population
+        self._first_local = self._first_random + self.config.population
+        self._previous_row = self._first_local + self.config.local
         rows = self._previous_row + 1 + 1  # last decision's targets, then the incumbent
         self._candidates = np.empty((rows, 1, 2 * ROD_COUNT))
         self._previous: np.ndarray | None = None
@@ -76,6 +79,7 @@ class GuidedSearchAgent(CheckedAgent):
             self._previous = np.concatenate([slide, spin])  # a new point: nothing to keep
         self._moment = moment
         candidates[self._previous_row, 0] = self._previous
+        self._fill_local(candidates)
         candidates[-1, 0, :ROD_COUNT] = slide
         candidates[-1, 0, ROD_COUNT:] = spin
         result = self.model.rollout(observation, candidates, self.steps)
@@ -110,3 +114,19 @@ class GuidedSearchAgent(CheckedAgent):
         travel = self.table.slide_travel
         rows[:, :ROD_COUNT] = self.rng.uniform(-1.0, 1.0, (count, ROD_COUNT)) * travel
         rows[:, ROD_COUNT:] = self.rng.choice(self.presets, (count, ROD_COUNT))
+
+    def _fill_local(self, candidates: np.ndarray) -> None:
+        """Variations of last decision's targets: slides moved by a normal of local_sigma
+        (clamped to the travel), each spin redrawn from the presets with probability 1/4."""
+        count = self.config.local
+        if count == 0:
+            return
+        rows = candidates[self._first_local:self._previous_row, 0]
+        rows[:] = self._previous
+        travel = self.table.slide_travel
+        moved = rows[:, :ROD_COUNT] + self.rng.normal(0.0, self.config.local_sigma,
+                                                      (count, ROD_COUNT))
+        rows[:, :ROD_COUNT] = np.clip(moved, -travel, travel)
+        redraw = self.rng.random((count, ROD_COUNT)) < 0.25
+        rows[:, ROD_COUNT:] = np.where(redraw, self.rng.choice(self.presets, (count, ROD_COUNT)),
+                                       rows[:, ROD_COUNT:])

@@ -32,11 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     agents = targets.add_parser('agents', help='decision time per agent, one core')
     agents.add_argument('names', nargs='*',
-                        default=['sb', 'ib', 'rs', 'ea', 'rhea', 'cs', 'dqn', 'learned'],
+                        default=['sb', 'ib', 'rs', 'ea', 'rhea', 'cs', 'dqn', 'learned', 'guided'],
                         help='agents to time, AGENT or AGENT:key=value,... (default: sb ib '
-                             'rs ea rhea cs dqn learned; dqn is the learned network of '
+                             'rs ea rhea cs dqn learned guided; dqn is the learned network of '
                              'models/learned.pt, learned the same checked on the forward '
-                             'model; dqn:checkpoint=PATH times another checkpoint)')
+                             'model, guided Random Search with its proposals; '
+                             'dqn:checkpoint=PATH times another checkpoint)')
     agents.add_argument('--opponent', default='ib',
                         help='the agent they play against (default: ib)')
     agents.add_argument('--seconds', type=float, default=30.0,

@@ -8,7 +8,7 @@ examples:
   foosball evaluate 'ea:look_ahead=0.25' --games 10 --time-limit 60 -o runs/eval_ea
 
 The candidate is an entrant (AGENT or AGENT:key=value,...) or a checkpoint file (played by
-the 'dqn' agent: dqn:checkpoint=PATH). Against each opponent (default SB, IB, RS, EA, RHEA)
+the 'dqn' agent: dqn:checkpoint=PATH). Against each opponent (default SB, IB, RS, EA, RHEA, CS)
 it plays GAMES games with sides swapped every other game (the candidate at home in the even
 games), game k on seed SEED + k. The default SEED, 900000, starts the held-out range
 900000-900999 (foosball_evaluation.game.HELD_OUT_SEEDS): no training, evaluation during
@@ -27,7 +27,7 @@ from pathlib import Path
 
 from foosball_evaluation.game import HELD_OUT_SEEDS
 
-GAUNTLET = ('sb', 'ib', 'rs', 'ea', 'rhea')
+GAUNTLET = ('sb', 'ib', 'rs', 'ea', 'rhea', 'cs')
 HELD_OUT_SEED = HELD_OUT_SEEDS.start  # game 0's seed by default
 
 
