@@ -48,7 +48,6 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode
-from torch import nn
 
 from foosball_agents.learned import InterceptInputs, resolve_checkpoint
 from foosball_agents.networks import NetworkConfig, QNetworks, load_checkpoint, save_checkpoint
@@ -63,7 +62,7 @@ from foosball_learning.ppo import (
     gae,
     log_prob_entropy,
     make_actor,
-    ppo_losses,
+    ppo_update,
     sample_actions,
 )
 from foosball_learning.training import (
@@ -527,48 +526,9 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
             # Learn: update_epochs passes of shuffled minibatches (the critic alone while
             # critic_warmup lasts: a trained actor is not pushed by a critic that knows
             # nothing yet).
-            actor_learns = rollout_start >= config.critic_warmup
-            flat = config.batch_size
-            b_states = torch.from_numpy(rollout.states.reshape(flat, -1))
-            b_actions = torch.from_numpy(rollout.actions.reshape(flat, 4))
-            b_log_probs = torch.from_numpy(rollout.log_probs.reshape(flat))
-            b_values = torch.from_numpy(rollout.values.reshape(flat))
-            b_advantages = torch.from_numpy(advantages.reshape(flat).astype(np.float32))
-            b_returns = torch.from_numpy(targets.reshape(flat).astype(np.float32))
-            minibatch = flat // config.minibatches
-            sums = dict.fromkeys(('loss', 'loss_policy', 'loss_value', 'entropy', 'approx_kl',
-                                  'clip_fraction'), 0.0)
-            count = 0
-            for _ in range(config.update_epochs):
-                order = torch.from_numpy(rng.permutation(flat))
-                for start in range(0, minibatch * config.minibatches, minibatch):
-                    index = order[start:start + minibatch]
-                    new_log_prob, entropy = log_prob_entropy(actor(b_states[index]),
-                                                             b_actions[index])
-                    batch_advantages = b_advantages[index]
-                    if config.normalize_advantages:
-                        batch_advantages = ((batch_advantages - batch_advantages.mean())
-                                            / (batch_advantages.std() + 1e-8))
-                    policy_loss, value_loss, approx_kl, clip_fraction = ppo_losses(
-                        new_log_prob, b_log_probs[index], batch_advantages,
-                        critic(b_states[index, :observation_size]), b_values[index],
-                        b_returns[index], config.clip_coef, config.clip_value_loss)
-                    entropy_mean = entropy.mean()
-                    loss = config.value_coef * value_loss
-                    if actor_learns:
-                        loss = loss + policy_loss - config.entropy_coef * entropy_mean
-                    optimizer.zero_grad()
-                    loss.backward()
-                    nn.utils.clip_grad_norm_(parameters, config.max_grad_norm)
-                    optimizer.step()
-                    for key, value in (('loss', loss), ('loss_policy', policy_loss),
-                                       ('loss_value', value_loss), ('entropy', entropy_mean),
-                                       ('approx_kl', approx_kl),
-                                       ('clip_fraction', clip_fraction)):
-                        sums[key] += float(value.detach())
-                    count += 1
-                if config.target_kl is not None and float(approx_kl) > config.target_kl:
-                    break
+            means = ppo_update(config, actor, critic, optimizer, rollout, advantages, targets,
+                               rng, observation_size,
+                               actor_learns=rollout_start >= config.critic_warmup)
             state.updates += 1
             # The pool: a snapshot when due, then the session's shares and win rates.
             if config.snapshot_interval and state.step >= state.next_snapshot:
@@ -582,7 +542,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
             row: dict[str, Any] = {
                 'step': state.step, 'updates': state.updates,
                 'learning_rate': optimizer.param_groups[0]['lr'],
-                **{key: value / count for key, value in sums.items()},
+                **means,
                 'explained_variance': (1.0 - float(np.var(targets - rollout.values)) / variance
                                        if variance > 0 else None),
                 'episodes': len(returns),

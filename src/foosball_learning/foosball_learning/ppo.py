@@ -277,6 +277,60 @@ def sample_actions(logits: list[torch.Tensor]) -> torch.Tensor:
 # --- the run ------------------------------------------------------------------------------
 
 
+UPDATE_COLUMNS = ('loss', 'loss_policy', 'loss_value', 'entropy', 'approx_kl', 'clip_fraction')
+
+
+def ppo_update(config: PPOConfig, actor: QNetworks, critic: Critic,
+               optimizer: torch.optim.Optimizer, rollout: Rollout, advantages: np.ndarray,
+               targets: np.ndarray, rng: np.random.Generator, observation_size: int,
+               actor_learns: bool = True) -> dict[str, float]:
+    """PPO's learning step on one rollout: `update_epochs` passes of shuffled minibatches of
+    the clipped surrogate, value and entropy losses (stopped early past target_kl); returns
+    the mean of each loss term (UPDATE_COLUMNS). actor_learns False: the value loss alone
+    (a critic warming up beside a trained actor). config: any config with PPO's options."""
+    parameters = [*actor.parameters(), *critic.parameters()]
+    flat = config.batch_size
+    b_states = torch.from_numpy(rollout.states.reshape(flat, -1))
+    b_actions = torch.from_numpy(rollout.actions.reshape(flat, 4))
+    b_log_probs = torch.from_numpy(rollout.log_probs.reshape(flat))
+    b_values = torch.from_numpy(rollout.values.reshape(flat))
+    b_advantages = torch.from_numpy(advantages.reshape(flat).astype(np.float32))
+    b_returns = torch.from_numpy(targets.reshape(flat).astype(np.float32))
+    minibatch = flat // config.minibatches
+    sums = dict.fromkeys(UPDATE_COLUMNS, 0.0)
+    count = 0
+    for _ in range(config.update_epochs):
+        order = torch.from_numpy(rng.permutation(flat))
+        for start in range(0, minibatch * config.minibatches, minibatch):
+            index = order[start:start + minibatch]
+            new_log_prob, entropy = log_prob_entropy(actor(b_states[index]), b_actions[index])
+            batch_advantages = b_advantages[index]
+            if config.normalize_advantages:
+                batch_advantages = ((batch_advantages - batch_advantages.mean())
+                                    / (batch_advantages.std() + 1e-8))
+            policy_loss, value_loss, approx_kl, clip_fraction = ppo_losses(
+                new_log_prob, b_log_probs[index], batch_advantages,
+                critic(b_states[index, :observation_size]), b_values[index], b_returns[index],
+                config.clip_coef, config.clip_value_loss)
+            entropy_mean = entropy.mean()
+            if actor_learns:
+                loss = (policy_loss - config.entropy_coef * entropy_mean
+                        + config.value_coef * value_loss)
+            else:
+                loss = config.value_coef * value_loss
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(parameters, config.max_grad_norm)
+            optimizer.step()
+            for key, value in zip(UPDATE_COLUMNS, (loss, policy_loss, value_loss, entropy_mean,
+                                                   approx_kl, clip_fraction), strict=True):
+                sums[key] += float(value.detach())
+            count += 1
+        if config.target_kl is not None and float(approx_kl) > config.target_kl:
+            break
+    return {key: value / count for key, value in sums.items()}
+
+
 @dataclass
 class Progress:
     """Where a run stands; saved in state.pt (a resume starts fresh games from here)."""
@@ -450,53 +504,14 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                                       rollout.truncated, rollout.final_values, next_values,
                                       config.gamma, config.gae_lambda)
             # Learn: update_epochs passes of shuffled minibatches.
-            flat = config.batch_size
-            b_states = torch.from_numpy(rollout.states.reshape(flat, -1))
-            b_actions = torch.from_numpy(rollout.actions.reshape(flat, 4))
-            b_log_probs = torch.from_numpy(rollout.log_probs.reshape(flat))
-            b_values = torch.from_numpy(rollout.values.reshape(flat))
-            b_advantages = torch.from_numpy(advantages.reshape(flat).astype(np.float32))
-            b_returns = torch.from_numpy(targets.reshape(flat).astype(np.float32))
-            minibatch = flat // config.minibatches
-            sums = {'loss': 0.0, 'loss_policy': 0.0, 'loss_value': 0.0, 'entropy': 0.0,
-                    'approx_kl': 0.0, 'clip_fraction': 0.0}
-            count = 0
-            for _ in range(config.update_epochs):
-                order = torch.from_numpy(rng.permutation(flat))
-                for start in range(0, minibatch * config.minibatches, minibatch):
-                    index = order[start:start + minibatch]
-                    new_log_prob, entropy = log_prob_entropy(actor(b_states[index]),
-                                                             b_actions[index])
-                    batch_advantages = b_advantages[index]
-                    if config.normalize_advantages:
-                        batch_advantages = ((batch_advantages - batch_advantages.mean())
-                                            / (batch_advantages.std() + 1e-8))
-                    policy_loss, value_loss, approx_kl, clip_fraction = ppo_losses(
-                        new_log_prob, b_log_probs[index], batch_advantages,
-                        critic(b_states[index, :observation_size]), b_values[index],
-                        b_returns[index],
-                        config.clip_coef, config.clip_value_loss)
-                    entropy_mean = entropy.mean()
-                    loss = (policy_loss - config.entropy_coef * entropy_mean
-                            + config.value_coef * value_loss)
-                    optimizer.zero_grad()
-                    loss.backward()
-                    nn.utils.clip_grad_norm_(parameters, config.max_grad_norm)
-                    optimizer.step()
-                    for key, value in (('loss', loss), ('loss_policy', policy_loss),
-                                       ('loss_value', value_loss), ('entropy', entropy_mean),
-                                       ('approx_kl', approx_kl),
-                                       ('clip_fraction', clip_fraction)):
-                        sums[key] += float(value.detach())
-                    count += 1
-                if config.target_kl is not None and float(approx_kl) > config.target_kl:
-                    break
+            means = ppo_update(config, actor, critic, optimizer, rollout, advantages, targets,
+                               rng, observation_size)
             state.updates += 1
             variance = float(np.var(targets))
             row: dict[str, Any] = {
                 'step': state.step, 'updates': state.updates,
                 'learning_rate': optimizer.param_groups[0]['lr'],
-                **{key: value / count for key, value in sums.items()},
+                **means,
                 'explained_variance': (1.0 - float(np.var(targets - rollout.values)) / variance
                                        if variance > 0 else None),
                 'episodes': len(returns),
