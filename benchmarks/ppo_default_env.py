@@ -2,8 +2,12 @@
 
 Issue 27's target: 1 M steps on one core, then >= 80 % wins in 20 held-out games against SB.
 The environment is `gymnasium.make('Foosball-v0')` with nothing changed (residual actions,
-shaped reward, a decision every 8 frames: foosball_learning.registration) and PPO is SB3's
-with its default hyperparameters (one table, CPU, one torch thread). The games are
+shaped reward, a decision every 8 frames: foosball_learning.registration), on `--envs` tables
+(SB3's DummyVecEnv), and PPO is SB3's (CPU, one torch thread) with `--recipe project`, the
+default: the hyperparameters of the project's own PPO that learns (config/train/
+ppo_residual.yaml: 16 tables x 64 decisions a batch, 4 epochs of 4 minibatches, learning rate
+5e-4 annealed to 0, gamma 0.98, entropy 0.005, ReLU layers of 256 and 256), or `--recipe sb3`,
+SB3's defaults (one table). The games are
 `foosball match`'s: 120 s or 10 goals, SB as the registry makes it, sides swapped (the PPO
 policy plays away in the odd games), game seeds FIRST_SEED ... FIRST_SEED + 19 = 900200 ...
 900219 (held out: foosball_evaluation.game.HELD_OUT_SEEDS; no training touches them). In
@@ -22,11 +26,13 @@ import time
 import gymnasium
 import numpy as np
 import torch
+import yaml
 
 import foosball_learning  # noqa: F401  (registers Foosball-v0)
 from foosball_agents.encoding import ActionCodec, observation_vector, starts_episode
 from foosball_agents.reference import InterpolatedBlock
 from foosball_agents.registry import make_agent
+from foosball_core.share import config_dir
 from foosball_core.table import Team, load_table
 from foosball_core.types import Observation, RodTargets
 from foosball_evaluation.game import HELD_OUT_SEEDS, agent_seed
@@ -34,6 +40,7 @@ from foosball_learning.envs import FoosballEnv
 from foosball_sim.match import run_match
 
 FIRST_SEED = 900_200  # issue 27's held-out seeds start here
+RECIPES = ('project', 'sb3')
 GAME_SECONDS = 120.0
 GOAL_LIMIT = 10
 
@@ -65,6 +72,25 @@ class Sb3Policy:
         return RodTargets(slide, spin)
 
 
+def project_recipe(envs: int, epochs: int) -> dict:
+    """SB3 PPO's keyword arguments for config/train/ppo_residual.yaml's hyperparameters (the
+    batch is `n_steps` per table times the tables; 4 minibatches of it)."""
+    config = yaml.safe_load((config_dir() / 'train' / 'ppo_residual.yaml').read_text())
+    start = config['learning_rate']
+    return {
+        'n_steps': config['rollout_steps'],
+        'batch_size': config['rollout_steps'] * envs // config['minibatches'],
+        'n_epochs': epochs if epochs else config['update_epochs'],
+        'learning_rate': lambda remaining: start * remaining,  # annealed linearly to 0
+        'gamma': config['gamma'], 'gae_lambda': config['gae_lambda'],
+        'clip_range': config['clip_coef'], 'ent_coef': config['entropy_coef'],
+        'vf_coef': config['value_coef'], 'max_grad_norm': config['max_grad_norm'],
+        'policy_kwargs': {'net_arch': {'pi': config['network']['layers'],
+                                       'vf': config['critic_layers']},
+                          'activation_fn': torch.nn.ReLU},
+    }
+
+
 def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int) -> list[tuple]:
     """(seed, PPO side, PPO goals, SB goals) per game, sides swapped."""
     table = load_table()
@@ -86,6 +112,12 @@ def main() -> None:
     parser.add_argument('--steps', type=int, default=1_000_000,
                         help='PPO environment steps (decisions of 8 frames each)')
     parser.add_argument('--seed', type=int, default=0, help='PPO and training env seed')
+    parser.add_argument('--recipe', choices=RECIPES, default='project',
+                        help="hyperparameters: the project PPO's (default) or SB3's defaults")
+    parser.add_argument('--envs', type=int,
+                        help='training tables (default: 16 with the project recipe, 1 with sb3)')
+    parser.add_argument('--epochs', type=int,
+                        help="PPO epochs per batch (default: the recipe's)")
     parser.add_argument('--games', type=int, default=20, help='games against SB')
     parser.add_argument('--first-seed', type=int, default=FIRST_SEED,
                         help='seed of the first game (held-out seeds: 900000-900999)')
@@ -97,17 +129,25 @@ def main() -> None:
         parser.error('the games must be on held-out seeds (900000-900999)')
 
     from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
 
     torch.set_num_threads(1)
     env = gymnasium.make('Foosball-v0')
     config = env.unwrapped.config
     print(f'Foosball-v0: action_mode={config.action_mode} reward={config.reward} '
           f'action_repeat={config.action_repeat} opponent={config.opponent}')
+    envs = args.envs or (16 if args.recipe == 'project' else 1)
+    hyperparameters = project_recipe(envs, args.epochs) if args.recipe == 'project' else (
+        {'n_epochs': args.epochs} if args.epochs else {})
     if args.load:
         model = PPO.load(args.load, device='cpu')
         print(f'loaded {args.load}')
     else:
-        model = PPO('MlpPolicy', env, seed=args.seed, device='cpu', verbose=0)
+        shown = {k: v for k, v in hyperparameters.items() if k != 'learning_rate'}
+        print(f'SB3 PPO, recipe {args.recipe}, {envs} tables: {shown}')
+        training = make_vec_env('Foosball-v0', n_envs=envs, seed=args.seed)
+        model = PPO('MlpPolicy', training, seed=args.seed, device='cpu', verbose=0,
+                    **hyperparameters)
         started, cpu_started = time.perf_counter(), time.process_time()
         model.learn(total_timesteps=args.steps)
         wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
