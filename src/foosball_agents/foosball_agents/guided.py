@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from foosball_agents.encoding import starts_episode
-from foosball_agents.learned import CheckedAgent, CheckedAgentConfig
+from foosball_agents.learned import CheckedAgent, CheckedAgentConfig, Proposal
 from foosball_agents.planners import fitness
 from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
@@ -63,15 +63,11 @@ class GuidedSearchAgent(CheckedAgent):
         self._moment: tuple[int, int, int] | None = None
 
     def act(self, observation: Observation) -> RodTargets:
-        values = self.policy.q_values(self.inputs(observation))
-        choices = np.array([int(np.argmax(rod_values)) for rod_values in values])
-        blocker_slide = np.asarray(self.blocker.act(observation).slide, dtype=float)
-        reference = blocker_slide if self.codec.needs_blocker else np.asarray(
-            observation.targets.slide, dtype=float)
-        slide, spin = self.codec.decode(choices, reference)
+        proposal = self.propose(observation, need_blocker=True)
+        slide, spin = proposal.slide, proposal.spin
         candidates = self._candidates
-        self.fill_checks(candidates, slide, spin, blocker_slide)
-        self._fill_alternatives(candidates, values, choices, reference)
+        self.fill_checks(candidates, slide, spin, proposal.blocker_slide)
+        self._fill_alternatives(candidates, proposal)
         self._fill_random(candidates)
         moment = (observation.step, observation.own_score, observation.opponent_score)
         if (self._previous is None or starts_episode(self._moment, moment)
@@ -91,19 +87,18 @@ class GuidedSearchAgent(CheckedAgent):
         self._previous = candidates[best, 0].copy()
         return RodTargets(self._previous[:ROD_COUNT].copy(), self._previous[ROD_COUNT:].copy())
 
-    def _fill_alternatives(self, candidates: np.ndarray, values: list[np.ndarray],
-                           choices: np.ndarray, reference: np.ndarray) -> None:
+    def _fill_alternatives(self, candidates: np.ndarray, proposal: Proposal) -> None:
         """Rows after the checks: per rod its `alternatives` next-best choices by the
         network's predicted gain, the other rods at the network's choices."""
         count = self._alternatives
         if count == 0:
             return
         start = self.check_count
-        block = np.repeat(choices[None], ROD_COUNT * count, axis=0)
-        for rod, rod_values in enumerate(values):
+        block = np.repeat(proposal.choices[None], ROD_COUNT * count, axis=0)
+        for rod, rod_values in enumerate(proposal.values):
             ranked = np.argsort(rod_values)[::-1]  # best first; the greedy choice leads
             block[rod * count:(rod + 1) * count, rod] = ranked[1:count + 1]
-        slide, spin = self.codec.decode(block, reference)
+        slide, spin = self.codec.decode(block, proposal.reference)
         candidates[start:self._first_random, 0, :ROD_COUNT] = slide
         candidates[start:self._first_random, 0, ROD_COUNT:] = spin
 

@@ -109,6 +109,18 @@ def load_policy(path: Path) -> InferencePolicy:
     return networks.InferencePolicy(loaded, metadata)
 
 
+@dataclass(frozen=True)
+class Proposal:
+    """One decision of the network (DQNAgent.propose)."""
+
+    values: list[np.ndarray]  # per rod, the network's value of each of its choices
+    choices: np.ndarray  # (4,) the greedy choice per rod
+    reference: np.ndarray  # (4,) m, the slides residual choices offset (IB's, or the targets)
+    blocker_slide: np.ndarray | None  # (4,) m, Interpolated Block's slides, where computed
+    slide: np.ndarray  # (4,) m, the decoded targets
+    spin: np.ndarray  # (4,) rad
+
+
 class DQNAgent:
     """Greedy play of trained rod networks (the frame stack restarts at a new game and after
     every goal: encoding's reset rule)."""
@@ -128,11 +140,20 @@ class DQNAgent:
         self.blocker = InterpolatedBlock(table)  # residual actions offset its targets
 
     def act(self, observation: Observation) -> RodTargets:
-        choices = self.policy.choose(self.inputs(observation))
-        reference = (self.blocker.act(observation) if self.codec.needs_blocker
-                     else observation.targets)
-        slide, spin = self.codec.decode(choices, np.asarray(reference.slide, dtype=float))
-        return RodTargets(slide, spin)
+        proposal = self.propose(observation)
+        return RodTargets(proposal.slide, proposal.spin)
+
+    def propose(self, observation: Observation, need_blocker: bool = False) -> Proposal:
+        """The network's greedy targets and what they were decoded from. Interpolated
+        Block runs once, where residual actions or `need_blocker` ask for it."""
+        values = self.policy.q_values(self.inputs(observation))
+        choices = np.array([int(np.argmax(rod_values)) for rod_values in values])
+        blocker_slide = (np.asarray(self.blocker.act(observation).slide, dtype=float)
+                         if need_blocker or self.codec.needs_blocker else None)
+        reference = (blocker_slide if self.codec.needs_blocker
+                     else np.asarray(observation.targets.slide, dtype=float))
+        slide, spin = self.codec.decode(choices, reference)
+        return Proposal(values, choices, reference, blocker_slide, slide, spin)
 
 
 @dataclass(frozen=True)
@@ -195,11 +216,10 @@ class CheckedAgent(DQNAgent):
         rows[self._rows, self._rod + ROD_COUNT] = self.presets[spin_choice]
 
     def act(self, observation: Observation) -> RodTargets:
-        proposal = super().act(observation)
+        proposal = self.propose(observation, need_blocker=True)
         slide, spin = proposal.slide, proposal.spin
         candidates = self._candidates
-        self.fill_checks(candidates, slide, spin,
-                         np.asarray(self.blocker.act(observation).slide, dtype=float))
+        self.fill_checks(candidates, slide, spin, proposal.blocker_slide)
         candidates[-1, 0, :ROD_COUNT] = slide
         candidates[-1, 0, ROD_COUNT:] = spin
         result = self.model.rollout(observation, candidates, self.steps)
