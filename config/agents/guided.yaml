@@ -11,3 +11,4 @@ params:
   keep_previous: true  # last decision's targets among the candidates
   min_gain: 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's targets
   goal_weight: 5.0  # eq. 3.1
+  opponent_model: static  # the rollout's opponent: static (thesis 3.1.1) or blocker (IB's play)

@@ -84,3 +84,41 @@ def test_the_reach_boxes_skip_only_walls_the_ball_cannot_touch(table):
         np.testing.assert_array_equal(boxed.ball, exact.ball)
         np.testing.assert_array_equal(boxed.goals_for, exact.goals_for)
         np.testing.assert_array_equal(boxed.goals_against, exact.goals_against)
+
+
+def test_an_opponent_held_at_its_targets_is_the_static_opponent(table):
+    model = ForwardModel(table)
+    rng = np.random.default_rng(7)
+    low, high = model.bounds
+    targets = rng.uniform(low, high, (8, 1, 8))
+    for observation in sample_states(table, 10, seed=8):
+        observation.opponent.slide_velocity[:] = 0.0
+        observation.opponent.spin_velocity[:] = 0.0
+        opponent = observation.opponent
+        still = model.rollout(observation, targets, 30)
+        held = model.rollout(observation, targets, 30,
+                             np.concatenate([opponent.slide, opponent.spin]))
+        np.testing.assert_array_equal(still.ball, held.ball)
+        np.testing.assert_array_equal(still.goals_for, held.goals_for)
+
+
+def test_an_opponent_that_moves_to_its_targets_blocks_a_shot_the_static_one_lets_in(table):
+    model = ForwardModel(table)
+    observation = sample_states(table, 1, seed=2)[0]
+    length, width = table.field.length, table.field.width
+    observation.ball_position = np.array([length - 0.4, width / 2])
+    observation.ball_velocity = np.array([1.5, 0.0])  # straight at the opponent's goal
+    opponent = observation.opponent
+    opponent.slide[:] = table.slide_travel  # every rod pushed to one side, feet down
+    opponent.spin[:] = 0.0
+    opponent.slide_velocity[:] = 0.0
+    opponent.spin_velocity[:] = 0.0
+    hold = np.concatenate([observation.own.slide, np.full(4, table.spin_presets.avoid)])
+    static = model.rollout(observation, hold[None, None, :], 60)
+    assert static.goals_for[0] == 1
+    centred = model.rollout(observation, hold[None, None, :], 60, np.zeros(8))
+    assert centred.goals_for[0] == 0 and centred.ball[0, 2] < 0  # sent back
+    motion = model.opponent_motion(observation, np.zeros(8), 60)
+    feet_y = motion.y[:, 0]  # the goalkeeper's foot, from one side to the centre (the
+    assert feet_y[0] < width / 2 - 0.3  # joint law overshoots by 7 mm, then settles)
+    assert abs(feet_y[-1] - width / 2) < 1e-6 and feet_y.max() < width / 2 + 0.01

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from foosball_agents.encoding import ActionCodec
-from foosball_agents.forward_model import ForwardModel
+from foosball_agents.forward_model import ForwardModel, opponent_view
 from foosball_agents.planners import fitness
 from foosball_agents.registry import make_agent
 from foosball_core.table import ROD_COUNT, load_table
@@ -19,12 +19,19 @@ def table():
 
 
 def _scorer(table, config):
-    """Eq. 3.1 of one candidate's targets, rolled out alone on a fresh forward model."""
+    """Eq. 3.1 of one candidate's targets, rolled out alone on a fresh forward model (with
+    the blocker model: against an opponent heading for IB's targets in its place)."""
     model = ForwardModel(table)
     steps = round(config.look_ahead * table.physics.rate)
+    opponent_blocker = make_agent('ib', table)
 
     def score(observation, slide, spin) -> float:
-        result = model.rollout(observation, np.concatenate([slide, spin])[None, None], steps)
+        opponent = None
+        if config.opponent_model == 'blocker':
+            targets = opponent_blocker.act(opponent_view(table, observation))
+            opponent = np.concatenate([targets.slide, targets.spin])
+        result = model.rollout(observation, np.concatenate([slide, spin])[None, None], steps,
+                               opponent)
         return fitness(table, result.ball, result.goals_for, result.goals_against,
                        config.goal_weight)[0]
 
@@ -54,11 +61,12 @@ def _network_candidates(table, network, blocker, observation):
     return base, candidates
 
 
-def test_guided_plays_a_target_no_network_candidate_beats(table):
+@pytest.mark.parametrize('opponent_model', ['static', 'blocker'])
+def test_guided_plays_a_target_no_network_candidate_beats(table, opponent_model):
     """The played targets score, rolled out alone, no worse than the network's own and than
     every per-rod check and next-best choice; and it departs from the network on some of
     these states (its search does act)."""
-    agent = make_agent('guided', table, seed=3)
+    agent = make_agent('guided', table, {'opponent_model': opponent_model}, seed=3)
     network, blocker = make_agent('dqn', table), make_agent('ib', table)
     score = _scorer(table, agent.config)
     departures = 0
@@ -101,3 +109,8 @@ def test_guided_is_seeded_like_the_planners(table):
 def test_guided_refuses_a_negative_population(table):
     with pytest.raises(ValueError, match='population'):
         make_agent('guided', table, {'population': -1})
+
+
+def test_guided_refuses_an_unknown_opponent_model(table):
+    with pytest.raises(ValueError, match="opponent_model 'psychic': one of static, blocker"):
+        make_agent('guided', table, {'opponent_model': 'psychic'})

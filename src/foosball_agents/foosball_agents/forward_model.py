@@ -4,7 +4,8 @@ An agent cannot reach into the simulator (on the real table there is none). Each
 rebuilds the table from its observation and the table config, and rolls every candidate's rod
 targets forward on a model of the same physics as foosball_sim.physics: the same joint
 controller, foot geometry, wall capsules, damping, rolling resistance, slopes, restitution and
-substepping, with the opponent held static at its current position (thesis 3.1.1).
+substepping, with the opponent held static at its current position (thesis 3.1.1), or, given
+the opponent's targets, moving its rods towards them by the same joint law.
 
 The model runs in the team's own frame (it attacks +x) and is compiled with numba: one
 rollout of 40 candidates over 0.25 s costs well under a millisecond. tests/agents/
@@ -131,12 +132,37 @@ class ForwardModel:
         y = self.table.field.width / 2 - slide[rods] - self._player_offset
         return np.column_stack([x, y]), np.abs(spin[rods]) < self.table.contact_angle
 
-    def rollout(self, observation: Observation, targets: np.ndarray,
-                steps: int) -> RolloutResult:
+    def opponent_motion(self, observation: Observation, opponent_targets: np.ndarray | None,
+                        steps: int) -> OpponentMotion:
+        """The opponent's feet per frame: held where they are (no targets: one frame, still),
+        or driven towards `opponent_targets` (8,) [slide x4, spin x4], the opponent's own
+        convention, by the joint law its rods obey."""
+        if opponent_targets is None:
+            feet, down = self.opponent_feet(observation)
+            still = np.zeros((1, len(down)))
+            return OpponentMotion(feet[None, :, 0].copy(), feet[None, :, 1].copy(), still,
+                                  still.copy(), down[None].copy())
+        opponent = observation.opponent
+        joints = np.concatenate([opponent.slide, opponent.spin])
+        velocity = np.concatenate([opponent.slide_velocity, opponent.spin_velocity])
+        target = np.clip(np.asarray(opponent_targets, dtype=np.float64), self._low, self._high)
+        players = len(self._player_rod)
+        motion = OpponentMotion(*(np.empty((steps, players)) for _ in range(4)),
+                                np.empty((steps, players), dtype=np.bool_))
+        _opponent_motion(joints, velocity, target, steps, self._params, self._max_speed,
+                         self._max_accel, self._player_rod, self._player_offset,
+                         self._rod_x_opponent, motion.x, motion.y, motion.vx, motion.vy,
+                         motion.down)
+        return motion
+
+    def rollout(self, observation: Observation, targets: np.ndarray, steps: int,
+                opponent_targets: np.ndarray | None = None) -> RolloutResult:
         """Simulate `steps` frames for each candidate.
 
         targets: (N, T, 8) team-relative targets [slide x4, spin x4] per candidate and step;
         step k uses targets[:, min(k, T - 1)], so T = 1 holds one target throughout.
+        opponent_targets: (8,) where the opponent's rods head (its own convention), the same
+        for every candidate; None holds them still (thesis 3.1.1).
         """
         targets = np.clip(np.asarray(targets, dtype=np.float64), self._low, self._high)
         if targets.ndim == 2:
@@ -145,20 +171,82 @@ class ForwardModel:
         joints = np.concatenate([own.slide, own.spin])
         joint_velocity = np.concatenate([own.slide_velocity, own.spin_velocity])
         ball = np.array([*observation.ball_position, *observation.ball_velocity])
-        feet, feet_down = self.opponent_feet(observation)
+        opponent = self.opponent_motion(observation, opponent_targets, steps)
         count = len(targets)
         final_ball = np.empty((count, 4))
         goals = np.zeros((count, 2), dtype=np.int64)
         _rollout(ball, joints, joint_velocity, targets, steps, self._params, self._walls,
                  self._max_speed, self._max_accel, self._player_rod, self._player_offset,
-                 self._rod_x_own, feet, feet_down, final_ball, goals)
+                 self._rod_x_own, opponent.x, opponent.y, opponent.vx, opponent.vy,
+                 opponent.down, final_ball, goals)
         return RolloutResult(final_ball, goals[:, 0], goals[:, 1])
+
+
+def opponent_view(table: Table, observation: Observation) -> Observation:
+    """The observation the opponent has, in its own frame, as far as this team knows it: its
+    requested targets are not seen, so they are taken to be where its rods are."""
+    length, width = table.field.length, table.field.width
+    x, y = observation.ball_position
+    vx, vy = observation.ball_velocity
+    opponent = observation.opponent
+    return Observation(
+        team=observation.team.opponent, step=observation.step, elapsed=observation.elapsed,
+        ball_position=np.array((length - x, width - y)), ball_velocity=np.array((-vx, -vy)),
+        ball_visible=observation.ball_visible, own=opponent, opponent=observation.own,
+        targets=RodTargets(opponent.slide.copy(), opponent.spin.copy()),
+        own_score=observation.opponent_score, opponent_score=observation.own_score,
+        phase=observation.phase)
+
+
+@dataclass(frozen=True)
+class OpponentMotion:
+    """The opponent's feet per frame k (row min(k, F - 1)), team frame: (F, P) centres at the
+    frame's start, velocities during it, and whether each reaches the ball plane."""
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    down: np.ndarray
+
+
+@numba.njit(cache=True)
+def _opponent_motion(joints, joint_velocity, target, steps, params, max_speed, max_accel,
+                     player_rod, player_offset, rod_x_opponent, out_x, out_y, out_vx, out_vy,
+                     out_down):  # pragma: no cover - compiled
+    """The opponent's rods driven to `target` frame by frame, as _rollout drives its own
+    (the opponent's slide points the other way in y, its feet's forward offset in -x)."""
+    dt, rate = params[P_DT], params[P_RATE]
+    depth, contact = params[P_DEPTH], params[P_CONTACT]
+    width = params[P_WIDTH]
+    joints = joints.copy()
+    joint_velocity = joint_velocity.copy()
+    rods = joints.shape[0] // 2
+    offset = np.empty(rods)
+    for r in range(rods):
+        offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+    for k in range(steps):
+        for p in range(player_rod.shape[0]):
+            r = player_rod[p]
+            out_x[k, p] = rod_x_opponent[r] - offset[r]
+            out_y[k, p] = width / 2 - joints[r] - player_offset[p]
+        for j in range(joints.shape[0]):
+            joints[j], joint_velocity[j] = _joint_step(
+                joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
+        for p in range(player_rod.shape[0]):
+            r = player_rod[p]
+            new_offset = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+            out_vx[k, p] = -(new_offset - offset[r]) * rate
+            out_vy[k, p] = -joint_velocity[r]
+            out_down[k, p] = abs(joints[rods + r]) < contact
+        for r in range(rods):
+            offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
 
 
 @numba.njit(cache=True)
 def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max_speed,
-             max_accel, player_rod, player_offset, rod_x_own, opp_feet, opp_down,
-             final_ball, goals):  # pragma: no cover - compiled
+             max_accel, player_rod, player_offset, rod_x_own, opp_x0, opp_y0, opp_vx0, opp_vy0,
+             opp_down0, final_ball, goals):  # pragma: no cover - compiled
     dt, rate = params[P_DT], params[P_RATE]
     depth, contact = params[P_DEPTH], params[P_CONTACT]
     radius = params[P_RADIUS]
@@ -171,6 +259,10 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     own_vx = np.empty(players)
     own_vy = np.empty(players)
     own_down = np.empty(players, dtype=np.bool_)
+    opp_x = np.empty(players)
+    opp_y = np.empty(players)
+    opp_frames = opp_x0.shape[0]
+    opp_moving = opp_frames > 1  # else held still: its feet never move, need no substeps
     offset = np.empty(rods)
     new_offset = np.empty(rods)
     speed_x = np.empty(rods)
@@ -186,10 +278,15 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
         for k in range(steps):
             target = targets[n, min(k, targets.shape[1] - 1)]
+            f = min(k, opp_frames - 1)
             for p in range(players):  # where each foot starts this frame
                 r = player_rod[p]
                 own_x[p] = rod_x_own[r] + offset[r]
                 own_y[p] = width / 2 + joints[r] + player_offset[p]
+            if opp_moving or k == 0:
+                for p in range(players):
+                    opp_x[p] = opp_x0[f, p]
+                    opp_y[p] = opp_y0[f, p]
             for j in range(joint_count):  # the simulator's joint law
                 joints[j], joint_velocity[j] = _joint_step(
                     joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
@@ -212,6 +309,11 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 gap = abs(x - rod_x_own[r] - offset[r])
                 if gap <= reach_x + (ball_speed + abs(speed_x[r])) * dt:
                     rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
+                if opp_moving:  # the opponent's rod r (its feet share vx and vy)
+                    first = rod_first[r]
+                    opp_speed_x = abs(opp_vx0[f, first])
+                    if abs(x - opp_x[first]) <= reach_x + (ball_speed + opp_speed_x) * dt:
+                        rod_speed = max(rod_speed, opp_speed_x, abs(opp_vy0[f, first]))
             travel = (ball_speed + rod_speed) * dt
             substeps = min(int(params[P_MAX_SUBSTEPS]),
                            max(1, math.ceil(travel / params[P_MAX_TRAVEL])))
@@ -223,6 +325,10 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 for p in range(players):
                     own_x[p] += own_vx[p] * h
                     own_y[p] += own_vy[p] * h
+                if opp_moving:
+                    for p in range(players):
+                        opp_x[p] += opp_vx0[f, p] * h
+                        opp_y[p] += opp_vy0[f, p] * h
                 pre_vx, pre_vy = vx, vy
                 vx *= damping
                 vy *= damping
@@ -238,12 +344,12 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                             own_vy[p], params)
                 for r in range(rods):
                     first, last = rod_first[r], rod_first[r + 1]
-                    if not opp_down[first] or abs(x - opp_feet[first, 0]) > reach_x:
+                    if not opp_down0[f, first] or abs(x - opp_x[first]) > reach_x:
                         continue
                     for p in range(first, last):
                         x, y, vx, vy = _collide_foot(
-                            x, y, vx, vy, pre_vx, pre_vy, opp_feet[p, 0], opp_feet[p, 1],
-                            0.0, 0.0, params)
+                            x, y, vx, vy, pre_vx, pre_vy, opp_x[p], opp_y[p], opp_vx0[f, p],
+                            opp_vy0[f, p], params)
             x, y, vx, vy = _contain(x, y, vx, vy, params)
             if x > length + radius:
                 goals[n, 0] = 1

@@ -13,8 +13,10 @@ knowing where to look. This agent does both in one rollout of the planners' forw
   spins from the presets).
 
 All are rolled `look_ahead` seconds ahead and scored by eq. 3.1; the fittest is played where it
-beats the incumbent by `min_gain`, else the incumbent. Seeded like the planners: the random
-individuals come from the agent's own generator.
+beats the incumbent by `min_gain`, else the incumbent. With `opponent_model: blocker` the
+rollout's opponent is not held still (thesis 3.1.1): its rods head for what Interpolated
+Block would play in its place, so a shot is judged against a goalkeeper that moves. Seeded
+like the planners: the random individuals come from the agent's own generator.
 """
 
 from __future__ import annotations
@@ -24,10 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from foosball_agents.encoding import starts_episode
+from foosball_agents.forward_model import opponent_view
 from foosball_agents.learned import CheckedAgent, CheckedAgentConfig, Proposal
 from foosball_agents.planners import fitness
+from foosball_agents.reference import InterpolatedBlock
 from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
+
+OPPONENT_MODELS = ('static', 'blocker')
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,7 @@ class GuidedSearchConfig(CheckedAgentConfig):
     local: int = 0  # random variations of last decision's targets (a local search)
     local_sigma: float = 0.02  # m, the slide noise of a variation (each spin redrawn at 1/4)
     min_gain: float = 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's
+    opponent_model: str = 'static'  # the rollout's opponent: 'static' or 'blocker' (IB's play)
 
 
 class GuidedSearchAgent(CheckedAgent):
@@ -51,6 +58,9 @@ class GuidedSearchAgent(CheckedAgent):
         self.config = config or GuidedSearchConfig()
         if min(self.config.population, self.config.alternatives, self.config.local) < 0:
             raise ValueError('population, alternatives and local must be >= 0')
+        if self.config.opponent_model not in OPPONENT_MODELS:
+            raise ValueError(f'opponent_model {self.config.opponent_model!r}: one of '
+                             f'{", ".join(OPPONENT_MODELS)}')
         super().__init__(table, self.config, seed)
         self.rng = np.random.default_rng(seed)
         self._alternatives = min(self.config.alternatives, int(self.codec.nvec.min()) - 1)
@@ -61,6 +71,8 @@ class GuidedSearchAgent(CheckedAgent):
         self._candidates = np.empty((rows, 1, 2 * ROD_COUNT))
         self._previous: np.ndarray | None = None
         self._moment: tuple[int, int, int] | None = None
+        self._opponent = (InterpolatedBlock(table) if self.config.opponent_model == 'blocker'
+                          else None)
 
     def act(self, observation: Observation) -> RodTargets:
         proposal = self.propose(observation, need_blocker=True)
@@ -78,7 +90,8 @@ class GuidedSearchAgent(CheckedAgent):
         self._fill_local(candidates)
         candidates[-1, 0, :ROD_COUNT] = slide
         candidates[-1, 0, ROD_COUNT:] = spin
-        result = self.model.rollout(observation, candidates, self.steps)
+        result = self.model.rollout(observation, candidates, self.steps,
+                                    self._opponent_targets(observation))
         scores = fitness(self.table, result.ball, result.goals_for, result.goals_against,
                          self.config.goal_weight)
         best = int(np.argmin(scores))
@@ -86,6 +99,13 @@ class GuidedSearchAgent(CheckedAgent):
             best = len(scores) - 1
         self._previous = candidates[best, 0].copy()
         return RodTargets(self._previous[:ROD_COUNT].copy(), self._previous[ROD_COUNT:].copy())
+
+    def _opponent_targets(self, observation: Observation) -> np.ndarray | None:
+        """Where the rollout's opponent heads: None (held still), or IB's targets for it."""
+        if self._opponent is None:
+            return None
+        targets = self._opponent.act(opponent_view(self.table, observation))
+        return np.concatenate([targets.slide, targets.spin])
 
     def _fill_alternatives(self, candidates: np.ndarray, proposal: Proposal) -> None:
         """Rows after the checks: per rod its `alternatives` next-best choices by the
