@@ -67,7 +67,8 @@ class GuidedSearchAgent(CheckedAgent):
         self._first_random = self.check_count + ROD_COUNT * self._alternatives
         self._first_local = self._first_random + self.config.population
         self._previous_row = self._first_local + self.config.local
-        rows = self._previous_row + 1 + 1  # last decision's targets, then the incumbent
+        # last decision's targets (with keep_previous), then the incumbent
+        rows = self._previous_row + int(self.config.keep_previous) + 1
         self._candidates = np.empty((rows, 1, 2 * ROD_COUNT))
         self._previous: np.ndarray | None = None
         self._moment: tuple[int, int, int] | None = None
@@ -86,7 +87,8 @@ class GuidedSearchAgent(CheckedAgent):
                 or not self.config.keep_previous):
             self._previous = np.concatenate([slide, spin])  # a new point: nothing to keep
         self._moment = moment
-        candidates[self._previous_row, 0] = self._previous
+        if self.config.keep_previous:
+            candidates[self._previous_row, 0] = self._previous
         self._fill_local(candidates)
         candidates[-1, 0, :ROD_COUNT] = slide
         candidates[-1, 0, ROD_COUNT:] = spin
