@@ -1,7 +1,7 @@
 # Network-guided search (foosball_agents.guided, docs/learning.md): Random Search's random
 # individuals, and beside them the learned network's targets, its per-rod checks (as the
 # `learned` agent's) and its next-best choices per rod, all rolled out on the forward model;
-# the fittest is played.
+# the fittest is played, judged against an opponent that blocks.
 agent: guided
 params:
   checkpoint: models/learned.npz  # models/learned.pt exported: plays without torch
@@ -11,4 +11,7 @@ params:
   keep_previous: true  # last decision's targets among the candidates
   min_gain: 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's targets
   goal_weight: 5.0  # eq. 3.1
-  opponent_model: static  # the rollout's opponent: static (thesis 3.1.1) or blocker (IB's play)
+  # The rollout's opponent: blocker (its rods head for IB's targets in its place) or static
+  # (held still, thesis 3.1.1). Selection games against RS, seeds 5000-5037: blocker 37-1-0,
+  # static 12-1-7 on 5000-5019 (docs/learning.md).
+  opponent_model: blocker

@@ -47,7 +47,7 @@ class GuidedSearchConfig(CheckedAgentConfig):
     local: int = 0  # random variations of last decision's targets (a local search)
     local_sigma: float = 0.02  # m, the slide noise of a variation (each spin redrawn at 1/4)
     min_gain: float = 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's
-    opponent_model: str = 'static'  # the rollout's opponent: 'static' or 'blocker' (IB's play)
+    opponent_model: str = 'blocker'  # the rollout's opponent: 'blocker' (IB's play) or 'static'
 
 
 class GuidedSearchAgent(CheckedAgent):
