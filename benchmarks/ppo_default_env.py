@@ -30,10 +30,11 @@ import yaml
 
 import foosball_learning  # noqa: F401  (registers Foosball-v0)
 from foosball_agents.encoding import ActionCodec, observation_vector, starts_episode
+from foosball_agents.learned import InterceptInputs
 from foosball_agents.reference import InterpolatedBlock
 from foosball_agents.registry import make_agent
 from foosball_core.share import config_dir
-from foosball_core.table import Team, load_table
+from foosball_core.table import ROD_COUNT, Team, load_table
 from foosball_core.types import Observation, RodTargets
 from foosball_evaluation.game import HELD_OUT_SEEDS, agent_seed
 from foosball_learning.envs import FoosballEnv
@@ -45,11 +46,28 @@ GAME_SECONDS = 120.0
 GOAL_LIMIT = 10
 
 
+class InterceptObservation(gymnasium.ObservationWrapper):
+    """`--intercepts`: the observation with Interpolated Block's targets appended
+    (foosball_agents.learned.InterceptInputs), the inputs of the project PPO's actor."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        self.intercepts = InterceptInputs(env.unwrapped.table)
+        box, bound = env.observation_space, np.full(2 * ROD_COUNT, 2.0, dtype=np.float32)
+        self.observation_space = gymnasium.spaces.Box(np.concatenate([box.low, -bound]),
+                                                      np.concatenate([box.high, bound]))
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        env = self.env.unwrapped
+        return np.concatenate([observation, self.intercepts(env.game.observe(env.team))])
+
+
 class Sb3Policy:
     """A trained SB3 model as a project Policy, deciding as the env it learnt in does."""
 
-    def __init__(self, model, env: FoosballEnv) -> None:
+    def __init__(self, model, env: FoosballEnv, intercepts: bool) -> None:
         self.model, self.table = model, env.table
+        self.intercepts = InterceptInputs(env.table) if intercepts else None
         self.repeat = env.config.action_repeat
         self.codec = ActionCodec(env.table, env.config.action_mode)
         self.blocker = InterpolatedBlock(env.table) if self.codec.needs_blocker else None
@@ -64,6 +82,8 @@ class Sb3Policy:
         self._moment = moment
         if self._frames % self.repeat == 0:
             vector = observation_vector(observation, table=self.table)
+            if self.intercepts is not None:
+                vector = np.concatenate([vector, self.intercepts(observation)])
             self._action, _ = self.model.predict(vector, deterministic=True)
         self._frames += 1
         current = (self.blocker.act(observation).slide if self.blocker is not None
@@ -91,14 +111,15 @@ def project_recipe(envs: int, epochs: int) -> dict:
     }
 
 
-def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int) -> list[tuple]:
+def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int,
+                    intercepts: bool) -> list[tuple]:
     """(seed, PPO side, PPO goals, SB goals) per game, sides swapped."""
     table = load_table()
     results = []
     for index in range(games):
         seed = first_seed + index
         ppo_team = Team.AWAY if index % 2 else Team.HOME
-        ppo = Sb3Policy(model, env)
+        ppo = Sb3Policy(model, env, intercepts)
         sb = make_agent('sb', table, None, agent_seed(seed, ppo_team.opponent))
         home, away = (ppo, sb) if ppo_team == Team.HOME else (sb, ppo)
         record = run_match(home, away, seed, table, GAME_SECONDS, GOAL_LIMIT)
@@ -121,6 +142,8 @@ def main() -> None:
     parser.add_argument('--games', type=int, default=20, help='games against SB')
     parser.add_argument('--first-seed', type=int, default=FIRST_SEED,
                         help='seed of the first game (held-out seeds: 900000-900999)')
+    parser.add_argument('--intercepts', action='store_true',
+                        help="append IB's targets to the observation (a wrapper)")
     parser.add_argument('--save', help='save the trained model here (.zip)')
     parser.add_argument('--load', help='skip training: play this saved model')
     args = parser.parse_args()
@@ -145,7 +168,9 @@ def main() -> None:
     else:
         shown = {k: v for k, v in hyperparameters.items() if k != 'learning_rate'}
         print(f'SB3 PPO, recipe {args.recipe}, {envs} tables: {shown}')
-        training = make_vec_env('Foosball-v0', n_envs=envs, seed=args.seed)
+        wrapper = InterceptObservation if args.intercepts else None
+        training = make_vec_env('Foosball-v0', n_envs=envs, seed=args.seed,
+                                wrapper_class=wrapper)
         model = PPO('MlpPolicy', training, seed=args.seed, device='cpu', verbose=0,
                     **hyperparameters)
         started, cpu_started = time.perf_counter(), time.process_time()
@@ -158,7 +183,8 @@ def main() -> None:
         if args.save:
             model.save(args.save)
     started = time.perf_counter()
-    results = play_against_sb(model, env.unwrapped, args.games, args.first_seed)
+    results = play_against_sb(model, env.unwrapped, args.games, args.first_seed,
+                              args.intercepts)
     wins = draws = 0
     for seed, side, goals, against in results:
         outcome = 'W' if goals > against else ('D' if goals == against else 'L')
