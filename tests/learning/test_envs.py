@@ -24,6 +24,7 @@ from foosball_agents.encoding import (
     observation_vector,
 )
 from foosball_agents.handicap import Handicap
+from foosball_agents.learned import InterceptInputs
 from foosball_agents.registry import make_agent
 from foosball_core.table import Team, load_table
 from foosball_core.types import Phase, RodTargets
@@ -514,8 +515,10 @@ def test_out_of_range_actions_are_rejected():
 # --- vector env ---------------------------------------------------------------------------
 
 
-def test_vector_env_equals_single_envs():
-    config = EnvConfig(episode_seconds=0.25, frames=2)  # 30-step episodes: autoresets
+@pytest.mark.parametrize('intercepts', [False, True])
+def test_vector_env_equals_single_envs(intercepts):
+    # 30-step episodes: autoresets
+    config = EnvConfig(episode_seconds=0.25, frames=2, intercepts=intercepts)
     count, seed, steps = 3, 20, 100
     vector = VectorFoosballEnv(count, config, autoreset_mode=AutoresetMode.SAME_STEP)
     singles = [FoosballEnv(config) for _ in range(count)]
@@ -651,3 +654,29 @@ def test_the_shaping_sums_to_the_potential_difference_whatever_the_length(second
         assert abs(total - goals) < 1.0  # no shaping outweighs a goal
         episodes += 1
     assert episodes == 6
+
+
+@pytest.mark.parametrize('team', ['home', 'away'])
+def test_intercepts_are_interpolated_blocks_targets_after_the_frames(team):
+    """EnvConfig.intercepts: the observation is the frame stack, then IB's targets for the
+    state the learner sees (InterceptInputs), inside the observation space."""
+    env = FoosballEnv(EnvConfig(team=team, frames=2, intercepts=True, action_repeat=3,
+                                action_mode='residual', episode_seconds=1.0))
+    plain = FoosballEnv(EnvConfig(team=team, frames=2, action_repeat=3,
+                                  action_mode='residual', episode_seconds=1.0))
+    intercepts = InterceptInputs(env.table)
+    assert env.observation_space.shape == (2 * 44 + 8,)
+    observation, _ = env.reset(seed=3)
+    expected, _ = plain.reset(seed=3)
+    env.action_space.seed(1)
+    for _ in range(20):
+        np.testing.assert_array_equal(observation[:88], expected)
+        np.testing.assert_array_equal(observation[88:],
+                                      intercepts(env.game.observe(env.team)))
+        assert env.observation_space.contains(observation)
+        action = env.action_space.sample()
+        observation, _, terminated, truncated, _ = env.step(action)
+        expected, *_ = plain.step(action)
+        if terminated or truncated:
+            break
+    assert np.abs(observation[88:]).max() > 0  # not an empty slot

@@ -84,9 +84,12 @@ def test_action_repeat_holds_the_action_and_sums_the_rewards():
     assert info['step'] == 60  # 0.5 s, truncated within a decision of 5 frames
 
 
-@pytest.mark.parametrize('mode', [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
-def test_vector_env_with_action_repeat_equals_gymnasiums_sync_vector_env(mode):
-    config = EnvConfig(episode_seconds=0.3, frames=2, action_repeat=4, reward='goals')
+@pytest.mark.parametrize(('mode', 'intercepts'), [(AutoresetMode.NEXT_STEP, False),
+                                                 (AutoresetMode.SAME_STEP, False),
+                                                 (AutoresetMode.NEXT_STEP, True)])
+def test_vector_env_with_action_repeat_equals_gymnasiums_sync_vector_env(mode, intercepts):
+    config = EnvConfig(episode_seconds=0.3, frames=2, action_repeat=4, reward='goals',
+                       action_mode='residual', intercepts=intercepts)
     ours = VectorFoosballEnv(3, config, autoreset_mode=mode)
     theirs = SyncVectorEnv([lambda: FoosballEnv(config) for _ in range(3)],
                            autoreset_mode=mode)

@@ -46,6 +46,10 @@ class EnvConfig:
         the frames' rewards summed; an episode's end within the repeat ends the step. 1 is
         the thesis' every-frame decision; the registered Foosball-v0 uses 8 (15 decisions a
         second, as config/train/ppo_residual.yaml).
+    intercepts: append Interpolated Block's targets for the state to the observation, after
+        the frame stack (foosball_agents.learned.InterceptInputs: per rod its slide target
+        over the travel, clipped to +-1.5, then its spin target over pi / 2): the inputs of
+        the project PPO's actor (NetworkConfig.intercepts), on in the registered Foosball-v0.
     """
 
     team: str = 'home'
@@ -57,6 +61,7 @@ class EnvConfig:
     frames: int = 1
     episode_seconds: float = 30.0
     action_repeat: int = 1
+    intercepts: bool = False
 
     def __post_init__(self) -> None:
         if self.team not in ('home', 'away'):
@@ -75,6 +80,8 @@ class EnvConfig:
             raise ValueError(f'handicap_frames must be an int >= 0, not {self.handicap_frames!r}')
         if not isinstance(self.action_repeat, int) or self.action_repeat < 1:
             raise ValueError(f'action_repeat must be an int >= 1, not {self.action_repeat!r}')
+        if not isinstance(self.intercepts, bool):
+            raise ValueError(f'intercepts must be a bool, not {self.intercepts!r}')
         if not self.episode_seconds > 0:
             raise ValueError(f'episode_seconds must be > 0, not {self.episode_seconds!r}')
 

@@ -50,9 +50,8 @@ class FoosballEnv(gymnasium.Env):
         self.encoder = ObservationEncoder(self.table)
         self.codec = ActionCodec(self.table, self.config.action_mode)
         self.action_space = spaces.MultiDiscrete(self.codec.nvec)
-        self.observation_space = observation_box(self.encoder, self.config.frames)
+        self.observation_space = observation_box(self.encoder, self.config)
         self._match = Match(self.table, self.config, (self.team,), self.encoder, self.codec)
-        self._input = self._match.inputs[self.team]
 
     @property
     def game(self) -> Game:
@@ -74,7 +73,7 @@ class FoosballEnv(gymnasium.Env):
         if handicap is not None:
             self._match.handicap_frames = handicap
         self._match.reset(seed if seed is not None else next_seed(self.np_random))
-        return self._input.vector.copy(), self._match.info()
+        return self._match.observation(self.team), self._match.info()
 
     def step(self, action):
         match, team = self._match, self.team
@@ -87,7 +86,7 @@ class FoosballEnv(gymnasium.Env):
             match.apply(team, action)
             terminated, truncated = match.advance()
             reward += match.reward(team)
-        return self._input.vector.copy(), reward, terminated, truncated, match.info()
+        return match.observation(team), reward, terminated, truncated, match.info()
 
     def render(self) -> np.ndarray | None:
         """render_mode 'rgb_array': the table as `foosball video` draws it (H x W x 3 RGB)."""

@@ -10,11 +10,18 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from foosball_agents.encoding import FRAME_SIZE, ActionCodec, NetworkInput, ObservationEncoder
+from foosball_agents.encoding import (
+    FRAME_SIZE,
+    SPIN_SCALE,
+    ActionCodec,
+    NetworkInput,
+    ObservationEncoder,
+)
 from foosball_agents.handicap import Handicap
+from foosball_agents.learned import INTERCEPT_BOUND, InterceptInputs
 from foosball_agents.reference import InterpolatedBlock
 from foosball_agents.registry import make_agent
-from foosball_core.table import Table, Team, ball_to_team_frame
+from foosball_core.table import ROD_COUNT, Table, Team, ball_to_team_frame
 from foosball_core.types import Policy, RodTargets
 from foosball_learning.envs.config import SHAPING_SCALE, EnvConfig, opponent_seed
 from foosball_sim.game import Game
@@ -64,6 +71,15 @@ class Match:
         self.opponent: Policy | None = None
         self.game: Game | None = None
         self._blocker = InterpolatedBlock(table) if codec.needs_blocker else None
+        self._intercepts = InterceptInputs(table) if config.intercepts else None
+
+    def observation(self, team: Team) -> np.ndarray:
+        """A learner's observation now (a copy): its frame stack, with EnvConfig.intercepts
+        Interpolated Block's targets for the state it sees after it."""
+        stack = self.inputs[team].vector
+        if self._intercepts is None:
+            return stack.copy()
+        return np.concatenate([stack, self._intercepts(self.game.observe(team))])
 
     def reference_slide(self, team: Team) -> np.ndarray:
         """Where a team's slide choices start (ActionCodec.decode): its current targets, or
@@ -159,7 +175,14 @@ class Match:
                 'phase': int(game.phase), 'step': game.step_count}
 
 
-def observation_box(encoder: ObservationEncoder, frames: int) -> spaces.Box:
-    return spaces.Box(np.tile(encoder.low, frames), np.tile(encoder.high, frames),
-                      dtype=np.float32)
+def observation_box(encoder: ObservationEncoder, config: EnvConfig) -> spaces.Box:
+    """The frame stack's bounds, then the intercepts' (EnvConfig.intercepts)."""
+    low, high = np.tile(encoder.low, config.frames), np.tile(encoder.high, config.frames)
+    if config.intercepts:
+        slide = np.full(ROD_COUNT, INTERCEPT_BOUND)
+        spin = np.full(ROD_COUNT, max(abs(encoder.table.limits.spin_min),
+                                      abs(encoder.table.limits.spin_max)) / SPIN_SCALE)
+        low = np.concatenate([low, -slide, -spin])
+        high = np.concatenate([high, slide, spin])
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 

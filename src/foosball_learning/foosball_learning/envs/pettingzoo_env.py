@@ -48,7 +48,7 @@ class FoosballParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self._teams = {team.label: team for team in Team}
         self._observation_spaces = {
-            agent: observation_box(self.encoder, self.config.frames)
+            agent: observation_box(self.encoder, self.config)
             for agent in self.possible_agents}
         self._action_spaces = {agent: spaces.MultiDiscrete(self.codec.nvec)
                                for agent in self.possible_agents}
@@ -66,8 +66,7 @@ class FoosballParallelEnv(ParallelEnv):
         return self._match.game
 
     def _observations(self) -> dict[str, np.ndarray]:
-        inputs = self._match.inputs
-        return {agent: inputs[self._teams[agent]].vector.copy() for agent in self.agents}
+        return {agent: self._match.observation(self._teams[agent]) for agent in self.agents}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None or self._np_random is None:

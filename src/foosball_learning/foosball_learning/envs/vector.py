@@ -17,7 +17,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from foosball_agents.encoding import FRAME_SIZE, ActionCodec, ObservationEncoder, default_table
+from foosball_agents.encoding import ActionCodec, ObservationEncoder, default_table
 from foosball_core.table import ROD_COUNT, Table, Team
 from foosball_core.types import Observation, RodTargets
 from foosball_learning.envs.config import (
@@ -75,11 +75,11 @@ class _VectorTables:
         self.encoder = ObservationEncoder(self.table)
         self.codec = ActionCodec(self.table, self.config.action_mode)
         self.single_action_space = spaces.MultiDiscrete(self.codec.nvec)
-        self.single_observation_space = observation_box(self.encoder, self.config.frames)
+        self.single_observation_space = observation_box(self.encoder, self.config)
         self._matches = [Match(self.table, self.config, self.learners, self.encoder,
                                 self.codec) for _ in range(num_envs)]
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
-        self._size = FRAME_SIZE * self.config.frames
+        self._size = self.single_observation_space.shape[0]
         self._sources = self.encoder.source(self.num_streams)  # one frame's inputs per stream
 
     def observe(self, stream: int) -> Observation:
@@ -95,7 +95,7 @@ class _VectorTables:
         match.reset(seed if seed is not None else next_seed(self._rngs[index]))
         first = len(self.learners) * index
         for offset, team in enumerate(self.learners):
-            observations[first + offset] = match.inputs[team].vector
+            observations[first + offset] = match.observation(team)
 
     def _reset_tables(self, seeds: list[int | None]) -> np.ndarray:
         """Fresh episodes on every table, one seed each; the first observations."""
@@ -140,16 +140,15 @@ class _VectorTables:
                 match.fill_source(team, sources[row])
                 row += 1
         frames = self.encoder.finish(sources)
-        if self.config.frames == 1:
+        if self.config.frames == 1 and not self.config.intercepts:
             observations = frames  # (a one-frame stack is only read after reset)
         else:
             observations = np.empty((self.num_streams, self._size), dtype=np.float32)
             for row, team in enumerate(self.teams):
-                inputs = matches[row // len(learners)].inputs[team]
+                match = matches[row // len(learners)]
                 if stepped is None or stepped[row // len(learners)]:
-                    observations[row] = inputs.push(frames[row])
-                else:
-                    observations[row] = inputs.vector
+                    match.inputs[team].push(frames[row])
+                observations[row] = match.observation(team)
         return (observations, np.array(rewards), np.array(terminations, dtype=np.bool_),
                 np.array(ended, dtype=np.bool_))
 
