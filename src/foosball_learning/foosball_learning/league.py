@@ -58,12 +58,12 @@ from foosball_learning import ppo
 from foosball_learning.envs import REWARDS, EnvConfig, VectorFoosballEnv
 from foosball_learning.ppo import (
     Critic,
+    EpisodeTally,
     Rollout,
+    collect_decision,
     gae,
-    log_prob_entropy,
     make_actor,
     ppo_update,
-    sample_actions,
 )
 from foosball_learning.training import (
     CSVLogger,
@@ -445,8 +445,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
 
     observations = fresh_games()
     rollout = Rollout(config.rollout_steps, config.num_envs, config.network.input_size)
-    episode_return = np.zeros(config.num_envs)
-    episode_frames = np.zeros(config.num_envs, dtype=np.int64)
+    episodes = EpisodeTally(config.num_envs)
     stats = {'goals_for': 0, 'goals_against': 0}
 
     def play(actions: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -482,37 +481,13 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                 fraction = 1.0 - state.step / config.total_steps
                 optimizer.param_groups[0]['lr'] = fraction * config.learning_rate
             stats.update(goals_for=0, goals_against=0)
-            returns, lengths = [], []
+            episodes.clear()
             rollout_start = state.step
             # Collect: rollout_steps decisions on every table.
             for t in range(config.rollout_steps):
-                inputs = actor_inputs(observations)
-                with torch.no_grad():
-                    logits = actor(torch.from_numpy(inputs))
-                    actions = sample_actions(logits)
-                    log_prob, _ = log_prob_entropy(logits, actions)
-                    value = critic(torch.from_numpy(observations))
-                choices = actions.numpy()
-                nxt, rewards, terminated, truncated, final_obs = play(choices)
-                rollout.states[t] = inputs
-                rollout.actions[t] = choices
-                rollout.log_probs[t] = log_prob.numpy()
-                rollout.values[t] = value.numpy()
-                rollout.rewards[t] = rewards
-                rollout.terminated[t] = terminated
-                rollout.truncated[t] = truncated
-                rollout.final_values[t] = 0.0
-                if truncated.any():
-                    with torch.no_grad():
-                        rollout.final_values[t, truncated] = critic(
-                            torch.from_numpy(final_obs[truncated])).numpy()
-                episode_return += rewards
-                episode_frames += config.action_repeat
-                for index in np.flatnonzero(terminated | truncated):
-                    returns.append(episode_return[index])
-                    lengths.append(episode_frames[index])
-                    episode_return[index], episode_frames[index] = 0.0, 0
-                observations = nxt
+                observations = collect_decision(
+                    t, rollout, actor, critic, actor_inputs(observations), observations, play,
+                    episodes, config.action_repeat)
                 state.step += config.num_envs * config.action_repeat
                 bar.update(config.num_envs * config.action_repeat)
                 if stop.requested:  # the rollout so far is dropped: resume replays its frames
@@ -545,10 +520,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                 **means,
                 'explained_variance': (1.0 - float(np.var(targets - rollout.values)) / variance
                                        if variance > 0 else None),
-                'episodes': len(returns),
-                'episode_return': float(np.mean(returns)) if returns else None,
-                'episode_seconds': (float(np.mean(lengths)) * table.physics.dt
-                                    if lengths else None),
+                **episodes.cells(table.physics.dt),
                 **stats, **_pool_cells(pool, started),
             }
             probabilities = pool.probabilities()
@@ -584,8 +556,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
             if (state.next_eval, state.next_save) != due_before and not finished:
                 plot_league(run.directory.path)
                 observations = fresh_games()  # state.pt was written: a resume starts here
-                episode_return[:] = 0.0
-                episode_frames[:] = 0
+                episodes.restart()
             bar.set_postfix(goals=f'{stats["goals_for"]}:{stats["goals_against"]}')
     plot_league(run.directory.path)
     return final

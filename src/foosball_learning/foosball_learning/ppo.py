@@ -33,6 +33,7 @@ Counting: `step` is environment frames of the learner, over all tables (k per de
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -378,6 +379,73 @@ class Rollout:
         self.final_values = np.zeros((steps, tables), dtype=np.float32)
 
 
+class EpisodeTally:
+    """Each table's running episode return and length in frames, and the returns and lengths
+    of the episodes that ended since `clear()` (a row's 'episodes' columns)."""
+
+    def __init__(self, tables: int) -> None:
+        self.running_return = np.zeros(tables)
+        self.running_frames = np.zeros(tables, dtype=np.int64)
+        self.returns: list[float] = []
+        self.lengths: list[int] = []
+
+    def clear(self) -> None:
+        self.returns, self.lengths = [], []
+
+    def restart(self) -> None:
+        """Every table starts a new episode (fresh games)."""
+        self.running_return[:] = 0.0
+        self.running_frames[:] = 0
+
+    def add(self, rewards: np.ndarray, frames: int, ended: np.ndarray) -> None:
+        """One decision of `frames` frames on every table; `ended` tables' episodes end."""
+        self.running_return += rewards
+        self.running_frames += frames
+        for index in np.flatnonzero(ended):
+            self.returns.append(self.running_return[index])
+            self.lengths.append(self.running_frames[index])
+            self.running_return[index], self.running_frames[index] = 0.0, 0
+
+    def cells(self, frame_seconds: float) -> dict[str, Any]:
+        """The row's 'episodes', 'episode_return' and 'episode_seconds'."""
+        return {'episodes': len(self.returns),
+                'episode_return': float(np.mean(self.returns)) if self.returns else None,
+                'episode_seconds': (float(np.mean(self.lengths)) * frame_seconds
+                                    if self.lengths else None)}
+
+
+def collect_decision(t: int, rollout: Rollout, actor: nn.Module, critic: nn.Module,
+                     inputs: np.ndarray, observations: np.ndarray,
+                     play: Callable[[np.ndarray], tuple[np.ndarray, ...]],
+                     episodes: EpisodeTally, frames: int) -> np.ndarray:
+    """Decision t of a rollout on every table: choices sampled from the actor's logits for
+    `inputs`, played (`play(choices)`: next observations, summed rewards, terminated,
+    truncated, the ended tables' final observations), stored with their log-probabilities
+    and the critic's values of `observations` (and of a truncated episode's final one);
+    returns the next observations."""
+    with torch.no_grad():
+        logits = actor(torch.from_numpy(inputs))
+        actions = sample_actions(logits)
+        log_prob, _ = log_prob_entropy(logits, actions)
+        value = critic(torch.from_numpy(observations))
+    choices = actions.numpy()
+    next_observations, rewards, terminated, truncated, final_obs = play(choices)
+    rollout.states[t] = inputs
+    rollout.actions[t] = choices
+    rollout.log_probs[t] = log_prob.numpy()
+    rollout.values[t] = value.numpy()
+    rollout.rewards[t] = rewards
+    rollout.terminated[t] = terminated
+    rollout.truncated[t] = truncated
+    rollout.final_values[t] = 0.0
+    if truncated.any():
+        with torch.no_grad():
+            rollout.final_values[t, truncated] = critic(
+                torch.from_numpy(final_obs[truncated])).numpy()
+    episodes.add(rewards, frames, terminated | truncated)
+    return next_observations
+
+
 def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = False,
           progress: bool = True, address: str | None = None) -> Path:
     """Train PPO as `config_mapping` says, into `run_dir` (training.RunDirectory); returns the
@@ -427,8 +495,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
         return final
     observations, _ = envs.reset(seed=outside_held_out(int(rng.integers(_SEED_LIMIT))))
     rollout = Rollout(config.rollout_steps, config.num_envs, config.network.input_size)
-    episode_return = np.zeros(config.num_envs)
-    episode_frames = np.zeros(config.num_envs, dtype=np.int64)
+    episodes = EpisodeTally(config.num_envs)
     stats = {'goals_for': 0, 'goals_against': 0}  # the rollout's training games
 
     def play(actions: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -461,38 +528,13 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                 optimizer.param_groups[0]['lr'] = fraction * config.learning_rate
             envs.set_handicap(config.handicap(state.step))  # from each table's next game
             stats.update(goals_for=0, goals_against=0)
-            returns, lengths = [], []
+            episodes.clear()
             rollout_start = state.step
             # Collect: rollout_steps decisions on every table.
             for t in range(config.rollout_steps):
-                inputs = actor_inputs(observations)
-                states = torch.from_numpy(inputs)
-                with torch.no_grad():
-                    logits = actor(states)
-                    actions = sample_actions(logits)
-                    log_prob, _ = log_prob_entropy(logits, actions)
-                    value = critic(torch.from_numpy(observations))
-                choices = actions.numpy()
-                nxt, rewards, terminated, truncated, final_obs = play(choices)
-                rollout.states[t] = inputs
-                rollout.actions[t] = choices
-                rollout.log_probs[t] = log_prob.numpy()
-                rollout.values[t] = value.numpy()
-                rollout.rewards[t] = rewards
-                rollout.terminated[t] = terminated
-                rollout.truncated[t] = truncated
-                rollout.final_values[t] = 0.0
-                if truncated.any():
-                    with torch.no_grad():
-                        rollout.final_values[t, truncated] = critic(
-                            torch.from_numpy(final_obs[truncated])).numpy()
-                episode_return += rewards
-                episode_frames += config.action_repeat
-                for index in np.flatnonzero(terminated | truncated):
-                    returns.append(episode_return[index])
-                    lengths.append(episode_frames[index])
-                    episode_return[index], episode_frames[index] = 0.0, 0
-                observations = nxt
+                observations = collect_decision(
+                    t, rollout, actor, critic, actor_inputs(observations), observations, play,
+                    episodes, config.action_repeat)
                 state.step += config.num_envs * config.action_repeat
                 bar.update(config.num_envs * config.action_repeat)
                 if stop.requested:  # the rollout so far is dropped: resume replays it
@@ -514,10 +556,7 @@ def train(config_mapping: dict[str, Any], run_dir: str | Path, resume: bool = Fa
                 **means,
                 'explained_variance': (1.0 - float(np.var(targets - rollout.values)) / variance
                                        if variance > 0 else None),
-                'episodes': len(returns),
-                'episode_return': float(np.mean(returns)) if returns else None,
-                'episode_seconds': (float(np.mean(lengths)) * table.physics.dt
-                                    if lengths else None),
+                **episodes.cells(table.physics.dt),
                 **stats,
             }
             # Checkpoints, evaluation and state.pt when due; the row's wall_seconds taken as
