@@ -65,10 +65,10 @@ class InterceptObservation(gymnasium.ObservationWrapper):
 class Sb3Policy:
     """A trained SB3 model as a project Policy, deciding as the env it learnt in does."""
 
-    def __init__(self, model, env: FoosballEnv, intercepts: bool) -> None:
+    def __init__(self, model, env: FoosballEnv, intercepts: bool, decide_every: int) -> None:
         self.model, self.table = model, env.table
         self.intercepts = InterceptInputs(env.table) if intercepts else None
-        self.repeat = env.config.action_repeat
+        self.repeat = decide_every
         self.codec = ActionCodec(env.table, env.config.action_mode)
         self.blocker = InterpolatedBlock(env.table) if self.codec.needs_blocker else None
         self._action: np.ndarray | None = None
@@ -112,14 +112,14 @@ def project_recipe(envs: int, epochs: int) -> dict:
 
 
 def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int,
-                    intercepts: bool) -> list[tuple]:
+                    intercepts: bool, decide_every: int) -> list[tuple]:
     """(seed, PPO side, PPO goals, SB goals) per game, sides swapped."""
     table = load_table()
     results = []
     for index in range(games):
         seed = first_seed + index
         ppo_team = Team.AWAY if index % 2 else Team.HOME
-        ppo = Sb3Policy(model, env, intercepts)
+        ppo = Sb3Policy(model, env, intercepts, decide_every)
         sb = make_agent('sb', table, None, agent_seed(seed, ppo_team.opponent))
         home, away = (ppo, sb) if ppo_team == Team.HOME else (sb, ppo)
         record = run_match(home, away, seed, table, GAME_SECONDS, GOAL_LIMIT)
@@ -144,11 +144,19 @@ def main() -> None:
                         help='seed of the first game (held-out seeds: 900000-900999)')
     parser.add_argument('--intercepts', action='store_true',
                         help="append IB's targets to the observation (a wrapper)")
+    parser.add_argument('--decide-every', type=int,
+                        help="frames between the policy's decisions in the games (default: the "
+                             "env's action_repeat, as in training; 1: every frame, as the "
+                             "project's PPO is played)")
+    parser.add_argument('--selection', action='store_true',
+                        help='allow game seeds outside the held-out range (for choosing '
+                             'between variants; never for a reported figure)')
     parser.add_argument('--save', help='save the trained model here (.zip)')
     parser.add_argument('--load', help='skip training: play this saved model')
     args = parser.parse_args()
-    if not all(seed in HELD_OUT_SEEDS for seed in (args.first_seed,
-                                                    args.first_seed + args.games - 1)):
+    last_seed = args.first_seed + args.games - 1
+    if not args.selection and not all(seed in HELD_OUT_SEEDS
+                                      for seed in (args.first_seed, last_seed)):
         parser.error('the games must be on held-out seeds (900000-900999)')
 
     from stable_baselines3 import PPO
@@ -183,8 +191,9 @@ def main() -> None:
         if args.save:
             model.save(args.save)
     started = time.perf_counter()
+    decide_every = args.decide_every or config.action_repeat
     results = play_against_sb(model, env.unwrapped, args.games, args.first_seed,
-                              args.intercepts)
+                              args.intercepts, decide_every)
     wins = draws = 0
     for seed, side, goals, against in results:
         outcome = 'W' if goals > against else ('D' if goals == against else 'L')
@@ -192,9 +201,11 @@ def main() -> None:
         draws += outcome == 'D'
         print(f'game seed {seed}  PPO {side:4}  {goals}:{against}  {outcome}')
     losses = len(results) - wins - draws
-    print(f'against SB, seeds {args.first_seed}-{args.first_seed + args.games - 1}, sides '
-          f'swapped, {GAME_SECONDS:.0f} s games: W-D-L {wins}-{draws}-{losses}, win rate '
-          f'{100 * wins / len(results):.0f} % ({time.perf_counter() - started:.0f} s)')
+    kind = 'held out' if args.first_seed in HELD_OUT_SEEDS else 'selection, not held out'
+    print(f'against SB, seeds {args.first_seed}-{last_seed} ({kind}), deciding every '
+          f'{decide_every} frames, sides swapped, {GAME_SECONDS:.0f} s games: W-D-L '
+          f'{wins}-{draws}-{losses}, win rate {100 * wins / len(results):.0f} % '
+          f'({time.perf_counter() - started:.0f} s)')
 
 
 if __name__ == '__main__':
