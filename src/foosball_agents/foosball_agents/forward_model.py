@@ -106,9 +106,10 @@ class ForwardModel:
         self.warm_up()
 
     def warm_up(self) -> None:
-        """One rollout of a still table, dropped: the compiled kernel is loaded (or compiled)
-        now rather than in the first decision. Deterministic and stateless: it draws no random
-        numbers and changes nothing later rollouts read; microseconds once loaded."""
+        """Rollouts of a still table, dropped: the compiled kernels (the opponent's motion's
+        too) are loaded (or compiled) now rather than in the first decision. Deterministic and
+        stateless: it draws no random numbers and changes nothing later rollouts read;
+        microseconds once loaded."""
         field = self.table.field
         still = JointState.zeros()
         observation = Observation(
@@ -116,7 +117,9 @@ class ForwardModel:
             ball_position=np.array((field.length / 2, field.width / 2)),
             ball_velocity=np.zeros(2), ball_visible=True, own=still, opponent=still,
             targets=RodTargets.hold(), own_score=0, opponent_score=0)
-        self.rollout(observation, np.zeros((1, 1, 2 * ROD_COUNT)), 1)
+        still_targets = np.zeros((1, 1, 2 * ROD_COUNT))
+        self.rollout(observation, still_targets, 1)
+        self.rollout(observation, still_targets, 1, np.zeros(2 * ROD_COUNT))  # moving opponent
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
