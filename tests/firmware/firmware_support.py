@@ -51,11 +51,12 @@ FIRMWARE_HARDWARE = REPO_ROOT / 'firmware' / 'config' / 'hardware.yaml'
 PROJECT_HARDWARE = REPO_ROOT / 'config' / 'hardware.yaml'
 ALL = (1 << CHANNELS) - 1
 # Simulated seconds per wall second the harness is held to (foosball_sim --speed): slow enough
-# that this 2-core machine keeps it with both cores busy (firmware/README.md: the simulation
-# alone runs several times real time), so that every host-side rate and timeout, divided by it,
-# reaches the firmware as the protocol's in the firmware's own time. FOOSBALL_SIM_SPEED
-# overrides it (e.g. to measure what a machine keeps).
-SIM_SPEED = float(os.environ.get('FOOSBALL_SIM_SPEED', '0.5'))
+# that this 2-core machine keeps it with both cores busy with other work and the suite's two
+# workers beside it (0.5 fell to 0.38 x so; firmware/README.md: the simulation alone runs
+# several times real time), so that every host-side rate and timeout, divided by it, reaches
+# the firmware as the protocol's in the firmware's own time. FOOSBALL_SIM_SPEED overrides it
+# (e.g. to measure what a machine keeps).
+SIM_SPEED = float(os.environ.get('FOOSBALL_SIM_SPEED', '0.25'))
 # The share of a run's wall time the harness may fall behind before the run counts as
 # distorted (it catches up stalls under 50 ms; longer ones count as lag).
 KEPT_UP_SHARE = 0.05
