@@ -29,7 +29,6 @@ from foosball_agents.encoding import starts_episode
 from foosball_agents.forward_model import opponent_view
 from foosball_agents.learned import CheckedAgent, CheckedAgentConfig, Proposal
 from foosball_agents.planners import fitness
-from foosball_agents.reference import InterpolatedBlock
 from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
 
@@ -72,8 +71,7 @@ class GuidedSearchAgent(CheckedAgent):
         self._candidates = np.empty((rows, 1, 2 * ROD_COUNT))
         self._previous: np.ndarray | None = None
         self._moment: tuple[int, int, int] | None = None
-        self._opponent = (InterpolatedBlock(table) if self.config.opponent_model == 'blocker'
-                          else None)
+        self._blocking_opponent = self.config.opponent_model == 'blocker'
 
     def act(self, observation: Observation) -> RodTargets:
         proposal = self.propose(observation, need_blocker=True)
@@ -104,9 +102,10 @@ class GuidedSearchAgent(CheckedAgent):
 
     def _opponent_targets(self, observation: Observation) -> np.ndarray | None:
         """Where the rollout's opponent heads: None (held still), or IB's targets for it."""
-        if self._opponent is None:
+        if not self._blocking_opponent:
             return None
-        targets = self._opponent.act(opponent_view(self.table, observation))
+        # IB is stateless: the network's own blocker answers in the opponent's place too.
+        targets = self.blocker.act(opponent_view(self.table, observation))
         return np.concatenate([targets.slide, targets.spin])
 
     def _fill_alternatives(self, candidates: np.ndarray, proposal: Proposal) -> None:
