@@ -30,12 +30,18 @@ ALL = QoSProfile(history=QoSHistoryPolicy.KEEP_ALL, reliability=QoSReliabilityPo
 @pytest.mark.ros
 def test_rod_targets_carry_sim_nodes_time_in_lockstep(test_node, lockstep_game, agent_node):
     targets: dict[str, list[RodTargetsMsg]] = {'home': [], 'away': []}
-    for team, received in targets.items():
+    subscriptions = [
         test_node.create_subscription(RodTargetsMsg, f'/{team}/rod_targets', received.append,
                                       ALL)
-    sim, _, games = lockstep_game(seed=5, time_limit=2.0)
+        for team, received in targets.items()]
+    # The agents first, matched with our subscriptions: a lockstep game of 2 s may be over
+    # before a late discovery would match them (a loaded CI machine once missed every answer).
     home = agent_node('home_agent', agent='ib', team='home', use_sim_time=True)
     away = agent_node('away_agent', agent='sb', team='away', use_sim_time=True)
+    spin_until(test_node, lambda: all(s.get_publisher_count() for s in subscriptions),
+               timeout=60, processes=(home, away))
+    sim, _, games = lockstep_game(seed=5, time_limit=2.0,
+                                  wait_for=['test_observer subscribes /ball /game/state'])
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
                timeout=120, processes=(sim, home, away))
     # Answers still in flight come in a moment later. Which step each team answered last is
