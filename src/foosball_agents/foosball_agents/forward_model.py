@@ -257,18 +257,18 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     joint_count = joints0.shape[0]
     rods = joint_count // 2
     players = player_rod.shape[0]
-    own_x = np.empty(players)
     own_y = np.empty(players)
-    own_vx = np.empty(players)
-    own_vy = np.empty(players)
-    own_down = np.empty(players, dtype=np.bool_)
-    opp_x = np.empty(players)
+    own_down = np.empty(rods, dtype=np.bool_)
+    opp_rod_x = np.empty(rods)  # the opponent's feet: x per rod (they share it), y per foot
     opp_y = np.empty(players)
     opp_frames = opp_x0.shape[0]
     opp_moving = opp_frames > 1  # else held still: its feet never move, need no substeps
     offset = np.empty(rods)
     new_offset = np.empty(rods)
     speed_x = np.empty(rods)
+    clamped_spin = np.empty(rods)  # the spin new_offset was computed from (tan reused)
+    own_rod_x = np.empty(rods)  # a rod's feet share x, x velocity and y velocity
+    own_rod_vy = np.empty(rods)
     reach_x = params[P_HX] + radius
     rod_first = np.zeros(rods + 1, dtype=np.int64)  # players are stored rod by rod
     for p in range(players):
@@ -278,31 +278,35 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
         joint_velocity = joint_velocity0.copy()
         x, y, vx, vy = ball0[0], ball0[1], ball0[2], ball0[3]
         for r in range(rods):
-            offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+            clamped_spin[r] = min(max(joints[rods + r], -contact), contact)
+            offset[r] = depth * math.tan(clamped_spin[r])
+            new_offset[r] = offset[r]
         for k in range(steps):
             target = targets[n, min(k, targets.shape[1] - 1)]
             f = min(k, opp_frames - 1)
-            for p in range(players):  # where each foot starts this frame
-                r = player_rod[p]
-                own_x[p] = rod_x_own[r] + offset[r]
-                own_y[p] = width / 2 + joints[r] + player_offset[p]
+            for r in range(rods):  # where each rod's feet start this frame
+                own_rod_x[r] = rod_x_own[r] + offset[r]
+            for p in range(players):
+                own_y[p] = width / 2 + joints[player_rod[p]] + player_offset[p]
             if opp_moving or k == 0:
+                for r in range(rods):
+                    opp_rod_x[r] = opp_x0[f, rod_first[r]]
                 for p in range(players):
-                    opp_x[p] = opp_x0[f, p]
                     opp_y[p] = opp_y0[f, p]
             for j in range(joint_count):  # the simulator's joint law
+                if joint_velocity[j] == 0.0 and joints[j] == target[j]:
+                    continue  # at rest on its target: the law leaves it there
                 joints[j], joint_velocity[j] = _joint_step(
                     joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
             for r in range(rods):
-                new_offset[r] = depth * math.tan(min(max(joints[rods + r], -contact),
-                                                     contact))
+                spin = min(max(joints[rods + r], -contact), contact)
+                if spin != clamped_spin[r]:  # else the same foot offset as before
+                    clamped_spin[r] = spin
+                    new_offset[r] = depth * math.tan(spin)
                 speed_x[r] = (new_offset[r] - offset[r]) * rate
                 offset[r] = new_offset[r]
-            for p in range(players):  # and how it moves during the frame
-                r = player_rod[p]
-                own_vx[p] = speed_x[r]
-                own_vy[p] = joint_velocity[r]
-                own_down[p] = abs(joints[rods + r]) < contact
+                own_rod_vy[r] = joint_velocity[r]
+                own_down[r] = abs(joints[rods + r]) < contact
             vx, vy = _ball_forces(x, y, vx, vy, params)
             ball_speed = math.hypot(vx, vy)
             # Substeps for the fastest rod the ball can meet this frame: a rod whose feet
@@ -315,7 +319,7 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 if opp_moving:  # the opponent's rod r (its feet share vx and vy)
                     first = rod_first[r]
                     opp_speed_x = abs(opp_vx0[f, first])
-                    if abs(x - opp_x[first]) <= reach_x + (ball_speed + opp_speed_x) * dt:
+                    if abs(x - opp_rod_x[r]) <= reach_x + (ball_speed + opp_speed_x) * dt:
                         rod_speed = max(rod_speed, opp_speed_x, abs(opp_vy0[f, first]))
             travel = (ball_speed + rod_speed) * dt
             substeps = min(int(params[P_MAX_SUBSTEPS]),
@@ -325,13 +329,20 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             for _ in range(substeps):
                 x += vx * h
                 y += vy * h
-                for p in range(players):
-                    own_x[p] += own_vx[p] * h
-                    own_y[p] += own_vy[p] * h
+                for r in range(rods):
+                    own_rod_x[r] += speed_x[r] * h
+                    if own_rod_vy[r] != 0.0:
+                        step_y = own_rod_vy[r] * h
+                        for p in range(rod_first[r], rod_first[r + 1]):
+                            own_y[p] += step_y
                 if opp_moving:
-                    for p in range(players):
-                        opp_x[p] += opp_vx0[f, p] * h
-                        opp_y[p] += opp_vy0[f, p] * h
+                    for r in range(rods):
+                        first = rod_first[r]
+                        opp_rod_x[r] += opp_vx0[f, first] * h
+                        if opp_vy0[f, first] != 0.0:
+                            step_y = opp_vy0[f, first] * h
+                            for p in range(first, rod_first[r + 1]):
+                                opp_y[p] += step_y
                 pre_vx, pre_vy = vx, vy
                 vx *= damping
                 vy *= damping
@@ -339,20 +350,20 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 # A rod's feet share its x: a ball out of the rod's reach skips them all.
                 for r in range(rods):
                     first, last = rod_first[r], rod_first[r + 1]
-                    if not own_down[first] or abs(x - own_x[first]) > reach_x:
+                    if not own_down[r] or abs(x - own_rod_x[r]) > reach_x:
                         continue
                     for p in range(first, last):
                         x, y, vx, vy = _collide_foot(
-                            x, y, vx, vy, pre_vx, pre_vy, own_x[p], own_y[p], own_vx[p],
-                            own_vy[p], params)
+                            x, y, vx, vy, pre_vx, pre_vy, own_rod_x[r], own_y[p], speed_x[r],
+                            own_rod_vy[r], params)
                 for r in range(rods):
                     first, last = rod_first[r], rod_first[r + 1]
-                    if not opp_down0[f, first] or abs(x - opp_x[first]) > reach_x:
+                    if not opp_down0[f, first] or abs(x - opp_rod_x[r]) > reach_x:
                         continue
                     for p in range(first, last):
                         x, y, vx, vy = _collide_foot(
-                            x, y, vx, vy, pre_vx, pre_vy, opp_x[p], opp_y[p], opp_vx0[f, p],
-                            opp_vy0[f, p], params)
+                            x, y, vx, vy, pre_vx, pre_vy, opp_rod_x[r], opp_y[p],
+                            opp_vx0[f, first], opp_vy0[f, first], params)
             x, y, vx, vy = _contain(x, y, vx, vy, params)
             if x > length + radius:
                 goals[n, 0] = 1
