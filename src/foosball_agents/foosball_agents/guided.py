@@ -28,7 +28,7 @@ import numpy as np
 from foosball_agents.encoding import starts_episode
 from foosball_agents.forward_model import opponent_view
 from foosball_agents.learned import CheckedAgent, CheckedAgentConfig, Proposal
-from foosball_agents.planners import fitness
+from foosball_agents.planners import fitness, random_individuals
 from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
 
@@ -126,10 +126,8 @@ class GuidedSearchAgent(CheckedAgent):
     def _fill_random(self, candidates: np.ndarray) -> None:
         """Random Search's draw: slides uniform over each rod's travel, preset spins."""
         count = self.config.population
-        rows = candidates[self._first_random:self._first_random + count, 0]
-        travel = self.table.slide_travel
-        rows[:, :ROD_COUNT] = self.rng.uniform(-1.0, 1.0, (count, ROD_COUNT)) * travel
-        rows[:, ROD_COUNT:] = self.rng.choice(self.presets, (count, ROD_COUNT))
+        candidates[self._first_random:self._first_random + count, 0] = random_individuals(
+            self.rng, self.table.slide_travel, self.presets, count)
 
     def _fill_local(self, candidates: np.ndarray) -> None:
         """Variations of last decision's targets: slides moved by a normal of local_sigma
@@ -144,5 +142,5 @@ class GuidedSearchAgent(CheckedAgent):
                                                       (count, ROD_COUNT))
         rows[:, :ROD_COUNT] = np.clip(moved, -travel, travel)
         redraw = self.rng.random((count, ROD_COUNT)) < 0.25
-        rows[:, ROD_COUNT:] = np.where(redraw, self.rng.choice(self.presets, (count, ROD_COUNT)),
-                                       rows[:, ROD_COUNT:])
+        redrawn = self.presets[self.rng.integers(0, len(self.presets), (count, ROD_COUNT))]
+        rows[:, ROD_COUNT:] = np.where(redraw, redrawn, rows[:, ROD_COUNT:])

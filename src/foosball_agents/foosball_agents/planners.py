@@ -31,6 +31,16 @@ from foosball_core.types import Observation, RodTargets
 # --- fitness ------------------------------------------------------------------------------
 
 
+def random_individuals(rng: np.random.Generator, travel: np.ndarray, presets: np.ndarray,
+                       count: int) -> np.ndarray:
+    """(count, 8) Random Search's draw (thesis 3.1.2): slides uniform over each rod's travel,
+    spins from the presets (the draws rng.choice would make, at half its cost)."""
+    individuals = np.empty((count, 2 * ROD_COUNT))
+    individuals[:, :ROD_COUNT] = rng.uniform(-1.0, 1.0, (count, ROD_COUNT)) * travel
+    individuals[:, ROD_COUNT:] = presets[rng.integers(0, len(presets), (count, ROD_COUNT))]
+    return individuals
+
+
 def fitness(table: Table, ball: np.ndarray, goals_for: np.ndarray, goals_against: np.ndarray,
             goal_weight: float = 5.0) -> np.ndarray:
     """Eq. 3.1 for candidates' final ball states (team frame): lower is better."""
@@ -157,9 +167,7 @@ class EvolutionaryAgent:
         return self._plan
 
     def initial_population(self, count: int) -> np.ndarray:
-        slide = self.rng.uniform(-1.0, 1.0, (count, ROD_COUNT)) * self.table.slide_travel
-        spin = self.rng.choice(self._presets, (count, ROD_COUNT))
-        return np.concatenate([slide, spin], axis=1)
+        return random_individuals(self.rng, self.table.slide_travel, self._presets, count)
 
     def evaluate(self, observation: Observation, individuals: np.ndarray) -> np.ndarray:
         result = self.model.rollout(observation, individuals[:, None, :], self.steps)
