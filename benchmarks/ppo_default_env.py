@@ -92,7 +92,7 @@ class Sb3Policy:
         return RodTargets(slide, spin)
 
 
-def project_recipe(envs: int, epochs: int) -> dict:
+def project_recipe(envs: int, epochs: int, actor_layers: list[int] | None) -> dict:
     """SB3 PPO's keyword arguments for config/train/ppo_residual.yaml's hyperparameters (the
     batch is `n_steps` per table times the tables; 4 minibatches of it)."""
     config = yaml.safe_load((config_dir() / 'train' / 'ppo_residual.yaml').read_text())
@@ -105,7 +105,7 @@ def project_recipe(envs: int, epochs: int) -> dict:
         'gamma': config['gamma'], 'gae_lambda': config['gae_lambda'],
         'clip_range': config['clip_coef'], 'ent_coef': config['entropy_coef'],
         'vf_coef': config['value_coef'], 'max_grad_norm': config['max_grad_norm'],
-        'policy_kwargs': {'net_arch': {'pi': config['network']['layers'],
+        'policy_kwargs': {'net_arch': {'pi': actor_layers or config['network']['layers'],
                                        'vf': config['critic_layers']},
                           'activation_fn': torch.nn.ReLU},
     }
@@ -139,6 +139,10 @@ def main() -> None:
                         help='training tables (default: 16 with the project recipe, 1 with sb3)')
     parser.add_argument('--epochs', type=int,
                         help="PPO epochs per batch (default: the recipe's)")
+    parser.add_argument('--actor-layers', type=int, nargs='+', metavar='WIDTH',
+                        help="the policy network's hidden layers with --recipe project "
+                             "(default: the recipe's 256 256; the project's PPO has a 256 256 "
+                             "network per rod, SB3's MlpPolicy one for all four)")
     parser.add_argument('--games', type=int, default=20, help='games against SB')
     parser.add_argument('--first-seed', type=int, default=FIRST_SEED,
                         help='seed of the first game (held-out seeds: 900000-900999)')
@@ -168,8 +172,12 @@ def main() -> None:
     print(f'Foosball-v0: action_mode={config.action_mode} reward={config.reward} '
           f'action_repeat={config.action_repeat} opponent={config.opponent}')
     envs = args.envs or (16 if args.recipe == 'project' else 1)
-    hyperparameters = project_recipe(envs, args.epochs) if args.recipe == 'project' else (
-        {'n_epochs': args.epochs} if args.epochs else {})
+    if args.actor_layers and args.recipe != 'project':
+        parser.error('--actor-layers is for --recipe project')
+    if args.recipe == 'project':
+        hyperparameters = project_recipe(envs, args.epochs, args.actor_layers)
+    else:
+        hyperparameters = {'n_epochs': args.epochs} if args.epochs else {}
     if args.load:
         model = PPO.load(args.load, device='cpu')
         print(f'loaded {args.load}')
