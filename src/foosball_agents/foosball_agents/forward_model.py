@@ -227,7 +227,7 @@ def _opponent_motion(joints, joint_velocity, target, steps, params, max_speed, m
     rods = joints.shape[0] // 2
     offset = np.empty(rods)
     for r in range(rods):
-        offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+        offset[r] = _foot_offset(joints[rods + r], depth, contact)
     for k in range(steps):
         for p in range(player_rod.shape[0]):
             r = player_rod[p]
@@ -238,12 +238,18 @@ def _opponent_motion(joints, joint_velocity, target, steps, params, max_speed, m
                 joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
         for p in range(player_rod.shape[0]):
             r = player_rod[p]
-            new_offset = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+            new_offset = _foot_offset(joints[rods + r], depth, contact)
             out_vx[k, p] = -(new_offset - offset[r]) * rate
             out_vy[k, p] = -joint_velocity[r]
             out_down[k, p] = abs(joints[rods + r]) < contact
         for r in range(rods):
-            offset[r] = depth * math.tan(min(max(joints[rods + r], -contact), contact))
+            offset[r] = _foot_offset(joints[rods + r], depth, contact)
+
+
+@numba.njit(cache=True)
+def _foot_offset(spin, depth, contact):  # pragma: no cover - compiled
+    """Table.foot_offset for one rod: the footprint's forward offset at ball height."""
+    return depth * math.tan(min(max(spin, -contact), contact))
 
 
 @numba.njit(cache=True)
