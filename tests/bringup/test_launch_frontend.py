@@ -7,12 +7,15 @@ The frontend's rules are recorded below from its Jazzy source (ros2/launch tag 3
 method never reads is refused by launch_yaml/launch_yaml/entity.py
 `Entity.assert_entity_completely_parsed` ("Unexpected key(s) found in `arg`: {'choices'}"),
 which launch/launch/frontend/expose.py runs after every action's parse. Neither package is on
-the project's package index, so the record is what CI checks; where `launch_yaml` and
-`launch_ros` are importable (a full ROS install), the last test parses every file with them.
+the project's package index: their sources at those commits are in tests/third_party (its
+README), and the real parser checks every launch file, every refusal below, and the cases
+where `foosball launch` must refuse whatever the real parser refuses.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import textwrap
 from pathlib import Path
 
@@ -21,9 +24,16 @@ from bringup_support import run_foosball
 from conftest import REPO_ROOT
 
 from foosball_bringup import launch_file
-from foosball_bringup.launch_file import FrontendError, LaunchError, plan_launch
+from foosball_bringup.launch_file import (
+    FrontendError,
+    LaunchError,
+    UnsupportedConstructError,
+    plan_launch,
+)
 
 LAUNCH_FILES = sorted((REPO_ROOT / 'config' / 'launch').glob('*.launch.yaml'))
+TEST_LAUNCH_FILES = sorted((REPO_ROOT / 'tests' / 'bringup' / 'launch').glob('*.launch.yaml'))
+THIRD_PARTY = REPO_ROOT / 'tests' / 'third_party'
 
 IF_UNLESS = {'if', 'unless'}  # launch/launch/action.py Action.parse
 # launch/launch/actions/execute_process.py ExecuteProcess.parse (launch_ros's node calls it
@@ -133,6 +143,17 @@ REFUSED = {
     'inactive branch': ("- group:\n    if: 'false'\n    children:\n"
                         "    - arg: {name: a, choices: [x]}\n",
                         "launch[0].group.children[0].arg: key 'choices'"),
+    'group without children': ("- group: {scoped: 'true'}\n",
+                               "launch[0].group: `group` without `children`"),
+    'timer without children': ("- timer: {period: '1'}\n",
+                               "launch[0].timer: `timer` without `children`"),
+    'nested group without children': ("- group:\n    children:\n"
+                                      "    - group: {scoped: 'false'}\n",
+                                      "launch[0].group.children[0].group: `group` without"),
+    'if and unless': ("- log: {message: x, if: 'true', unless: 'false'}\n",
+                      "launch[0].log: `if` and `unless` on one action"),
+    'if and unless, inactive': ("- let: {name: a, value: b, if: 'false', unless: 'true'}\n",
+                                "launch[0].let: `if` and `unless` on one action"),
 }
 
 
@@ -182,10 +203,87 @@ def test_options_may_follow_the_file():
     assert 'output:=/tmp/x' in result.stdout and '[sim_node]' in result.stdout
 
 
-@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
-def test_the_real_jazzy_parser_takes_every_launch_file(path):
-    """Where ROS 2's own launch packages are installed (a full Jazzy install)."""
-    launch_yaml = pytest.importorskip('launch_yaml')
-    pytest.importorskip('launch_ros')  # exposes node, push-ros-namespace, find-pkg-share...
-    root, parser = launch_yaml.Parser.load(str(path))
+# More files for the side-by-side check: (launch entries, whether the real parser takes them).
+# Where it refuses, `foosball launch` must refuse too; where it takes them, `foosball launch`
+# runs them or says it does not support the construct (it runs a subset of ROS 2 launch).
+SIDE_BY_SIDE = {
+    'arg without name': ('- arg: {default: a}\n', False),
+    'unclosed substitution': ("- log: {message: '$(var a'}\n", False),
+    'choice with another key': ('- arg: {name: m, default: a, choice: [{value: a, x: 1}]}\n',
+                                True),
+    'choice without value': ('- arg: {name: m, default: a, choice: [{x: a}]}\n', False),
+    'env without a name': ("- log: {message: '$(env)'}\n", False),
+    'eval': ("- log: {message: \"$(eval '1+1')\"}\n", True),
+    'find-pkg-share with two': ("- log: {message: '$(find-pkg-share a b)'}\n", False),
+    'anon without a name': ("- log: {message: '$(anon)'}\n", False),
+    'dirname with an argument': ("- log: {message: '$(dirname x)'}\n", False),
+    'group forwarding': ("- group: {forwarding: 'false', children: [{log: {message: a}}]}\n",
+                         True),
+    'children as a mapping': ('- group:\n    children: {log: {message: a}}\n', False),
+    'include without file': ('- include: {arg: [{name: a, value: b}]}\n', False),
+    'include arg as a mapping': ('- include: {file: x.yaml, arg: {name: a, value: b}}\n', False),
+    'log without message': ('- log: {}\n', False),
+    'node without exec': ('- node: {pkg: p}\n', False),
+    'param as a mapping': ('- node: {pkg: p, exec: e, param: {name: a, value: b}}\n', False),
+    'param with a condition': ("- node: {pkg: p, exec: e, param: [{name: a, value: b, "
+                               "if: 'true'}]}\n", False),
+    'param with a type': ("- node: {pkg: p, exec: e, param: [{name: a, value: '1', "
+                          "type: str}]}\n", True),
+    'remap without to': ('- node: {pkg: p, exec: e, remap: [{from: a}]}\n', False),
+    'timer without period': ('- timer:\n    children:\n    - log: {message: hi}\n', False),
+    'timer period a word': ('- timer: {period: abc, children: [{log: {message: a}}]}\n', False),
+    'let and log': ("- let: {name: a, value: b}\n- log: {message: '$(var a)'}\n", True),
+}
+
+
+def real_parse(parser_class, path: Path) -> None:
+    """What `ros2 launch FILE` does before it runs anything: load and parse the description."""
+    root, parser = parser_class.load(str(path))
     parser.parse_description(root)
+
+
+@pytest.fixture(scope='module')
+def jazzy_parser():
+    """launch_yaml's Parser of ROS 2 Jazzy (tests/third_party/ros2_launch, the commits
+    recorded above), with launch_ros loaded so that its actions and substitutions are there."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.syspath_prepend(str(THIRD_PARTY / 'stand_ins'))
+        patch.syspath_prepend(str(THIRD_PARTY / 'ros2_launch'))
+        prefixes = [str(THIRD_PARTY / 'ros2_launch'), os.environ.get('AMENT_PREFIX_PATH', '')]
+        patch.setenv('AMENT_PREFIX_PATH', os.pathsep.join(filter(None, prefixes)))
+        import launch_ros
+        import launch_yaml
+
+        for module in (launch_yaml, launch_ros):
+            assert Path(module.__file__).is_relative_to(THIRD_PARTY), module.__file__
+        yield launch_yaml.Parser
+
+
+@pytest.mark.parametrize('path', LAUNCH_FILES + TEST_LAUNCH_FILES, ids=lambda p: p.name)
+def test_the_real_jazzy_parser_takes_every_launch_file(jazzy_parser, path):
+    real_parse(jazzy_parser, path)
+
+
+@pytest.mark.parametrize('case', REFUSED.values(), ids=REFUSED.keys())
+def test_the_real_jazzy_parser_refuses_what_foosball_launch_refuses(jazzy_parser, tmp_path,
+                                                                    case):
+    with pytest.raises(Exception):  # noqa: B017  (ValueError, TypeError, RuntimeError, ...)
+        real_parse(jazzy_parser, write(tmp_path, case[0]))
+
+
+@pytest.mark.parametrize('case', SIDE_BY_SIDE.values(), ids=SIDE_BY_SIDE.keys())
+def test_foosball_launch_refuses_whatever_the_real_parser_refuses(jazzy_parser, tmp_path,
+                                                                  case):
+    text, taken = case
+    path = write(tmp_path, text)
+    try:
+        real_parse(jazzy_parser, path)
+    except Exception:
+        assert not taken, 'the real parser refused it'
+        with pytest.raises(LaunchError):
+            plan_launch(path, resolve=False)
+    else:
+        assert taken, 'the real parser took it'
+        # Runs under ros2 launch; `foosball launch` runs it, or says it does not support it.
+        with contextlib.suppress(UnsupportedConstructError):
+            plan_launch(path, resolve=False)

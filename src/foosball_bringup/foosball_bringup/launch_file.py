@@ -218,7 +218,14 @@ def _check_actions(actions, where: str) -> None:
                                 'frontend (ros2 launch refuses the file)')
         if isinstance(entity, dict):
             _check_entity(kind, entity, JAZZY_ACTIONS[kind], here)
+            if 'if' in entity and 'unless' in entity:  # launch/action.py Action.parse
+                raise FrontendError(f'{here}: `if` and `unless` on one action: the ROS 2 Jazzy '
+                                    "launch frontend refuses the file (\"if and unless "
+                                    "conditions can't be used simultaneously\")")
             if kind in ('group', 'timer'):
+                if 'children' not in entity:  # launch_yaml entity.py Entity.children
+                    raise FrontendError(f'{here}: `{kind}` without `children`: the ROS 2 '
+                                        'Jazzy YAML launch frontend refuses the file')
                 _check_actions(entity.get('children'), f'{here}.children')
 
 
