@@ -69,6 +69,7 @@ from foosball_bag.bag_storage import (
     free_bytes,
     mount_point,
 )
+from foosball_core.config import parse_key_values
 from foosball_core.node_runner import LeanExecutor, MessageTypeError, message_class, qos_profile
 from foosball_core.topics import TOPICS, QosSpec, Topic
 
@@ -222,14 +223,16 @@ class RecorderNode(Node):
         try:
             limits = SplitLimits(int(self.get_parameter('max_bag_size').value or 0),
                                  float(self.get_parameter('max_bag_duration').value or 0))
-        except (TypeError, ValueError) as error:
+            custom_data = parse_key_values(
+                topic_list(self.get_parameter('custom_data').value), read_value=str.strip,
+                invalid=lambda item: f'parameter custom_data: {item!r} is not KEY=VALUE')
+        except (TypeError, ValueError) as error:  # ConfigError is a ValueError
             raise ValueError(f'cannot record: {error}') from None
         self.disk_full: str | None = None  # the error line, once the disk was full
         self.writer = bag_writer(self.output, chunk_period_ns=RECORDER_CHUNK_PERIOD_NS,
                                  limits=limits)
-        for item in topic_list(self.get_parameter('custom_data').value):
-            key, _, value = item.partition('=')
-            self.writer.set_custom_data(key.strip(), value.strip())
+        for key, value in custom_data:
+            self.writer.set_custom_data(key, value)
         try:  # last: nothing below can fail and leave a bag without metadata.yaml
             self.writer.open()
         except WriterError as error:
