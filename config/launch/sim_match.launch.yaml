@@ -24,6 +24,11 @@ launch:
         description: 'clock of sim_node: lockstep (waits for both agents) or realtime (120 Hz)'}
 - arg: {name: record, default: 'true', description: 'record the match into a bag'}
 - arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}
+- arg: {name: max_bag_size, default: '0',
+        description: "bytes per bag file: the recorder starts NAME_1.mcap, ... once a file holds
+          this much (rosbag2's --max-bag-size); 0 = one file"}
+- arg: {name: max_bag_duration, default: '0',
+        description: "seconds per bag file (rosbag2's --max-bag-duration); 0 = no limit"}
 - arg: {name: sim_params, default: '$(var config_dir)/params/sim.yaml',
         description: "sim_node's parameters file"}
 - arg: {name: start_delay, default: '1.0',
@@ -57,6 +62,8 @@ launch:
     name: recorder
     param:
     - {name: output, value: $(var bag)}
+    - {name: max_bag_size, value: $(var max_bag_size)}
+    - {name: max_bag_duration, value: $(var max_bag_duration)}
     - name: custom_data
       value: ['launch=sim_match', 'home_agent=$(var home_agent)', 'away_agent=$(var away_agent)',
               'seed=$(var seed)', 'mode=$(var mode)']

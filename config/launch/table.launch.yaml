@@ -60,6 +60,11 @@ launch:
 # Recording and middleware
 - arg: {name: record, default: 'true', description: 'record the session into a bag'}
 - arg: {name: bag, default: '', description: "bag directory; '' = rosbag2_YYYY_MM_DD-HH_MM_SS"}
+- arg: {name: max_bag_size, default: '0',
+        description: "bytes per bag file: the recorder starts NAME_1.mcap, ... once a file holds
+          this much (rosbag2's --max-bag-size); 0 = one file"}
+- arg: {name: max_bag_duration, default: '0',
+        description: "seconds per bag file (rosbag2's --max-bag-duration); 0 = no limit"}
 - arg: {name: record_images, default: 'false',
         description: 'also record /camera/image_raw and /camera/camera_info (~80 MB/s)'}
 - arg: {name: launch_name, default: table, description: "the bag's `launch` metadata"}
@@ -87,6 +92,8 @@ launch:
     name: recorder
     param:
     - {name: output, value: $(var bag)}
+    - {name: max_bag_size, value: $(var max_bag_size)}
+    - {name: max_bag_duration, value: $(var max_bag_duration)}
     - {name: topics, value: $(var recorded_topics)}
     - name: custom_data
       value: ['launch=$(var launch_name)', 'robot_team=$(var robot_team)',

@@ -15,6 +15,7 @@ import pytest
 import rclpy
 from bringup_support import LAUNCH_DIR, foosball_command, run_foosball
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+from rosbags.highlevel import AnyReader
 
 from foosball_agents.registry import load_agent_params, make_agent
 from foosball_bag.bag import Bag
@@ -97,12 +98,19 @@ def assert_gone(pids) -> None:
 def test_sim_match_plays_records_and_exits_0(ros_domain, tmp_path):
     bag = tmp_path / 'match'
     # start_delay: more time than the default for the recorder's discovery on a busy machine.
+    # max_bag_size: the bag split into files of 200 kB (about 0.9 MB in all), read as one.
     result = run_foosball('launch', 'sim_match', 'home_agent:=sb', 'away_agent:=sb',
-                          'time_limit:=3', f'bag:={bag}', 'start_delay:=2', timeout=120)
+                          'time_limit:=3', f'bag:={bag}', 'start_delay:=2',
+                          'max_bag_size:=200000', timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'game finished after 3.00 s' in result.stdout
     assert 'shutting down: sim_node ended (on_exit: shutdown)' in result.stdout
     assert 'died' not in result.stdout
+    with Bag(bag) as reader:
+        names, count = [name for name, _ in reader.info.files], reader.info.message_count
+    assert len(names) > 1 and names == [f'match_{i}.mcap' for i in range(len(names))]
+    with AnyReader([bag]) as independent:
+        assert sum(1 for _ in independent.messages()) == count
     # The recorded game is the in-process game of the same agents and seed, step for step.
     (game,) = recorded_games(bag)
     assert game.complete and game.finished and game.last_step == 360, game
