@@ -39,7 +39,7 @@ from foosball_core.messages import joint_names, joint_state_msg, stamp_from_seco
 from foosball_core.node_runner import FoosballNode, loop_status, qos_profile, run_node
 from foosball_core.rod_target_validation import check_rod_targets
 from foosball_core.table import Team, load_table
-from foosball_core.topics import DIAGNOSTICS, RODS_STATE, rod_targets_topic
+from foosball_core.topics import BRIDGE_COMMANDS, DIAGNOSTICS, RODS_STATE, rod_targets_topic
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
 # s: fresh targets bring the next tick forward unless the previous targets did so less than this
@@ -134,8 +134,8 @@ class BridgeNode(FoosballNode):
         # ~/commands: each RodTargets again once the first SET_TARGETS frame carrying it was
         # written to the port, stamped with that moment (system clock): when the command for
         # an answer left the bridge (`foosball bench latency`).
-        self.commands_pub = (self.create_publisher(RodTargetsMsg, '~/commands',
-                                                   qos_profile(RODS_STATE))
+        self.commands_pub = (self.create_publisher(RodTargetsMsg, BRIDGE_COMMANDS.name,
+                                                   qos_profile(BRIDGE_COMMANDS))
                              if self._param('echo_commands') else None)
         self._unechoed: deque[tuple[int, RodTargetsMsg, float]] = deque(maxlen=64)
         # At equal rates one timer does both (each rclpy callback costs more than the work).

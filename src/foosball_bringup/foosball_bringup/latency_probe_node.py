@@ -23,7 +23,7 @@ from sensor_msgs.msg import CameraInfo
 from foosball_core.messages import stamp_ns
 from foosball_core.node_runner import FoosballNode, qos_profile, run_node
 from foosball_core.table import Team
-from foosball_core.topics import BALL, CAMERA_INFO, rod_targets_topic
+from foosball_core.topics import BALL, BRIDGE_COMMANDS, CAMERA_INFO, rod_targets_topic
 from foosball_interfaces.msg import BallState
 from foosball_interfaces.msg import RodTargets as RodTargetsMsg
 
@@ -55,7 +55,7 @@ class LatencyProbe(FoosballNode):
                 qos_profile(topic, keep_all=True))
         self.create_subscription(
             RodTargetsMsg, self._param('commands_topic'), self._on_command,
-            qos_profile(BALL, keep_all=True))
+            qos_profile(BRIDGE_COMMANDS, keep_all=True))
         self.get_logger().info(f'latency probe ready, writing {self.output} at the end')
 
     def _stamped(self, kind: str, msg, info) -> None:

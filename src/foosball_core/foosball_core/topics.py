@@ -53,8 +53,11 @@ LATCHED_QOS = QosSpec(reliable=True, transient_local=True, depth=10)
 CLOCK_QOS = QosSpec(reliable=True, transient_local=False, depth=1)
 # Camera: rclpy's sensor-data profile; a late frame is worthless, never queue.
 SENSOR_QOS = QosSpec(reliable=False, transient_local=False, depth=5)
-# Viewer feeds: only the newest counts, and a viewer must never hold the game up.
+# Viewer feeds: only the newest counts, and a viewer must never hold the game up (also what
+# the viewer subscribes to any topic with).
 VIEW_QOS = QosSpec(reliable=False, transient_local=False, depth=1)
+# What the viewer subscribes to a latched topic with: its current value at once, then the newest.
+VIEW_LATCHED_QOS = QosSpec(reliable=True, transient_local=True, depth=1)
 # Diagnostics: the ROS default (reliable, keep last 10).
 DEFAULT_QOS = QosSpec(reliable=True, transient_local=False, depth=10)
 
@@ -79,6 +82,10 @@ CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DEFAULT_QOS)
 # The viewer's scene as RViz markers (published while anyone subscribes: RViz, the recorder).
 TABLE_MARKERS = Topic('/table/markers', 'visualization_msgs/msg/MarkerArray', DEFAULT_QOS)
+
+# bridge_node's echo of each command as it left for the port (/bridge_node/commands under its
+# default name; `foosball bench latency`): a bench's topic, not the game's, so not in TOPICS.
+BRIDGE_COMMANDS = Topic('~/commands', 'foosball_interfaces/msg/RodTargets', STATE_QOS)
 
 GAME_RESET = Service('/game/reset', 'foosball_interfaces/srv/ResetGame')
 

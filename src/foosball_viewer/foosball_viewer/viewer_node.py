@@ -59,7 +59,8 @@ from foosball_core.topics import (
     RODS_STATE,
     TABLE_MARKERS,
     TABLE_VIEW,
-    QosSpec,
+    VIEW_LATCHED_QOS,
+    VIEW_QOS,
 )
 from foosball_viewer.scene import SNAPSHOT_TOPICS, SnapshotReader, TableScene
 from foosball_viewer.scene_messages import SCENE_CHANNEL, MarkerArrayBuilder, scene_update
@@ -84,7 +85,7 @@ def lower_priority(niceness: int) -> None:
 def latest_qos(latched: bool = False) -> QoSProfile:
     """The newest message only, never holding a publisher up (best effort; latched topics
     reliable and transient local, to get their current value at once)."""
-    return qos_profile(QosSpec(reliable=latched, transient_local=latched, depth=1))
+    return qos_profile(VIEW_LATCHED_QOS if latched else VIEW_QOS)
 
 
 class ViewerNode(FoosballNode):
