@@ -67,8 +67,13 @@ def test_two_agent_nodes_play_the_in_process_game(test_node, lockstep_game, agen
 
 def test_agent_node_without_a_simulator_stays_alive_and_quiet(test_node, agent_node):
     received: list[RodTargetsMsg] = []
-    test_node.create_subscription(RodTargetsMsg, '/home/rod_targets', received.append, ALL)
+    targets = test_node.create_subscription(RodTargetsMsg, '/home/rod_targets', received.append,
+                                            ALL)
     agent = agent_node('lonely_agent', agent='ib', team='home', stats_period=0.5)
+    # Up (its publisher matched: on a loaded machine the start alone can take seconds), then
+    # 2.5 s without a simulator.
+    spin_until(test_node, lambda: targets.get_publisher_count() > 0, timeout=60,
+               processes=(agent,))
     end = time.monotonic() + 2.5
     while time.monotonic() < end:
         assert agent.poll() is None, agent.stdout.read()
