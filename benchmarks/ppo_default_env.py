@@ -2,19 +2,21 @@
 
 Issue 27's target: 1 M steps on one core, then >= 80 % wins in 20 held-out games against SB.
 The environment is `gymnasium.make('Foosball-v0')` with nothing changed (residual actions,
-shaped reward, a decision every 8 frames: foosball_learning.registration), on `--envs` tables
-(SB3's DummyVecEnv), and PPO is SB3's (CPU, one torch thread) with `--recipe project`, the
-default: the hyperparameters of the project's own PPO that learns (config/train/
-ppo_residual.yaml: 16 tables x 64 decisions a batch, 4 epochs of 4 minibatches, learning rate
-5e-4 annealed to 0, gamma 0.98, entropy 0.005, ReLU layers of 256 and 256), or `--recipe sb3`,
-SB3's defaults (one table). The games are
+shaped reward, a decision every 8 frames, Interpolated Block's targets in the observation:
+foosball_learning.registration), on `--envs` tables (SB3's DummyVecEnv), and PPO is SB3's
+(CPU, one torch thread) with `--recipe project`, the default: the hyperparameters of the
+project's own PPO that learns (config/train/ppo_residual.yaml: 16 tables x 64 decisions a
+batch, 4 epochs of 4 minibatches, learning rate 5e-4 annealed to 0, gamma 0.98, entropy
+0.005, a ReLU critic of 256 and 256), with an actor of 512 and 512 (ACTOR_LAYERS: SB3's one
+network for the four rods, where the project's PPO has a 256 x 256 network per rod), or
+`--recipe sb3`, SB3's defaults (one table). The games are
 `foosball match`'s: 120 s or 10 goals, SB as the registry makes it, sides swapped (the PPO
 policy plays away in the odd games), game seeds FIRST_SEED ... FIRST_SEED + 19 = 900200 ...
 900219 (held out: foosball_evaluation.game.HELD_OUT_SEEDS; no training touches them). In
 the games the policy decides every 8 frames as in training, restarting its count at each
 kickoff, and its residual slides follow Interpolated Block every frame, as the env decodes.
 
-    taskset -c 1 python benchmarks/ppo_default_env.py --steps 1000000
+    taskset -c 1 python benchmarks/ppo_default_env.py --steps 1000000 --first-seed 900400
     taskset -c 1 python benchmarks/ppo_default_env.py --steps 50000 --save /tmp/ppo_v0.zip
 """
 
@@ -26,15 +28,15 @@ import time
 import gymnasium
 import numpy as np
 import torch
-import yaml
 
 import foosball_learning  # noqa: F401  (registers Foosball-v0)
 from foosball_agents.encoding import ActionCodec, observation_vector, starts_episode
 from foosball_agents.learned import InterceptInputs
 from foosball_agents.reference import InterpolatedBlock
 from foosball_agents.registry import make_agent
+from foosball_core.config import load_yaml_mapping
 from foosball_core.share import config_dir
-from foosball_core.table import ROD_COUNT, Team, load_table
+from foosball_core.table import Team, load_table
 from foosball_core.types import Observation, RodTargets
 from foosball_evaluation.game import HELD_OUT_SEEDS, agent_seed
 from foosball_learning.envs import FoosballEnv
@@ -42,32 +44,17 @@ from foosball_sim.match import run_match
 
 FIRST_SEED = 900_200  # issue 27's held-out seeds start here
 RECIPES = ('project', 'sb3')
+ACTOR_LAYERS = [512, 512]  # the project recipe's policy network (--actor-layers)
 GAME_SECONDS = 120.0
 GOAL_LIMIT = 10
-
-
-class InterceptObservation(gymnasium.ObservationWrapper):
-    """`--intercepts`: the observation with Interpolated Block's targets appended
-    (foosball_agents.learned.InterceptInputs), the inputs of the project PPO's actor."""
-
-    def __init__(self, env: gymnasium.Env) -> None:
-        super().__init__(env)
-        self.intercepts = InterceptInputs(env.unwrapped.table)
-        box, bound = env.observation_space, np.full(2 * ROD_COUNT, 2.0, dtype=np.float32)
-        self.observation_space = gymnasium.spaces.Box(np.concatenate([box.low, -bound]),
-                                                      np.concatenate([box.high, bound]))
-
-    def observation(self, observation: np.ndarray) -> np.ndarray:
-        env = self.env.unwrapped
-        return np.concatenate([observation, self.intercepts(env.game.observe(env.team))])
 
 
 class Sb3Policy:
     """A trained SB3 model as a project Policy, deciding as the env it learnt in does."""
 
-    def __init__(self, model, env: FoosballEnv, intercepts: bool, decide_every: int) -> None:
+    def __init__(self, model, env: FoosballEnv, decide_every: int) -> None:
         self.model, self.table = model, env.table
-        self.intercepts = InterceptInputs(env.table) if intercepts else None
+        self.intercepts = InterceptInputs(env.table) if env.config.intercepts else None
         self.repeat = decide_every
         self.codec = ActionCodec(env.table, env.config.action_mode)
         self.blocker = InterpolatedBlock(env.table) if self.codec.needs_blocker else None
@@ -94,8 +81,9 @@ class Sb3Policy:
 
 def project_recipe(envs: int, epochs: int, actor_layers: list[int] | None) -> dict:
     """SB3 PPO's keyword arguments for config/train/ppo_residual.yaml's hyperparameters (the
-    batch is `n_steps` per table times the tables; 4 minibatches of it)."""
-    config = yaml.safe_load((config_dir() / 'train' / 'ppo_residual.yaml').read_text())
+    batch is `n_steps` per table times the tables; 4 minibatches of it), the policy network's
+    hidden layers `actor_layers` (default ACTOR_LAYERS)."""
+    config = load_yaml_mapping(config_dir() / 'train' / 'ppo_residual.yaml')
     start = config['learning_rate']
     return {
         'n_steps': config['rollout_steps'],
@@ -105,21 +93,21 @@ def project_recipe(envs: int, epochs: int, actor_layers: list[int] | None) -> di
         'gamma': config['gamma'], 'gae_lambda': config['gae_lambda'],
         'clip_range': config['clip_coef'], 'ent_coef': config['entropy_coef'],
         'vf_coef': config['value_coef'], 'max_grad_norm': config['max_grad_norm'],
-        'policy_kwargs': {'net_arch': {'pi': actor_layers or config['network']['layers'],
+        'policy_kwargs': {'net_arch': {'pi': actor_layers or ACTOR_LAYERS,
                                        'vf': config['critic_layers']},
                           'activation_fn': torch.nn.ReLU},
     }
 
 
 def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int,
-                    intercepts: bool, decide_every: int) -> list[tuple]:
+                    decide_every: int) -> list[tuple]:
     """(seed, PPO side, PPO goals, SB goals) per game, sides swapped."""
     table = load_table()
     results = []
     for index in range(games):
         seed = first_seed + index
         ppo_team = Team.AWAY if index % 2 else Team.HOME
-        ppo = Sb3Policy(model, env, intercepts, decide_every)
+        ppo = Sb3Policy(model, env, decide_every)
         sb = make_agent('sb', table, None, agent_seed(seed, ppo_team.opponent))
         home, away = (ppo, sb) if ppo_team == Team.HOME else (sb, ppo)
         record = run_match(home, away, seed, table, GAME_SECONDS, GOAL_LIMIT)
@@ -141,13 +129,14 @@ def main() -> None:
                         help="PPO epochs per batch (default: the recipe's)")
     parser.add_argument('--actor-layers', type=int, nargs='+', metavar='WIDTH',
                         help="the policy network's hidden layers with --recipe project "
-                             "(default: the recipe's 256 256; the project's PPO has a 256 256 "
-                             "network per rod, SB3's MlpPolicy one for all four)")
+                             f"(default: {' '.join(map(str, ACTOR_LAYERS))}; the project's PPO "
+                             "has a 256 256 network per rod, SB3's MlpPolicy one for all four)")
     parser.add_argument('--games', type=int, default=20, help='games against SB')
     parser.add_argument('--first-seed', type=int, default=FIRST_SEED,
                         help='seed of the first game (held-out seeds: 900000-900999)')
-    parser.add_argument('--intercepts', action='store_true',
-                        help="append IB's targets to the observation (a wrapper)")
+    parser.add_argument('--no-intercepts', action='store_true',
+                        help="the observation without IB's targets (Foosball-v0's default "
+                             "before 2026-12-24: intercepts=False)")
     parser.add_argument('--decide-every', type=int,
                         help="frames between the policy's decisions in the games (default: the "
                              "env's action_repeat, as in training; 1: every frame, as the "
@@ -167,10 +156,12 @@ def main() -> None:
     from stable_baselines3.common.env_util import make_vec_env
 
     torch.set_num_threads(1)
-    env = gymnasium.make('Foosball-v0')
+    env_options = {'intercepts': False} if args.no_intercepts else {}
+    env = gymnasium.make('Foosball-v0', **env_options)
     config = env.unwrapped.config
-    print(f'Foosball-v0: action_mode={config.action_mode} reward={config.reward} '
-          f'action_repeat={config.action_repeat} opponent={config.opponent}')
+    print(f'Foosball-v0 {env_options or "(defaults)"}: action_mode={config.action_mode} '
+          f'reward={config.reward} action_repeat={config.action_repeat} '
+          f'intercepts={config.intercepts} opponent={config.opponent}')
     envs = args.envs or (16 if args.recipe == 'project' else 1)
     if args.actor_layers and args.recipe != 'project':
         parser.error('--actor-layers is for --recipe project')
@@ -184,9 +175,8 @@ def main() -> None:
     else:
         shown = {k: v for k, v in hyperparameters.items() if k != 'learning_rate'}
         print(f'SB3 PPO, recipe {args.recipe}, {envs} tables: {shown}')
-        wrapper = InterceptObservation if args.intercepts else None
         training = make_vec_env('Foosball-v0', n_envs=envs, seed=args.seed,
-                                wrapper_class=wrapper)
+                                env_kwargs=env_options)
         model = PPO('MlpPolicy', training, seed=args.seed, device='cpu', verbose=0,
                     **hyperparameters)
         started, cpu_started = time.perf_counter(), time.process_time()
@@ -200,8 +190,7 @@ def main() -> None:
             model.save(args.save)
     started = time.perf_counter()
     decide_every = args.decide_every or config.action_repeat
-    results = play_against_sb(model, env.unwrapped, args.games, args.first_seed,
-                              args.intercepts, decide_every)
+    results = play_against_sb(model, env.unwrapped, args.games, args.first_seed, decide_every)
     wins = draws = 0
     for seed, side, goals, against in results:
         outcome = 'W' if goals > against else ('D' if goals == against else 'L')

@@ -16,6 +16,7 @@ from gymnasium.wrappers.vector import NormalizeObservation, RecordEpisodeStatist
 from pettingzoo.test import parallel_api_test
 
 import foosball_learning  # noqa: F401  (registers Foosball-v0)
+from foosball_core.table import ROD_COUNT
 from foosball_learning import foosball_v0
 from foosball_learning.envs import EnvConfig, FoosballEnv, VectorFoosballEnv
 from foosball_learning.registration import FOOSBALL_V0_DEFAULTS, THESIS_OPTIONS
@@ -24,7 +25,7 @@ from foosball_learning.registration import FOOSBALL_V0_DEFAULTS, THESIS_OPTIONS
 def test_foosball_v0_is_registered_and_passes_the_checker():
     env = gymnasium.make('Foosball-v0', opponent='ib', frames=2, episode_seconds=0.5)
     assert env.spec.id == 'Foosball-v0' and env.unwrapped.config.opponent == 'ib'
-    assert env.observation_space.shape == (2 * 44,)
+    assert env.observation_space.shape == (2 * 44 + 2 * ROD_COUNT,)  # 2 frames, IB's targets
     check_env(env.unwrapped)
     env.close()
     # Made by module path, without importing the package first (a fresh interpreter's way).
@@ -42,13 +43,18 @@ def test_made_by_id_equals_the_class():
 
 
 def test_the_default_is_what_ppo_learns_from_and_the_thesis_is_a_kwarg_away():
-    """Foosball-v0's defaults: residual actions, shaped reward, 8 frames a decision; the
-    thesis' every-frame relative actions by keyword; both pass Gymnasium's and SB3's checkers."""
+    """Foosball-v0's defaults: residual actions, shaped reward, 8 frames a decision, IB's
+    targets in the observation; the thesis' every-frame relative actions on the state alone by
+    keyword; both pass Gymnasium's and SB3's checkers."""
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    default = gymnasium.make('Foosball-v0').unwrapped.config
-    assert (default.action_mode, default.reward, default.action_repeat) == (
-        'residual', 'shaped', 8)
+    made = gymnasium.make('Foosball-v0')
+    default = made.unwrapped.config
+    assert (default.action_mode, default.reward, default.action_repeat, default.intercepts) == (
+        'residual', 'shaped', 8, True)
+    assert made.observation_space.shape == (
+        gymnasium.make('Foosball-v0', intercepts=False).observation_space.shape[0]
+        + 2 * ROD_COUNT,)
     assert dataclasses.replace(default, **THESIS_OPTIONS) == EnvConfig()
     thesis = gymnasium.make('Foosball-v0', **THESIS_OPTIONS)
     assert thesis.unwrapped.config == EnvConfig()

@@ -4,9 +4,10 @@
   arguments are EnvConfig's fields (team, opponent, opponent_params, handicap_frames,
   action_mode, reward, frames, episode_seconds, action_repeat) and render_mode. The
   registered defaults (FOOSBALL_V0_DEFAULTS) are the ones off-the-shelf PPO learns from:
-  residual actions, the shaped reward, a decision every 8 frames. The thesis' every-frame
-  relative actions are keyword arguments away (THESIS_OPTIONS):
-  `gymnasium.make('Foosball-v0', action_mode='relative', action_repeat=1)`.
+  residual actions, the shaped reward, a decision every 8 frames, Interpolated Block's targets
+  in the observation. The thesis' every-frame relative actions on the state alone are keyword
+  arguments away (THESIS_OPTIONS): `gymnasium.make('Foosball-v0', action_mode='relative',
+  action_repeat=1, intercepts=False)`.
   `gymnasium.make_vec('Foosball-v0', num_envs=n)` builds VectorFoosballEnv (the vector entry
   point, NEXT_STEP autoreset; `autoreset_mode='same-step'` for the other). Registered when
   foosball_learning is imported; `gymnasium.make('foosball_learning:Foosball-v0')` imports it
@@ -24,13 +25,16 @@ import gymnasium
 
 ENV_ID = 'Foosball-v0'
 # What `gymnasium.make('Foosball-v0')` plays when no keyword says otherwise: the action mode,
-# reward and decision rate that SB3 PPO learns to beat SB from (docs/learning.md,
-# "The default environment"); EnvConfig's own defaults stay the thesis' (every frame,
-# relative actions), which the project's trainers and tests build directly.
+# reward, decision rate and inputs (Interpolated Block's targets after the state) that SB3
+# PPO learns to beat SB from (docs/learning.md, "The default environment");
+# EnvConfig's own defaults stay the thesis' (every frame, relative actions, the state alone),
+# which the project's trainers and tests build directly.
 FOOSBALL_V0_DEFAULTS: dict[str, Any] = {
-    'action_mode': 'residual', 'reward': 'shaped', 'action_repeat': 8}
-# The thesis' action space and decision rate (Figure 4.2, one decision per frame), as kwargs.
-THESIS_OPTIONS: dict[str, Any] = {'action_mode': 'relative', 'action_repeat': 1}
+    'action_mode': 'residual', 'reward': 'shaped', 'action_repeat': 8, 'intercepts': True}
+# The thesis' action space, decision rate (Figure 4.2, one decision per frame) and inputs, as
+# kwargs.
+THESIS_OPTIONS: dict[str, Any] = {'action_mode': 'relative', 'action_repeat': 1,
+                                  'intercepts': False}
 
 
 def make_foosball_env(render_mode: str | None = None, **options: Any):
