@@ -15,7 +15,10 @@ where `foosball launch` must refuse whatever the real parser refuses.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -236,54 +239,73 @@ SIDE_BY_SIDE = {
 }
 
 
-def real_parse(parser_class, path: Path) -> None:
-    """What `ros2 launch FILE` does before it runs anything: load and parse the description."""
-    root, parser = parser_class.load(str(path))
-    parser.parse_description(root)
+# Run in a process of its own: importing `launch` makes every logger created afterwards a
+# LaunchLogger that does not propagate (launch/logging/__init__.py), which would blind the
+# later tests of the same worker that read logs.
+REAL_PARSER = """
+import json, sys
+import launch_ros, launch_yaml
+print(json.dumps({'modules': [launch_yaml.__file__, launch_ros.__file__]}))
+for path in sys.argv[1:]:
+    try:
+        root, parser = launch_yaml.Parser.load(path)
+        parser.parse_description(root)
+        error = None
+    except Exception as caught:
+        error = f'{type(caught).__name__}: {caught}'
+    print(json.dumps({'path': path, 'error': error}))
+"""
 
 
 @pytest.fixture(scope='module')
-def jazzy_parser():
-    """launch_yaml's Parser of ROS 2 Jazzy (tests/third_party/ros2_launch, the commits
-    recorded above), with launch_ros loaded so that its actions and substitutions are there."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.syspath_prepend(str(THIRD_PARTY / 'stand_ins'))
-        patch.syspath_prepend(str(THIRD_PARTY / 'ros2_launch'))
-        prefixes = [str(THIRD_PARTY / 'ros2_launch'), os.environ.get('AMENT_PREFIX_PATH', '')]
-        patch.setenv('AMENT_PREFIX_PATH', os.pathsep.join(filter(None, prefixes)))
-        import launch_ros
-        import launch_yaml
-
-        for module in (launch_yaml, launch_ros):
-            assert Path(module.__file__).is_relative_to(THIRD_PARTY), module.__file__
-        yield launch_yaml.Parser
+def real_verdicts(tmp_path_factory) -> dict[str, str | None]:
+    """What the Jazzy frontend (tests/third_party/ros2_launch, the commits recorded above; with
+    launch_ros loaded, so that its actions and substitutions are there) says to every launch
+    file, REFUSED case and SIDE_BY_SIDE case, keyed by file path or case name: None where it
+    loads and parses the file as `ros2 launch FILE` does before it runs anything, else the
+    error."""
+    scratch = tmp_path_factory.mktemp('real_parser')
+    paths = {str(path): str(path) for path in LAUNCH_FILES + TEST_LAUNCH_FILES}
+    for cases in (REFUSED, SIDE_BY_SIDE):
+        for index, (name, (text, *_)) in enumerate(cases.items()):
+            case_dir = scratch / f'{"refused" if cases is REFUSED else "side"}_{index}'
+            case_dir.mkdir()
+            paths[name] = str(write(case_dir, text))
+    environment = dict(os.environ)
+    search = [str(THIRD_PARTY / 'ros2_launch'), str(THIRD_PARTY / 'stand_ins')]
+    environment['PYTHONPATH'] = os.pathsep.join(
+        search + [p for p in sys.path if p] + [environment.get('PYTHONPATH', '')])
+    environment['AMENT_PREFIX_PATH'] = os.pathsep.join(filter(None, [
+        str(THIRD_PARTY / 'ros2_launch'), environment.get('AMENT_PREFIX_PATH', '')]))
+    result = subprocess.run([sys.executable, '-c', REAL_PARSER, *paths.values()],
+                            capture_output=True, text=True, env=environment, timeout=300,
+                            check=False)
+    assert result.returncode == 0, result.stderr
+    first, *lines = (json.loads(line) for line in result.stdout.splitlines())
+    assert all(Path(module).is_relative_to(THIRD_PARTY) for module in first['modules']), first
+    by_path = {line['path']: line['error'] for line in lines}
+    return {key: by_path[path] for key, path in paths.items()}
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES + TEST_LAUNCH_FILES, ids=lambda p: p.name)
-def test_the_real_jazzy_parser_takes_every_launch_file(jazzy_parser, path):
-    real_parse(jazzy_parser, path)
+def test_the_real_jazzy_parser_takes_every_launch_file(real_verdicts, path):
+    assert real_verdicts[str(path)] is None
 
 
-@pytest.mark.parametrize('case', REFUSED.values(), ids=REFUSED.keys())
-def test_the_real_jazzy_parser_refuses_what_foosball_launch_refuses(jazzy_parser, tmp_path,
-                                                                    case):
-    with pytest.raises(Exception):  # noqa: B017  (ValueError, TypeError, RuntimeError, ...)
-        real_parse(jazzy_parser, write(tmp_path, case[0]))
+@pytest.mark.parametrize('name', REFUSED)
+def test_the_real_jazzy_parser_refuses_what_foosball_launch_refuses(real_verdicts, name):
+    assert real_verdicts[name] is not None
 
 
-@pytest.mark.parametrize('case', SIDE_BY_SIDE.values(), ids=SIDE_BY_SIDE.keys())
-def test_foosball_launch_refuses_whatever_the_real_parser_refuses(jazzy_parser, tmp_path,
-                                                                  case):
-    text, taken = case
+@pytest.mark.parametrize('name', SIDE_BY_SIDE)
+def test_foosball_launch_refuses_whatever_the_real_parser_refuses(real_verdicts, tmp_path,
+                                                                  name):
+    text, taken = SIDE_BY_SIDE[name]
+    assert (real_verdicts[name] is None) == taken, real_verdicts[name]
     path = write(tmp_path, text)
-    try:
-        real_parse(jazzy_parser, path)
-    except Exception:
-        assert not taken, 'the real parser refused it'
+    if not taken:
         with pytest.raises(LaunchError):
             plan_launch(path, resolve=False)
-    else:
-        assert taken, 'the real parser took it'
-        # Runs under ros2 launch; `foosball launch` runs it, or says it does not support it.
+    else:  # runs under ros2 launch; `foosball launch` runs it, or says it does not support it
         with contextlib.suppress(UnsupportedConstructError):
             plan_launch(path, resolve=False)
