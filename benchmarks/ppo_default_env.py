@@ -99,17 +99,18 @@ def project_recipe(envs: int, epochs: int, actor_layers: list[int] | None) -> di
     }
 
 
-def play_against_sb(model, env: FoosballEnv, games: int, first_seed: int,
-                    decide_every: int) -> list[tuple]:
-    """(seed, PPO side, PPO goals, SB goals) per game, sides swapped."""
+def play_games(model, env: FoosballEnv, opponent: str, games: int, first_seed: int,
+               decide_every: int) -> list[tuple]:
+    """(seed, PPO side, PPO goals, opponent goals) per game against the registry agent
+    `opponent` (its config/agents defaults), sides swapped."""
     table = load_table()
     results = []
     for index in range(games):
         seed = first_seed + index
         ppo_team = Team.AWAY if index % 2 else Team.HOME
         ppo = Sb3Policy(model, env, decide_every)
-        sb = make_agent('sb', table, None, agent_seed(seed, ppo_team.opponent))
-        home, away = (ppo, sb) if ppo_team == Team.HOME else (sb, ppo)
+        other = make_agent(opponent, table, None, agent_seed(seed, ppo_team.opponent))
+        home, away = (ppo, other) if ppo_team == Team.HOME else (other, ppo)
         record = run_match(home, away, seed, table, GAME_SECONDS, GOAL_LIMIT)
         score = record.score
         results.append((seed, ppo_team.label, score[ppo_team], score[ppo_team.opponent]))
@@ -131,7 +132,10 @@ def main() -> None:
                         help="the policy network's hidden layers with --recipe project "
                              f"(default: {' '.join(map(str, ACTOR_LAYERS))}; the project's PPO "
                              "has a 256 256 network per rod, SB3's MlpPolicy one for all four)")
-    parser.add_argument('--games', type=int, default=20, help='games against SB')
+    parser.add_argument('--games', type=int, default=20, help='games against the opponent')
+    parser.add_argument('--opponent', default='sb',
+                        help="the registry agent the games are against (default sb, the "
+                             "target's; training is always against the env's opponent, SB)")
     parser.add_argument('--first-seed', type=int, default=FIRST_SEED,
                         help='seed of the first game (held-out seeds: 900000-900999)')
     parser.add_argument('--no-intercepts', action='store_true',
@@ -190,7 +194,8 @@ def main() -> None:
             model.save(args.save)
     started = time.perf_counter()
     decide_every = args.decide_every or config.action_repeat
-    results = play_against_sb(model, env.unwrapped, args.games, args.first_seed, decide_every)
+    results = play_games(model, env.unwrapped, args.opponent, args.games, args.first_seed,
+                         decide_every)
     wins = draws = 0
     for seed, side, goals, against in results:
         outcome = 'W' if goals > against else ('D' if goals == against else 'L')
@@ -199,9 +204,9 @@ def main() -> None:
         print(f'game seed {seed}  PPO {side:4}  {goals}:{against}  {outcome}')
     losses = len(results) - wins - draws
     kind = 'held out' if args.first_seed in HELD_OUT_SEEDS else 'selection, not held out'
-    print(f'against SB, seeds {args.first_seed}-{last_seed} ({kind}), deciding every '
-          f'{decide_every} frames, sides swapped, {GAME_SECONDS:.0f} s games: W-D-L '
-          f'{wins}-{draws}-{losses}, win rate {100 * wins / len(results):.0f} % '
+    print(f'against {args.opponent.upper()}, seeds {args.first_seed}-{last_seed} ({kind}), '
+          f'deciding every {decide_every} frames, sides swapped, {GAME_SECONDS:.0f} s games: '
+          f'W-D-L {wins}-{draws}-{losses}, win rate {100 * wins / len(results):.0f} % '
           f'({time.perf_counter() - started:.0f} s)')
 
 
