@@ -5,29 +5,22 @@ exit code 1 before any bag is made."""
 from __future__ import annotations
 
 import signal
-import time
 
 import pytest
 import yaml
+from conftest import spin_until
 from test_launch_ros import Output
 
 pytestmark = pytest.mark.ros
 
 
-def wait_for(output: Output, words: str, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not output.has(words):
-        assert output.process.poll() is None, output.text
-        assert time.monotonic() < deadline, output.text
-        time.sleep(0.05)
-
-
-def test_custom_data_is_stored_as_key_value_pairs(ros_node, tmp_path):
+def test_custom_data_is_stored_as_key_value_pairs(test_node, ros_node, tmp_path):
     bag = tmp_path / 'match'
     recorder = Output(ros_node('foosball_bag', 'recorder_node', output=str(bag),
                                topics=['/ball'],
                                custom_data=['home_agent = sb', 'note=a=b', 'empty=']))
-    wait_for(recorder, 'recording to')
+    spin_until(test_node, lambda: recorder.has('recording to'), timeout=60,
+               processes=(recorder.process,))
     recorder.process.send_signal(signal.SIGINT)
     assert recorder.finish(timeout=30) == 0, recorder.text
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

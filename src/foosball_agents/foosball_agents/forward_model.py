@@ -226,6 +226,7 @@ def _opponent_motion(joints, joint_velocity, target, steps, params, max_speed, m
     joint_velocity = joint_velocity.copy()
     rods = joints.shape[0] // 2
     offset = np.empty(rods)
+    new_offset = np.empty(rods)
     for r in range(rods):
         offset[r] = _foot_offset(joints[rods + r], depth, contact)
     for k in range(steps):
@@ -236,14 +237,14 @@ def _opponent_motion(joints, joint_velocity, target, steps, params, max_speed, m
         for j in range(joints.shape[0]):
             joints[j], joint_velocity[j] = _joint_step(
                 joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
+        for r in range(rods):  # once per rod: its feet share it
+            new_offset[r] = _foot_offset(joints[rods + r], depth, contact)
         for p in range(player_rod.shape[0]):
             r = player_rod[p]
-            new_offset = _foot_offset(joints[rods + r], depth, contact)
-            out_vx[k, p] = -(new_offset - offset[r]) * rate
+            out_vx[k, p] = -(new_offset[r] - offset[r]) * rate
             out_vy[k, p] = -joint_velocity[r]
             out_down[k, p] = abs(joints[rods + r]) < contact
-        for r in range(rods):
-            offset[r] = _foot_offset(joints[rods + r], depth, contact)
+        offset[:] = new_offset
 
 
 @numba.njit(cache=True)

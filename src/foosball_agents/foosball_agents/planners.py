@@ -28,7 +28,7 @@ from foosball_agents.reference import InterpolatedBlock
 from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
 
-# --- fitness ------------------------------------------------------------------------------
+# --- Random Search's draw -----------------------------------------------------------------
 
 
 def random_individuals(rng: np.random.Generator, travel: np.ndarray, presets: np.ndarray,
@@ -39,6 +39,9 @@ def random_individuals(rng: np.random.Generator, travel: np.ndarray, presets: np
     individuals[:, :ROD_COUNT] = rng.uniform(-1.0, 1.0, (count, ROD_COUNT)) * travel
     individuals[:, ROD_COUNT:] = presets[rng.integers(0, len(presets), (count, ROD_COUNT))]
     return individuals
+
+
+# --- fitness ------------------------------------------------------------------------------
 
 
 def fitness(table: Table, ball: np.ndarray, goals_for: np.ndarray, goals_against: np.ndarray,

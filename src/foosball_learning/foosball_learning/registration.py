@@ -2,8 +2,8 @@
 
 - Gymnasium `Foosball-v0`: FoosballEnv, one learner against a project agent. Keyword
   arguments are EnvConfig's fields (team, opponent, opponent_params, handicap_frames,
-  action_mode, reward, frames, episode_seconds, action_repeat) and render_mode. The
-  registered defaults (FOOSBALL_V0_DEFAULTS) are the ones off-the-shelf PPO learns from:
+  action_mode, reward, frames, episode_seconds, action_repeat, intercepts) and render_mode.
+  The registered defaults (FOOSBALL_V0_DEFAULTS) are the ones off-the-shelf PPO learns from:
   residual actions, the shaped reward, a decision every 8 frames, Interpolated Block's targets
   in the observation. The thesis' every-frame relative actions on the state alone are keyword
   arguments away (THESIS_OPTIONS): `gymnasium.make('Foosball-v0', action_mode='relative',
