@@ -197,7 +197,9 @@ def test_video_with_a_csv_of_frame_x_y(tmp_path, scene, table):
     for frame in frames:
         writer.write(frame)
     writer.release()
-    rows = [',x,y']  # kickercam's header: the frame number in an unnamed first column
+    # A comment line first (where the labels came from), then kickercam's header: the frame
+    # number in an unnamed first column.
+    rows = ['# labels: the synthetic camera\'s truth, frame 6 moved 60 px', ',x,y']
     for index in range(9):
         if index == 0:
             continue  # frame 0 not labelled at all
@@ -206,6 +208,8 @@ def test_video_with_a_csv_of_frame_x_y(tmp_path, scene, table):
         else:
             u, v = truth[index]
             rows.append(f'{index},{u + (60.0 if index == 6 else 0.0):.2f},{v:.2f}')
+        if index == 4:
+            rows.append('# frame 5: a comment between the rows')
     Path(f'{video}.csv').write_text('\n'.join(rows) + '\n')
     (clip,) = find_clips([tmp_path])
     assert clip.kind == 'csv'

@@ -13,7 +13,8 @@ Layouts read (several may sit under one directory; it is searched recursively):
   file, or one without a line of the ball's class, is a frame without a visible ball.
 - a video file with a CSV of frame,x,y in pixels beside it (VIDEO.csv or VIDEO.mp4.csv, as
   kickercam's dataset/v1.mp4.csv: an unnamed first column is the frame number): an empty or
-  negative x or y is a frame without a visible ball; frames not in the CSV are not labelled.
+  negative x or y is a frame without a visible ball; frames not in the CSV are not labelled;
+  lines starting with `#` are comments (where the labels came from, how they were made).
 Frames are taken in natural order of their file names (2.jpg before 10.jpg).
 """
 
@@ -302,7 +303,8 @@ def _csv_clip(video: Path, label: Path, name: str) -> LabelledClip:
     height = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
     capture.release()
     with open(label, newline='') as stream:
-        rows = list(csv.reader(stream))
+        rows = [row for row in csv.reader(stream)
+                if not (row and row[0].lstrip().startswith('#'))]
     if not rows:
         raise FootageError(f'{label}: empty label CSV')
     header = [cell.strip().lower() for cell in rows[0]]

@@ -1,0 +1,35 @@
+# DarwinsBuddy/foosball-ai's test clip tests/assets/goal5.mp4 (CC-BY-NC-SA; 108 frames, 1920x1080,
+# 25 fps): a fixed camera straight above a retail table (Austrian tournament table, aus.at, red
+# and blue players, white corner ramps), wide lens, yellow ball; its last 65 frames after a goal
+# have no ball. It describes the camera, not the images (not committed: docs/vision.md says how
+# to fetch them). HELD OUT: nothing of this project is trained or tuned on this clip.
+# Made by hand on frame 0 (docs/vision.md, "Real footage"):
+# 1. The goal mouths' centres at the felt edge, read off the frame at 3x: left (500, 420), right
+#    (1315, 455): the table lies turned 2.7 degrees in the image (right end lower); the rods
+#    slant by the same 0.047 px per px.
+# 2. The side walls' inner edges at the felt read at both ends (top v 170 left, 200 right; bottom
+#    663, 685), the end edges through the goal mouths' centres with that slant: corners
+#    (0,0), (L,0), (L,W), (0,W) = (489, 663), (1304, 685), (1327, 200), (512, 170),
+#    read to about 5 px (the corners themselves are under the white ramps).
+# 3. `foosball calibrate goal5.mp4 --corners 489,663 1304,685 1327,200 512,170` accepts them
+#    without --force: rod lines found 7 of 8, reprojection error 1.2 mm (0.84 px, median). The
+#    same corners with the end edges vertical (500, 663) ... (500, 170) found 5 of 8 and were
+#    refused. `--lens plumb-line` found no lens it could trust (k1 at its bound, the features
+#    2.18 -> 2.11 px rms), so none is stored.
+# Known limits: at the felt plane, not lifted to the ball centre (the camera's height is not known;
+# from a camera over 1.5 m up that moves a corner by under 5 px); no lens model, though the wide
+# lens bows the walls by up to about 10 px; this table's length and rod pitch are taken as
+# config/table.yaml's (the rods land within about 10 px of its rods).
+frame: table
+image_width: 1920
+image_height: 1080
+homography:
+- [697.0598306247595, 33.473647032082894, 489.0000000000001]
+- [27.732733111932994, -725.116171883879, 663.0000000000001]
+- [0.013721751501604963, -0.0006833640228156962, 1.0]
+field_size: [1.2, 0.68]
+field_corners_px:
+- [489.0000000000001, 663.0000000000001]
+- [1304.0, 685.0000000000006]
+- [1327.0, 199.99999999999966]
+- [512.0, 169.99999999999983]
