@@ -141,6 +141,34 @@ def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
         NetDetectorConfig(search_parts=0)
 
 
+def test_mirror_averaging_is_exactly_mirror_symmetric_and_finds_the_ball(table):
+    """flips=1 on a picture stride * n + 1 pixels a side (no padding): the scores of the
+    mirrored picture are the mirrored scores, cell for cell (a grid off by one cell would break
+    this), and the offsets mirror with them; flips=0-3 find the ball on a frame of another
+    size (padded inside)."""
+    cam = camera(table, noise=3.0, seed=900_006)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    physics.set_ball(0.41, 0.23)
+    net = BallNet()
+    frame = cam.capture(physics)[5:298, 7:400]  # 393 x 293 = stride * (98, 73) + 1
+    score, du, dv = net(frame, flips=1)
+    mirrored, mirrored_du, mirrored_dv = net(np.ascontiguousarray(frame[:, ::-1]), flips=1)
+    plain = net(frame)[0]
+    assert score.shape == plain.shape == mirrored.shape
+    np.testing.assert_allclose(mirrored, score[:, ::-1], atol=1e-4)
+    np.testing.assert_allclose(mirrored_du, -du[:, ::-1], atol=1e-5)
+    np.testing.assert_allclose(mirrored_dv, dv[:, ::-1], atol=1e-5)
+    assert not np.allclose(score, plain, atol=1e-3)  # the mirror's pass did change them
+    radius = BallTracker(cam.calibration, NET, table).ball_radius_px
+    u, v = cam.calibration.table_to_pixel([[0.41, 0.23]])[0]
+    for flips in (0, 1, 2, 3):
+        found = NetDetector(NetDetectorConfig(flips=flips), radius).detect(cam.capture(physics))
+        assert found is not None and math.hypot(found.u - u, found.v - v) < 1.5, (flips, found)
+    with pytest.raises(ValueError, match='flips'):
+        NetDetectorConfig(flips=4)
+
+
 @pytest.mark.slow
 def test_tracks_the_ball_through_independent_footage(table):
     """A clip of the independent renderer at a seed and pose never trained on: nearly every

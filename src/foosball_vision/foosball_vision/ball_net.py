@@ -61,14 +61,49 @@ class BallNet:
         self.net = cv2.dnn.readNetFromONNX(str(path))
         self.path = path
 
-    def __call__(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(self, image: np.ndarray, flips: int = 0
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(score logits, du, dv), each (rows, cols) for an (H, W, 3) BGR uint8 image: cell
         (i, j) is centred on image pixel (stride * j, stride * i); du, dv are the ball
-        centre's offset from there in cells."""
+        centre's offset from there in cells.
+
+        `flips` > 0 averages the network over the image and its mirror images (1: left-right;
+        2: and upside down; 3: and both), as it was trained on all of them: scores as
+        probabilities, offsets mirrored back. The image is first padded (edge pixels repeated)
+        to stride * n + 1 pixels a side, so that every mirrored cell lands on a cell."""
+        if flips not in FLIPS:
+            raise ValueError(f'flips must be one of {FLIPS}, got {flips!r}')
+        if not flips:
+            return self._forward(image)
+        height, width = image.shape[:2]
+        stride = self.stride
+        padded = cv2.copyMakeBorder(image, 0, -(height - 1) % stride, 0, -(width - 1) % stride,
+                                    cv2.BORDER_REPLICATE)
+        probability = du_sum = dv_sum = 0.0
+        for vertical, horizontal in _MIRRORS[:flips + 1]:
+            view = padded[::-1 if vertical else 1, ::-1 if horizontal else 1]
+            score, du, dv = self._forward(np.ascontiguousarray(view))
+            back = (slice(None, None, -1 if vertical else 1),
+                    slice(None, None, -1 if horizontal else 1))
+            probability = probability + 1.0 / (1.0 + np.exp(-score[back]))
+            du_sum = du_sum + (-du if horizontal else du)[back]
+            dv_sum = dv_sum + (-dv if vertical else dv)[back]
+        count = flips + 1
+        probability = np.clip(probability / count, 1e-7, 1 - 1e-7)
+        rows, cols = (height - 1) // stride + 1, (width - 1) // stride + 1
+        logits = np.log(probability / (1.0 - probability)).astype(np.float32)
+        return (logits[:rows, :cols], (du_sum / count)[:rows, :cols],
+                (dv_sum / count)[:rows, :cols])
+
+    def _forward(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         blob = cv2.dnn.blobFromImage(image, self.scale, mean=(self.mean,) * 3)
         self.net.setInput(blob)
         score, du, dv = self.net.forward()[0]
         return score, du, dv
+
+
+FLIPS = (0, 1, 2, 3)  # mirror images averaged (BallNet.__call__)
+_MIRRORS = ((False, False), (False, True), (True, False), (True, True))  # (up-down, left-right)
 
 
 @dataclass(frozen=True)
@@ -81,6 +116,7 @@ class NetDetectorConfig:
     roi_margin_px: int = 6  # pixels added around the tracker's region of interest
     context_diameters: float = 2.0  # ball diameters of picture around a region searched
     search_parts: int = 1  # the whole-image search in this many bands, one per call
+    flips: int = 0  # mirror images averaged with the image (BallNet): 1, 2 or 3 more passes
 
     def __post_init__(self) -> None:
         for name in ('threshold', 'tracked_threshold'):
@@ -89,6 +125,9 @@ class NetDetectorConfig:
                 raise ValueError(f'net {name} must be a probability in (0, 1), got {value!r}')
         if self.roi_margin_px < 0 or self.context_diameters < 0:
             raise ValueError('net roi_margin_px and context_diameters must be >= 0')
+        if self.flips not in FLIPS:
+            raise ValueError(f'net flips must be one of {FLIPS} (mirror images averaged), got '
+                             f'{self.flips!r}')
         if not (isinstance(self.search_parts, int) and 1 <= self.search_parts <= 16):
             raise ValueError(f'net search_parts must be an integer from 1 to 16, got '
                              f'{self.search_parts!r}')
@@ -171,7 +210,7 @@ class NetDetector:
         size = (max(4, round((cu1 - cu0) * self.factor)), max(4, round((cv1 - cv0) * self.factor)))
         small = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
         sx, sy = size[0] / (cu1 - cu0), size[1] / (cv1 - cv0)  # network px per image px
-        logits, du, dv = self.net(small)
+        logits, du, dv = self.net(small, self.config.flips)
         stride = self.net.stride
         # Image pixel of each cell centre (cv2.resize: x_small + 0.5 = (x + 0.5) * s).
         us = cu0 + (np.arange(logits.shape[1]) * stride + 0.5) / sx - 0.5
