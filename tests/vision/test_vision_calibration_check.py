@@ -2,7 +2,8 @@
 per kind of view (top-down, tilted, end-on, wide lens; 640x360 and 1280x720) the exact field
 corners are accepted, and wrong ones (the strip between two rods, a rotated or mirrored
 corner order, the field shifted by half a rod pitch) are refused. On the real Leonhart frames
-(not committable, /work/data) the hand-picked corners are accepted when the footage is there."""
+and of DarwinsBuddy's table (a fixed camera straight above, wide lens; not committable: data/)
+the hand-picked corners are accepted and the wrong ones refused when the footage is there."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import REPO_ROOT
 from vision_support import camera
 
 from foosball_core.calibration import Calibration, field_corners
@@ -21,6 +23,8 @@ from foosball_sim.physics import TablePhysics
 from foosball_vision.calibration_check import camera_nadir_x, check_calibration
 
 LEONHART = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
+# DarwinsBuddy/foosball-ai's goal5.mp4 where docs/vision.md ("Real footage") puts it.
+GOAL5 = REPO_ROOT / 'data' / 'darwinsbuddy' / 'goal5.mp4'
 # Field corners (felt) of frame 156, picked by hand in calibration order: this camera is above
 # the home end at the bottom of the picture, so x runs up the image and y to the left.
 LEONHART_CORNERS = np.array([(1297.0, 889.0), (1276.0, 222.0), (635.0, 219.0), (541.0, 889.0)])
@@ -121,3 +125,23 @@ def test_hand_corners_of_the_real_leonhart_table(table):
         if name == 'half a rod pitch':
             continue  # this picture gives no camera pose (see the report): not decided here
         assert not check_calibration(frame, wrong, table).ok, name
+
+
+@pytest.mark.skipif(not GOAL5.is_file(), reason='DarwinsBuddy goal5.mp4 not on this machine '
+                    '(public but not committable: docs/vision.md says how to fetch it)')
+def test_hand_corners_of_the_real_darwinsbuddy_table(table):
+    """The shipped calibration of goal5.mp4 (hand corners, no lens: the wide lens bows the walls
+    by up to 10 px) passes; rotated, mirrored and the strip between two rods are refused. The
+    field shifted by half a rod pitch is not decided here: this table's rods are not
+    config/table.yaml's (about 165 mm apart) and white lines cross its field, so 7 of 8 lines
+    match either way (docs/vision.md, "Real footage")."""
+    capture = cv2.VideoCapture(str(GOAL5))
+    ok, frame = capture.read()
+    capture.release()
+    assert ok
+    right = Calibration.load_yaml(REPO_ROOT / 'config' / 'footage' / 'darwinsbuddy_goal5.yaml')
+    check = check_calibration(frame, right, table)
+    assert check.ok, check.problems
+    for name, wrong in wrong_calibrations(table, right).items():
+        if name != 'half a rod pitch':
+            assert not check_calibration(frame, wrong, table).ok, name
