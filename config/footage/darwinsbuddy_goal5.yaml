@@ -16,9 +16,10 @@
 #    same corners with the end edges vertical (500, 663) ... (500, 170) found 5 of 8 and were
 #    refused. `--lens plumb-line` found no lens it could trust (k1 at its bound, the features
 #    2.18 -> 2.11 px rms), so none is stored. The check cannot tell these corners from the field
-#    shifted by half a rod pitch (7 of 8 lines match either way: this table's rods are about
-#    165 mm apart, not 150, and white lines cross its field); rotated, mirrored and the strip
-#    between two rods it refuses.
+#    shifted by half a rod pitch (7 of 8 lines match either way: white lines cross this field,
+#    five more lines in the rod profile, and the low camera spreads the rods by parallax, the
+#    fitted elevation 1.1, about 0.85 m above the felt); rotated, mirrored and the strip between
+#    two rods it refuses.
 # Known limits: at the felt plane, not lifted to the ball centre (the camera's height is not known;
 # from a camera over 1.5 m up that moves a corner by under 5 px); no lens model, though the wide
 # lens bows the walls by up to about 10 px; this table's length and rod pitch are taken as

@@ -132,9 +132,9 @@ def test_hand_corners_of_the_real_leonhart_table(table):
 def test_hand_corners_of_the_real_darwinsbuddy_table(table):
     """The shipped calibration of goal5.mp4 (hand corners, no lens: the wide lens bows the walls
     by up to 10 px) passes; rotated, mirrored and the strip between two rods are refused. The
-    field shifted by half a rod pitch is not decided here: this table's rods are not
-    config/table.yaml's (about 165 mm apart) and white lines cross its field, so 7 of 8 lines
-    match either way (docs/vision.md, "Real footage")."""
+    field shifted by half a rod pitch is not decided here: white lines cross this field (five
+    more lines in the rod profile) and the low camera spreads the rods by parallax (elevation
+    1.1), so with the camera's place free 7 of 8 lines match either way (docs/vision.md)."""
     capture = cv2.VideoCapture(str(GOAL5))
     ok, frame = capture.read()
     capture.release()
