@@ -85,7 +85,7 @@ class BallNet:
             score, du, dv = self._forward(np.ascontiguousarray(view))
             back = (slice(None, None, -1 if vertical else 1),
                     slice(None, None, -1 if horizontal else 1))
-            probability = probability + 1.0 / (1.0 + np.exp(-score[back]))
+            probability = probability + 1.0 / (1.0 + np.exp(-np.clip(score[back], -30, 30)))
             du_sum = du_sum + (-du if horizontal else du)[back]
             dv_sum = dv_sum + (-dv if vertical else dv)[back]
         count = flips + 1
