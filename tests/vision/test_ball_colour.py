@@ -38,10 +38,11 @@ def table() -> Table:
     return load_table()
 
 
-def rolling_clip(table: Table, ball_bgr, frames: int = 30, seed: int = 1):
-    """The synthetic camera (noise 3) filming a ball rolled diagonally over the table, the
-    players hanging down; (frames, camera, ball positions)."""
-    cam = camera(table, noise=3.0, ball_bgr=ball_bgr, seed=seed)
+def rolling_clip(table: Table, ball_bgr, frames: int = 30, seed: int = 1, **options):
+    """The synthetic camera (noise 3; `options` for vision_support.camera) filming a ball
+    rolled diagonally over the table, the players hanging down; (frames, camera, ball
+    positions)."""
+    cam = camera(table, noise=3.0, ball_bgr=ball_bgr, seed=seed, **options)
     physics = TablePhysics(table)
     images, positions = [], []
     for k in range(frames):
@@ -170,6 +171,43 @@ def test_calibrate_ball_from_a_video_and_from_a_click(table, tmp_path, capsys):
     band = load_vision_config(clicked).detector
     assert ColourBand(band.ball_hsv_low, band.ball_hsv_high).contains(hsv_of((245, 245, 245)))
     assert 'ball found in 1 of 1 frames' in capsys.readouterr().out
+
+
+def test_a_calibration_keeps_moving_things_off_the_field_and_of_other_sizes_out(
+        table, tmp_path, capsys):
+    """Around a real table people move (DarwinsBuddy's goal5.mp4: the band came out of a dark
+    sleeve): here a green disc of the ball's size beside the field and a blue one three times
+    the ball's size on it move in every frame, the orange ball in 12 of 20. Without a
+    calibration a distractor's colour is taken; with --calibration, the ball's."""
+    frames, cam, _ = rolling_clip(table, (0, 140, 255), frames=20, margin_px=60)
+    radius = table.ball.radius * pixels_per_metre(cam.calibration, table.field.centre)
+    corner = cam.calibration.table_to_pixel([[0.0, 0.0]])[0]
+    for k, frame in enumerate(frames):
+        if k % 5 in (1, 3):  # the ball out of the picture: the field's felt there
+            frames[k] = frames[k - 1].copy()
+            cv2.circle(frames[k], np.rint(cam.calibration.table_to_pixel(
+                [[0.1 + 1.0 * (k - 1) / 20, 0.15 + 0.35 * (k - 1) / 20]])[0]).astype(int),
+                round(radius + 2), (60, 120, 40), -1)
+        frame = frames[k]
+        beside = (round(corner[0] + 4 * k), round(corner[1] + 3 * radius))  # below the field
+        cv2.circle(frame, beside, round(radius), (40, 200, 40), -1)
+        on_field = np.rint(cam.calibration.table_to_pixel([[0.6, 0.1 + 0.02 * k]])[0])
+        cv2.circle(frame, on_field.astype(int), round(3 * radius), (220, 80, 0), -1)
+    clip = tmp_path / 'clip'
+    clip.mkdir()
+    for k, frame in enumerate(frames):
+        cv2.imwrite(str(clip / f'{k}.png'), frame)
+    calibration = cam.calibration.save_yaml(tmp_path / 'calibration.yaml')
+    orange = hsv_of((0, 140, 255))
+    bands = {}
+    for name, extra in (('without', ()), ('with', ('--calibration', str(calibration)))):
+        output = tmp_path / f'{name}.yaml'
+        assert run_calibrate('--ball', str(clip), *extra, '-o', str(output)) == 0
+        detector = load_vision_config(output).detector
+        bands[name] = ColourBand(detector.ball_hsv_low, detector.ball_hsv_high)
+    capsys.readouterr()
+    assert not bands['without'].contains(orange)
+    assert bands['with'].contains(orange)
 
 
 def test_calibrate_ball_reports_bad_input(table, tmp_path, capsys):

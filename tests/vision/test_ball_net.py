@@ -119,7 +119,7 @@ def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
     tracker = BallTracker(cam.calibration, NET, table)
     whole = tracker.detector
     banded = NetDetector(NetDetectorConfig(search_parts=3), tracker.ball_radius_px)
-    banded.set_field_mask(tracker._field_mask())
+    banded.set_field_mask(tracker.field_mask())
     rng = np.random.default_rng(900_005)
     found_whole = found_banded = 0
     for _ in range(6):

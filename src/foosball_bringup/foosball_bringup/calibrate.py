@@ -107,6 +107,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'the moving compact blob against the still table), say how well '
                              'it separates from the felt, lines and players, and write a '
                              'vision config (default output config/real_vision.yaml)')
+    parser.add_argument('--calibration', metavar='YAML',
+                        help="with --ball: the camera's calibration (foosball calibrate's "
+                             'output): the moving ball is looked for on the field only, at '
+                             'about the size the calibration gives it (the people around a '
+                             'table move too)')
     parser.add_argument('--click', metavar='U,V',
                         help="with --ball: the ball's pixel in the clip's first frame, instead "
                              'of finding the moving ball (a still ball, or a single picture)')
@@ -161,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.ball:
         return run_ball(args, fail)
-    if args.click:
-        return fail('--click goes with --ball CLIP')
+    if args.click or args.calibration:
+        return fail(f"{'--click' if args.click else '--calibration'} goes with --ball CLIP")
     if args.intrinsics:
         return run_intrinsics(args, fail)
     table = load_table(args.table)
@@ -316,8 +321,9 @@ def run_ball(args: argparse.Namespace, fail) -> int:
         return fail(f'--click is U,V in pixels, got {args.click!r}')
     try:
         frames = read_clip(args.ball)
-        look = learn_ball_look(frames, click)
-    except ClipError as error:
+        field, radius = ball_search_area(args, frames[0].shape[1], frames[0].shape[0])
+        look = learn_ball_look(frames, click, field=field, ball_radius_px=radius)
+    except (ClipError, CalibrationFileError) as error:
         return fail(str(error))
     print(f'{args.ball}: {len(frames)} frames of {frames[0].shape[1]} x {frames[0].shape[0]}'
           + (f', ball clicked at {args.click} in the first frame' if click else ''))
@@ -343,6 +349,26 @@ def run_ball(args: argparse.Namespace, fail) -> int:
     output.write_text(header + body)
     print(f'wrote {output}')
     return 0
+
+
+class CalibrationFileError(ValueError):
+    """--calibration names no readable calibration."""
+
+
+def ball_search_area(args: argparse.Namespace, width: int, height: int):
+    """(field mask, ball radius in px) from --calibration, scaled to the clip's size; (None,
+    None) without one."""
+    if not args.calibration:
+        return None, None
+    from foosball_core.table import load_table
+    from foosball_vision.tracking import BallTracker, load_calibration, scale_calibration
+
+    try:
+        calibration = scale_calibration(load_calibration(args.calibration), width, height)
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise CalibrationFileError(f'--calibration {args.calibration}: {error}') from None
+    tracker = BallTracker(calibration, table=load_table(args.table))
+    return tracker.field_mask(), tracker.ball_radius_px
 
 
 def run_intrinsics(args: argparse.Namespace, fail) -> int:

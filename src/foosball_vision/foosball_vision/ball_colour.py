@@ -33,6 +33,7 @@ VALUE_MARGIN = 20
 UNSATURATED = 60  # a ball whose median saturation is below this: any hue (white, grey)
 GREY_SATURATION = 50  # line pixels: saturation below this ...
 CLASSES = ('ball', 'felt', 'lines', 'players')
+BALL_SIZE_RANGE = (0.5, 1.6)  # of the calibration's ball radius: a moving blob's radius
 HUE_BIN = 12  # hue units: moving blobs are grouped by colour, hues a bin apart are one
 HUE_BINS = 180 // HUE_BIN
 
@@ -144,12 +145,17 @@ def background(frames: Sequence[np.ndarray]) -> np.ndarray:
 
 
 def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
-                      min_radius_px: float = 3.0) -> list[np.ndarray | None]:
+                      min_radius_px: float = 3.0, field: np.ndarray | None = None,
+                      ball_radius_px: float | None = None) -> list[np.ndarray | None]:
     """Per frame, the mask (uint8, 255) of the ball, or None: among the blobs that differ
     from the background `still` and are round (convex hull circularity >= 0.8, solid, not
     a rectangle: players seen from above are boxes), the ball is the colour that shows up
     once in a frame in the most frames (players of a team come several to a frame); of it,
-    the blob of the size the frames agree on."""
+    the blob of the size the frames agree on. With a calibration's `field` (uint8 mask, 255
+    on the field) and `ball_radius_px`, only blobs centred on the field and of about the
+    ball's size count: the people around a table move too."""
+    size_range = None if ball_radius_px is None else \
+        tuple(math.pi * (f * ball_radius_px) ** 2 for f in BALL_SIZE_RANGE)
     candidates: list[list[tuple[tuple, float, float, np.ndarray, np.ndarray]]] = []
     for frame in frames:
         difference = cv2.absdiff(frame, still).max(axis=2)
@@ -163,6 +169,13 @@ def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
             area = cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True) + 1
             if area < math.pi * min_radius_px ** 2:
                 continue
+            if size_range is not None and not size_range[0] <= area <= size_range[1]:
+                continue
+            if field is not None:
+                col, row = (int(c) for c in np.rint(contour.reshape(-1, 2).mean(axis=0)))
+                if not (0 <= row < field.shape[0] and 0 <= col < field.shape[1]
+                        and field[row, col]):
+                    continue
             hull = cv2.convexHull(contour)
             hull_perimeter = cv2.arcLength(hull, True)
             hull_area = cv2.contourArea(hull) + 0.5 * hull_perimeter + 1
@@ -340,9 +353,11 @@ def field_classes(still: np.ndarray, ball_band: ColourBand | None = None
 
 
 def learn_ball_look(frames: Sequence[np.ndarray], click: tuple[float, float] | None = None,
-                    click_frame: int = 0) -> BallLook:
-    """The ball's band from a clip (the moving compact blob), or from one frame's clicked
-    pixel; the felt's band; how each class's pixels fall inside the ball's band."""
+                    click_frame: int = 0, field: np.ndarray | None = None,
+                    ball_radius_px: float | None = None) -> BallLook:
+    """The ball's band from a clip (the moving compact blob; on the `field` mask and of about
+    `ball_radius_px` where a calibration gives them), or from one frame's clicked pixel; the
+    felt's band; how each class's pixels fall inside the ball's band."""
     if not frames:
         raise ClipError('the clip has no frames')
     still = background(frames)
@@ -355,7 +370,7 @@ def learn_ball_look(frames: Sequence[np.ndarray], click: tuple[float, float] | N
         if len(frames) < 3:
             raise ClipError(f'{len(frames)} frames are too few to tell the moving ball from '
                             'the table: give a longer clip, or --click U,V on the ball')
-        masks = moving_ball_masks(frames, still)
+        masks = moving_ball_masks(frames, still, field=field, ball_radius_px=ball_radius_px)
         if sum(mask is not None for mask in masks) < MIN_BALL_FRAMES:
             masks = [None] * len(frames)  # a speck or two of noise is no ball
     samples, areas = [], []

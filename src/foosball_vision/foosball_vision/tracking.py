@@ -196,11 +196,11 @@ class BallTracker:
         self.rod_mask = None if not detector_config.rod_mask else rod_mask(
             self.table, calibration, detector_config.rod_diameter, self.table.ball.radius,
             detector_config.rod_mask_margin_px)
-        self.detector.set_field_mask(self._field_mask(),
+        self.detector.set_field_mask(self.field_mask(),
                                      math.atan2(b[1] - a[1], b[0] - a[0]), self.rod_mask)
         self.last: TrackResult | None = None
 
-    def _field_mask(self) -> np.ndarray:
+    def field_mask(self) -> np.ndarray:
         """255 over the pixels of the field (at ball-centre height, `field_margin` wider,
         through the lens): the only place a ball pixel can be."""
         x0, x1, y0, y1 = self._field
