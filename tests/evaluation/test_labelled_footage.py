@@ -4,6 +4,7 @@ camera with labels computed from its truth; the real footage's tests skip withou
 
 from __future__ import annotations
 
+import csv
 import math
 import shutil
 import subprocess
@@ -25,6 +26,7 @@ from foosball_evaluation.labelled_footage import (
     image_size,
     natural_key,
     run_labelled,
+    write_outcomes,
 )
 from foosball_sim.camera import CameraConfig, SyntheticCamera
 from foosball_sim.physics import TablePhysics
@@ -220,6 +222,15 @@ def test_video_with_a_csv_of_frame_x_y(tmp_path, scene, table):
     assert [o.found for o in result.outcomes] == [True] * 5 + [False] * 3
     assert [o.false for o in result.outcomes] == [False] * 5 + [True, True, False]
     assert all(o.pixel_error < 2.0 for o in result.outcomes[:5])  # through JPEG
+    # Per frame as CSV, read back with the standard reader.
+    with write_outcomes(result, tmp_path / 'outcomes.csv').open(newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    assert [row['frame'] for row in rows] == [f'game.avi#{i}' for i in range(1, 9)]
+    assert [row['found'] for row in rows] == ['1'] * 5 + ['0'] * 3
+    assert [row['false'] for row in rows] == ['0'] * 5 + ['1', '1', '0']
+    assert rows[7]['label_u'] == rows[7]['detection_u'] == rows[7]['error_px'] == ''
+    assert float(rows[5]['label_u']) - float(rows[5]['detection_u']) == pytest.approx(60, abs=2)
+    assert rows[0]['near_rod'] == ''  # no calibration: not known
 
 
 def test_bad_label_lines_name_the_file_and_line(kickertech):
@@ -233,10 +244,17 @@ def foosball(*args: str) -> subprocess.CompletedProcess:
                            *args], capture_output=True, text=True, timeout=120, check=False)
 
 
-def test_cli_reports_a_labelled_directory_end_to_end(kickertech, scene):
+def test_cli_reports_a_labelled_directory_end_to_end(kickertech, scene, tmp_path):
     _, _, calibration, _ = scene
-    result = foosball('--footage', str(kickertech.parent), '--calibration', str(calibration))
+    outcomes = tmp_path / 'per_frame' / 'outcomes.csv'
+    result = foosball('--footage', str(kickertech.parent), '--calibration', str(calibration),
+                      '--outcomes', str(outcomes))
     assert result.returncode == 0, result.stdout + result.stderr
+    assert f'outcomes per frame: {outcomes}' in result.stdout
+    with outcomes.open(newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == 9 and sum(row['found'] == '1' for row in rows) == 6
+    assert {row['near_rod'] for row in rows if row['label_u']} <= {'0', '1'}  # calibrated
     lines = result.stdout.splitlines()
     header = next(n for n, line in enumerate(lines) if line.split()[:3] == ['clip', 'frames',
                                                                             'visible'])

@@ -113,6 +113,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                       help="--mode tracker: the clip's frame rate; frame N is stamped N / fps")
     real.add_argument('--max-frames', type=int, default=None, metavar='N',
                       help='at most N frames per clip (default: all)')
+    real.add_argument('--outcomes', default=None, metavar='CSV',
+                      help='also write one row per labelled frame: label and detection '
+                           'pixels, found, false, errors, near a rod, time (what was missed, '
+                           'and where)')
     tracker.set_defaults(bench=bench_tracker)
 
     train = targets.add_parser('train', help='DQN training throughput, projected run time')

@@ -13,7 +13,12 @@ from foosball_core.table import Table
 
 
 def report(args: argparse.Namespace, table: Table) -> int:
-    from foosball_evaluation.labelled_footage import FootageError, format_report, run_labelled
+    from foosball_evaluation.labelled_footage import (
+        FootageError,
+        format_report,
+        run_labelled,
+        write_outcomes,
+    )
 
     try:
         result = run_labelled(args.footage, table, args.mode, args.detector,
@@ -24,4 +29,6 @@ def report(args: argparse.Namespace, table: Table) -> int:
         print(f'foosball bench tracker: {error}', file=sys.stderr)
         return 2
     print(format_report(result))
+    if args.outcomes:
+        print(f'outcomes per frame: {write_outcomes(result, args.outcomes)}')
     return 0

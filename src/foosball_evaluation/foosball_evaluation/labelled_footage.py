@@ -621,6 +621,39 @@ TARGETS = (
 )
 
 
+OUTCOME_COLUMNS = ('clip', 'frame', 'label_u', 'label_v', 'detection_u', 'detection_v',
+                   'found', 'false', 'error_px', 'error_mm', 'near_rod', 'ms')
+
+
+def write_outcomes(result: FootageBenchmark, path: str | Path) -> Path:
+    """One CSV row per labelled frame (OUTCOME_COLUMNS): where the label and the detection
+    are, whether it counted as found or false, the errors, whether the ball is near a rod
+    (empty without a calibration or a ball), the detector's time; a look at what was missed.
+    Empty cells: nothing there (no ball labelled, no detection)."""
+    def cell(value) -> str:
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return ''
+        if isinstance(value, bool):
+            return str(int(value))
+        return f'{value:.2f}' if isinstance(value, float) else str(value)
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open('w', newline='') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(OUTCOME_COLUMNS)
+        for clip in result.clips:
+            for outcome in clip.outcomes:
+                frame = outcome.frame
+                label = frame.ball or (None, None)
+                detection = outcome.detection or (None, None)
+                writer.writerow([cell(v) for v in (
+                    clip.clip.name, frame.name, *label, *detection, outcome.found,
+                    outcome.false, outcome.pixel_error, outcome.mm_error,
+                    outcome.ball_near_rod, outcome.seconds * 1000.0)])
+    return path
+
+
 def target_values(result: FootageBenchmark) -> list[float | None]:
     """The value of each of TARGETS: None where it needs a calibration that was not given,
     NaN where there was nothing to measure (no ball found)."""
