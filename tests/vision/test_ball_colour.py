@@ -176,9 +176,10 @@ def test_calibrate_ball_from_a_video_and_from_a_click(table, tmp_path, capsys):
 def test_a_calibration_keeps_moving_things_off_the_field_and_of_other_sizes_out(
         table, tmp_path, capsys):
     """Around a real table people move (DarwinsBuddy's goal5.mp4: the band came out of a small
-    dark blob above the table, among the players' arms): here a green disc of the ball's size beside the field and a blue one three times
-    the ball's size on it move in every frame, the orange ball in 12 of 20. Without a
-    calibration a distractor's colour is taken; with --calibration, the ball's."""
+    dark blob above the table, among the players' arms): here a green disc of the ball's size
+    beside the field and a blue one three times the ball's size on it move in every frame,
+    the orange ball in 12 of 20. Without a calibration a distractor's colour is taken; with
+    --calibration, the ball's."""
     frames, cam, _ = rolling_clip(table, (0, 140, 255), frames=20, margin_px=60)
     radius = table.ball.radius * pixels_per_metre(cam.calibration, table.field.centre)
     corner = cam.calibration.table_to_pixel([[0.0, 0.0]])[0]

@@ -32,37 +32,50 @@ def table() -> Table:
     return load_table()
 
 
+# The default layers (cells 4 px apart) and a narrower, cheaper trunk with a third stride-2
+# layer (cells 8 px apart).
+LAYOUTS = {'stride 4': {}, 'stride 8': {'strided': 3, 'channels': (16, 24, 32, 32, 32),
+                                        'dilations': (1, 2)}}
+
+
 @pytest.mark.slow
-def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread):
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread, layout):
     """The ONNX file OpenCV runs computes what the trained torch network does, at any size."""
-    cfg = BallDetectorTraining()
+    cfg = BallDetectorTraining(**LAYOUTS[layout])
+    stride = 2**cfg.strided
     network = make_network(cfg)
     path = export_onnx(network, cfg, tmp_path / 'net.onnx', {'trained': 'not at all'})
     net = BallNet(path)
-    assert net.stride == 4 and net.ball_diameter == cfg.ball_diameter
+    assert net.stride == stride and net.ball_diameter == cfg.ball_diameter
     for shape in ((37, 52, 3), (48, 48, 3), (161, 290, 3)):
         image = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)
         score, du, dv = net(image)
         with torch.no_grad():
             expected = network(normalise(torch.from_numpy(image).permute(2, 0, 1)[None]))[0]
-        assert score.shape == (math.ceil(shape[0] / 4), math.ceil(shape[1] / 4))
+        assert score.shape == (math.ceil(shape[0] / stride), math.ceil(shape[1] / stride))
         np.testing.assert_allclose(np.stack((score, du, dv)), expected.numpy(), atol=1e-4)
 
 
-def test_the_recorded_receptive_field_is_the_networks(one_torch_thread):
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_the_recorded_receptive_field_is_the_networks(one_torch_thread, layout):
     """A pixel changes a cell's output only within receptive_field / 2 of the cell centre."""
-    cfg = BallDetectorTraining()
+    cfg = BallDetectorTraining(**LAYOUTS[layout])
     network = make_network(cfg).eval()
     field = receptive_field(cfg)
-    size, cell = 160, 20  # the cell at row 20, col 20: image pixel (80, 80)
+    cell = 20
+    centre = cell * 2**cfg.strided  # the cell at row 20, col 20: image pixel (centre, centre)
+    size = 2 * centre
     base = torch.zeros(1, 3, size, size)
     with torch.no_grad():
         reference = network(base)[0, :, cell, cell]
         for offset, seen in ((field // 2, True), (field // 2 + 1, False)):
             changed = base.clone()
-            changed[0, :, 80, 80 + offset] = 50.0
+            changed[0, :, centre, centre + offset] = 50.0
             moved = not torch.allclose(network(changed)[0, :, cell, cell], reference)
             assert moved == seen, (offset, field)
+    with pytest.raises(ValueError, match='strided'):
+        BallDetectorTraining(strided=4, channels=(8,) * 7)
 
 
 def test_a_missing_model_is_a_clear_error(tmp_path):

@@ -62,7 +62,8 @@ class BallDetectorTraining:
     seed: int = 1
     ball_diameter: float = 8.0  # network px across the ball
     channels: tuple[int, ...] = (16, 32, 32, 32, 32)  # of the 3x3 layers: strides 2, 2, 1...
-    dilations: tuple[int, ...] = (1, 2, 4)  # of the layers after the two strided ones
+    strided: int = 2  # leading layers of stride 2: cells 2 ** strided network px apart
+    dilations: tuple[int, ...] = (1, 2, 4)  # of the layers after the strided ones
     sim_frames: int = 1500  # simulator camera frames (a patch with and one without the ball)
     footage_clips: int = 24  # independent footage clips ...
     footage_frames: int = 25  # ... frames used of each
@@ -86,9 +87,12 @@ class BallDetectorTraining:
         object.__setattr__(self, 'real', tuple(
             r if isinstance(r, RealSource) else config_from_mapping(RealSource, r, 'real')
             for r in self.real))
-        if len(self.channels) != 2 + len(self.dilations):
-            raise ValueError(f'channels ({self.channels}) must list two strided layers and one '
-                             f'per dilation ({self.dilations})')
+        if self.strided not in (1, 2, 3):
+            raise ValueError(f'strided must be 1, 2 or 3 (cells 2, 4 or 8 px apart), got '
+                             f'{self.strided!r}')
+        if len(self.channels) != self.strided + len(self.dilations):
+            raise ValueError(f'channels ({self.channels}) must list {self.strided} strided '
+                             f'layers and one per dilation ({self.dilations})')
 
 
 # --- patches --------------------------------------------------------------------------------
@@ -363,14 +367,14 @@ def real_patches(cfg: BallDetectorTraining, source: RealSource,
 
 
 def make_network(cfg: BallDetectorTraining):
-    """3x3 convolutions with batch norm: two of stride 2, then dilated ones (the context of
-    a few ball diameters), and a 1x1 head: score, du, dv."""
+    """3x3 convolutions with batch norm: `strided` of stride 2, then dilated ones (the
+    context of a few ball diameters), and a 1x1 head: score, du, dv."""
     import torch.nn as nn
 
     layers, width = [], 3
     for index, channels in enumerate(cfg.channels):
-        stride = 2 if index < 2 else 1
-        dilation = 1 if index < 2 else cfg.dilations[index - 2]
+        stride = 2 if index < cfg.strided else 1
+        dilation = 1 if index < cfg.strided else cfg.dilations[index - cfg.strided]
         layers += [nn.Conv2d(width, channels, 3, stride=stride, padding=dilation,
                              dilation=dilation, bias=False),
                    nn.BatchNorm2d(channels), nn.ReLU()]
@@ -380,11 +384,16 @@ def make_network(cfg: BallDetectorTraining):
 
 
 def receptive_field(cfg: BallDetectorTraining) -> int:
-    """Network pixels a cell's output sees across: two strided 3x3 layers, then the dilated."""
-    return 1 + 2 * (1 + 2) + sum(2 * dilation * STRIDE for dilation in cfg.dilations)
+    """Network pixels a cell's output sees across: the strided 3x3 layers, then the dilated."""
+    return (1 + sum(2 * 2**index for index in range(cfg.strided))
+            + sum(2 * dilation * output_stride(cfg) for dilation in cfg.dilations))
 
 
-STRIDE = 4
+def output_stride(cfg: BallDetectorTraining) -> int:
+    """Network pixels between the output's cells."""
+    return 2**cfg.strided
+
+
 INPUT_MEAN = 127.5  # network input = (BGR - INPUT_MEAN) * INPUT_SCALE
 INPUT_SCALE = 1 / 64
 
@@ -410,7 +419,8 @@ def export_onnx(network, cfg: BallDetectorTraining, path: Path,
                           input_names=['image'], output_names=['score_du_dv'],
                           dynamic_axes={'image': {2: 'height', 3: 'width'},
                                         'score_du_dv': {2: 'rows', 3: 'cols'}})
-    meta = {'ball_diameter': cfg.ball_diameter, 'stride': STRIDE, 'input_mean': INPUT_MEAN,
+    meta = {'ball_diameter': cfg.ball_diameter, 'stride': output_stride(cfg),
+            'input_mean': INPUT_MEAN,
             'input_scale': INPUT_SCALE, 'receptive_field': receptive_field(cfg),
             'outputs': 'score logit, du, dv (cells)',
             **dict(about or {})}
@@ -418,13 +428,13 @@ def export_onnx(network, cfg: BallDetectorTraining, path: Path,
     return path
 
 
-def _targets(balls, cells: int, sigma: float):
+def _targets(balls, cells: int, sigma: float, stride: int):
     """Score targets (B, cells, cells) and offset targets / weights (B, 2 | 1, cells, cells)."""
     import torch
 
-    centres = torch.arange(cells, dtype=torch.float32) * STRIDE
-    cu = (balls[:, 0:1] - centres[None, :]) / STRIDE  # (B, cells) ball - cell, in cells
-    cv = (balls[:, 1:2] - centres[None, :]) / STRIDE
+    centres = torch.arange(cells, dtype=torch.float32) * stride
+    cu = (balls[:, 0:1] - centres[None, :]) / stride  # (B, cells) ball - cell, in cells
+    cv = (balls[:, 1:2] - centres[None, :]) / stride
     distance2 = cv[:, :, None] ** 2 + cu[:, None, :] ** 2
     visible = balls[:, 2, None, None]
     heat = torch.exp(-distance2 / (2 * sigma**2)) * visible
@@ -473,7 +483,7 @@ def train(config: Mapping[str, Any], run_dir: Path, resume: bool = False,
     optimiser = torch.optim.AdamW(network.parameters(), lr=cfg.learning_rate,
                                   weight_decay=cfg.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, cfg.learning_rate, cfg.steps)
-    cells = PATCH // STRIDE
+    cells = PATCH // output_stride(cfg)
     log = (run_dir / 'log.csv').open('w')
     log.write('step,seconds,loss,val_loss,val_found,val_false,val_error_px\n')
     started = time.time()
@@ -517,6 +527,7 @@ def mine_hard_negatives(network, cfg: BallDetectorTraining, rng: np.random.Gener
     import torch
 
     cutter = PatchCutter(cfg.ball_diameter, rng)
+    stride = output_stride(cfg)
     network.eval()
     for source in cfg.real:
         frames = list(yolo_frames(source))
@@ -536,8 +547,8 @@ def mine_hard_negatives(network, cfg: BallDetectorTraining, rng: np.random.Gener
             ball = balls[0][:2] if balls else None
             taken = 0
             for index in order.tolist():
-                u = (int(cols[index]) * STRIDE + 0.5) * width / size[0] - 0.5
-                v = (int(rows[index]) * STRIDE + 0.5) * height / size[1] - 0.5
+                u = (int(cols[index]) * stride + 0.5) * width / size[0] - 0.5
+                v = (int(rows[index]) * stride + 0.5) * height / size[1] - 0.5
                 if ball is not None and math.hypot(u - ball[0], v - ball[1]) < 1.5 * diameter:
                     continue
                 for _ in range(cfg.mining_copies):
@@ -554,7 +565,7 @@ def _loss(network, images, balls, cells, cfg):
     import torch
 
     output = network(normalise(images))
-    heat, offsets, near = _targets(balls, cells, cfg.heat_sigma)
+    heat, offsets, near = _targets(balls, cells, cfg.heat_sigma, output_stride(cfg))
     score = focal_loss(output[:, 0], heat)
     offset = (torch.abs(output[:, 1:] - offsets) * near).sum() / near.sum().clamp(min=1)
     return score + cfg.offset_weight * offset
@@ -568,14 +579,15 @@ def evaluate_patches(network, images, balls, cells, cfg) -> dict[str, float]:
     network.eval()
     with torch.no_grad():
         output = network(normalise(images))
-        heat = _targets(balls, cells, cfg.heat_sigma)[0]
+        stride = output_stride(cfg)
+        heat = _targets(balls, cells, cfg.heat_sigma, stride)[0]
         loss = focal_loss(output[:, 0], heat).item()
         flat = output[:, 0].flatten(1)
         best, index = flat.max(1)
         rows, cols = index // cells, index % cells
         picked = torch.arange(len(index))
-        u = (cols + output[picked, 1, rows, cols]) * STRIDE
-        v = (rows + output[picked, 2, rows, cols]) * STRIDE
+        u = (cols + output[picked, 1, rows, cols]) * stride
+        v = (rows + output[picked, 2, rows, cols]) * stride
         error = torch.hypot(u - balls[:, 0], v - balls[:, 1])
         detected = best > 0
         visible = balls[:, 2] > 0
