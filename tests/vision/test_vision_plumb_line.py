@@ -15,7 +15,13 @@ from foosball_core.calibration import Calibration, LensDistortion, field_corners
 from foosball_core.table import Table, load_table
 from foosball_evaluation.footage import FootageConfig, render_footage
 from foosball_vision.calibration_check import check_calibration
-from foosball_vision.plumb_line import estimate_lens
+from foosball_vision.plumb_line import (
+    K1_BOUNDS,
+    PlumbLineEstimate,
+    estimate_lens,
+    fit_radial,
+    lens_of,
+)
 
 # name: (view, size, px the undistorted field points may differ from the true lens', mm of
 # table position error at most)
@@ -100,6 +106,25 @@ def test_wrong_corners_give_no_lens(table):
     strip = np.array([(300.0, 200.0), (310.0, 200.0), (310.0, 190.0), (300.0, 190.0)])
     with pytest.raises(ValueError):
         estimate_lens(frame, strip, table)
+
+
+def test_a_fit_at_its_bound_is_no_estimate():
+    """A k1 at either of K1_BOUNDS is where the fit stopped, not a lens (calibrate stores
+    none); one inside them, from lines a known lens bent, is an estimate of that lens."""
+    width, height = 640, 360
+
+    def estimate(k1: float) -> PlumbLineEstimate:
+        return PlumbLineEstimate(lens_of(k1, 0.0, width, height), 1.0, 0.5, 4, 120, False)
+
+    assert estimate(K1_BOUNDS[0]).at_bound and estimate(K1_BOUNDS[1]).at_bound
+    lens = lens_of(-0.15, 0.0, width, height)
+    features = [lens.distort(np.stack((np.linspace(40, 600, 30), np.full(30, v)), axis=1))
+                for v in (30.0, 330.0)]
+    features += [lens.distort(np.stack((np.full(30, u), np.linspace(20, 340, 30)), axis=1))
+                 for u in (40.0, 600.0)]
+    (k1,), _ = fit_radial(features, width, height, with_k2=False)
+    assert k1 == pytest.approx(-0.15, abs=0.01)
+    assert not estimate(float(k1)).at_bound
 
 
 @pytest.mark.slow

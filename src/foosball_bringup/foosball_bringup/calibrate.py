@@ -293,6 +293,11 @@ def estimate_plumb_line_lens(image, table, args: argparse.Namespace, edge_offset
                                        edge_offset_px=edge_offset).corners
     estimate = estimate_lens(image, corners, table)
     print(f'lens (plumb-line): {estimate.summary()}')
+    if estimate.at_bound:
+        print(f'warning: the lens fit ran to its bound (k1 {estimate.k1:+.1f}): the straight '
+              'features found do not determine the lens (too few, or not the field\'s edges '
+              'and rods: see --debug-image); calibrated without a lens')
+        return None
     if not estimate.significant:
         print('warning: the lens straightens the features by under '
               f'{MIN_GAIN:.0%}: no measurable distortion, calibrated without a lens')

@@ -91,6 +91,13 @@ class PlumbLineEstimate:
         return self.rms_after_px <= (1 - MIN_GAIN) * self.rms_before_px
 
     @property
+    def at_bound(self) -> bool:
+        """Whether k1 ran to K1_BOUNDS: the features found do not determine the lens (too
+        few, or not the field's straight lines: on a real wide-lens camera whose felt stops
+        short of the walls the fit took k1 = 3 for a 3 % gain), so it is no estimate."""
+        return min(abs(self.k1 - bound) for bound in K1_BOUNDS) < 1e-6
+
+    @property
     def focal(self) -> float:
         return float(self.lens.camera_matrix[0, 0])
 
