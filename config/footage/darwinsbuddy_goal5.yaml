@@ -20,10 +20,13 @@
 #    five more lines in the rod profile, and the low camera spreads the rods by parallax, the
 #    fitted elevation 1.1, about 0.85 m above the felt); rotated, mirrored and the strip between
 #    two rods it refuses.
-# Known limits: at the felt plane, not lifted to the ball centre (the camera's height is not known;
-# from a camera over 1.5 m up that moves a corner by under 5 px); no lens model, though the wide
-# lens bows the walls by up to about 10 px; this table's length and rod pitch are taken as
-# config/table.yaml's (the rods land within about 10 px of its rods).
+# Known limits: at the felt plane, not lifted to the ball centre. The check's rod fit puts the
+# camera about 0.84 m above the felt (elevation 1.105 for rods 80 mm up), so the ball-centre
+# plane, 17.5 mm up, lies 2.1 % farther out from the nadir: the corners 8-12 px, table x at the
+# end rods about 11 mm (the near-rod split there; pixel errors and found/false are unaffected).
+# No lens model, though the wide lens visibly bows the walls. This table's length and rod pitch
+# are taken as config/table.yaml's: the 7 rods found lie 0.2-5.5 px (0.2-8.0 mm) from where
+# the calibration and that parallax put them.
 frame: table
 image_width: 1920
 image_height: 1080

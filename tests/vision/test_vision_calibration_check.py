@@ -130,8 +130,8 @@ def test_hand_corners_of_the_real_leonhart_table(table):
 @pytest.mark.skipif(not GOAL5.is_file(), reason='DarwinsBuddy goal5.mp4 not on this machine '
                     '(public but not committable: docs/vision.md says how to fetch it)')
 def test_hand_corners_of_the_real_darwinsbuddy_table(table):
-    """The shipped calibration of goal5.mp4 (hand corners, no lens: the wide lens bows the walls
-    by up to 10 px) passes; rotated, mirrored and the strip between two rods are refused. The
+    """The shipped calibration of goal5.mp4 (hand corners, no lens, though the wide lens bows
+    the walls) passes; rotated, mirrored and the strip between two rods are refused. The
     field shifted by half a rod pitch is not decided here: white lines cross this field (five
     more lines in the rod profile) and the low camera spreads the rods by parallax (elevation
     1.1), so with the camera's place free 7 of 8 lines match either way (docs/vision.md)."""
