@@ -295,6 +295,7 @@ def test_net_detector_runs_or_says_its_model_is_missing(tmp_path, kickertech, sc
                       '--calibration', str(calibration))
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'net (foosball_vision.ball_net' in result.stdout
+    assert 'run by onnxruntime' in result.stdout
 
 
 @pytest.mark.skipif(not REAL.is_dir(), reason=f'real footage not on this machine ({REAL}): '

@@ -40,13 +40,17 @@ LAYOUTS = {'stride 4': {}, 'stride 8': {'strided': 3, 'channels': (16, 24, 32, 3
 
 @pytest.mark.slow
 @pytest.mark.parametrize('layout', LAYOUTS)
-def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread, layout):
-    """The ONNX file OpenCV runs computes what the trained torch network does, at any size."""
+@pytest.mark.parametrize('runtime', ['onnxruntime', 'opencv'])
+def test_exported_network_runs_the_same_in_each_runtime(tmp_path, one_torch_thread, layout,
+                                                          runtime):
+    """The ONNX file ONNX Runtime and OpenCV's dnn run computes what the trained torch network
+    does, at any size."""
     cfg = BallDetectorTraining(**LAYOUTS[layout])
     stride = 2**cfg.strided
     network = make_network(cfg)
     path = export_onnx(network, cfg, tmp_path / 'net.onnx', {'trained': 'not at all'})
-    net = BallNet(path)
+    net = BallNet(path, runtime=runtime)
+    assert net.runtime == runtime
     assert net.stride == stride and net.ball_diameter == cfg.ball_diameter
     for shape in ((37, 52, 3), (48, 48, 3), (161, 290, 3)):
         image = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)
@@ -55,6 +59,14 @@ def test_exported_network_runs_the_same_in_opencv(tmp_path, one_torch_thread, la
             expected = network(normalise(torch.from_numpy(image).permute(2, 0, 1)[None]))[0]
         assert score.shape == (math.ceil(shape[0] / stride), math.ceil(shape[1] / stride))
         np.testing.assert_allclose(np.stack((score, du, dv)), expected.numpy(), atol=1e-4)
+
+
+def test_auto_runtime_is_onnxruntime_where_installed_and_a_wrong_one_is_refused():
+    assert BallNet().runtime == 'onnxruntime'  # requirements.lock pins it
+    with pytest.raises(ValueError, match='runtime'):
+        BallNet(runtime='tensorflow')
+    with pytest.raises(ValueError, match='runtime'):
+        NetDetectorConfig(runtime='tensorflow')
 
 
 @pytest.mark.parametrize('layout', LAYOUTS)

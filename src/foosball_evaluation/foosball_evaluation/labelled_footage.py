@@ -35,6 +35,7 @@ import numpy as np
 
 from foosball_core.calibration import Calibration
 from foosball_core.table import Table, config_dir
+from foosball_vision.ball_net import resolved_runtime
 from foosball_vision.tracking import BallTracker, VisionConfig, scale_calibration
 
 IMAGE_SUFFIXES = ('.jpg', '.jpeg', '.png')
@@ -778,6 +779,7 @@ def run_labelled(paths: Sequence[str | Path], table: Table, mode: str = 'detecto
     size = ('radius from the calibration' if camera is not None else
             f'diameter {ball_diameter_px:g} px at 1080 lines')
     source = (f'foosball_vision.ball_net, model {config.net.model or "models/ball_detector.onnx"}'
+              f' run by {resolved_runtime(config.net.runtime)}'
               if config.ball_detector == 'net' else 'foosball_vision.detector')
     what = f'{config.ball_detector} ({source}; {config_path}; ball {size})'
     frames = sum(len(clip.frames) for clip in clips)

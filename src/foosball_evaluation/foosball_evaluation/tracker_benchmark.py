@@ -40,6 +40,7 @@ from foosball_evaluation.footage import FootageConfig, GameMotion, render_footag
 from foosball_sim.camera import TEAM_BGR, CameraConfig, SyntheticCamera
 from foosball_sim.game import Game
 from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
+from foosball_vision.ball_net import resolved_runtime
 from foosball_vision.tracking import BallTracker, VisionConfig, load_vision_config
 
 FRAME_BUDGET_MS = 3.0  # target p99 per frame at 640 x 360
@@ -343,7 +344,10 @@ def print_sim_report(table: Table, seconds: float = 30.0, seed: int = 0,
           'OpenCV single-threaded')
     results = benchmark_tracker(table, seconds, seed, noise_stddev, True, occlusions_per_second,
                                 config=config)
-    print(f'ball detector: {(config or load_vision_config()).ball_detector}')
+    vision = config or load_vision_config()
+    runtime = (f' (run by {resolved_runtime(vision.net.runtime)})'
+               if vision.ball_detector == 'net' else '')
+    print(f'ball detector: {vision.ball_detector}{runtime}')
     print(f'{"image":<10}{"frames":>7}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}'
           '   whole-image searches: frames, p50 ms')
     for r in results:

@@ -15,8 +15,8 @@ and JPEG-compressed at random, and flipped or turned. A ball counts as visible w
 
 Targets per output cell (CenterNet): a gaussian score map around the ball's cell, trained
 with the penalty-reduced focal loss, and the centre's offset within the cell (L1) near it.
-The result is written as ONNX with a YAML beside it (ball_net.BallNet's format): OpenCV runs
-it, no torch.
+The result is written as ONNX with a YAML beside it (ball_net.BallNet's format): ONNX Runtime
+or OpenCV's dnn runs it, no torch.
 """
 
 from __future__ import annotations

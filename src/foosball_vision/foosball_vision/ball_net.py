@@ -7,10 +7,11 @@ best cell over `threshold` is the ball: no colour band, so a white ball on pale 
 blur and a ball half under a rod or a foot are learned from examples, not tuned
 (foosball_learning.ball_detector trains it; docs/vision.md).
 
-Inference needs OpenCV only, no torch: the network is an ONNX file (models/ball_detector.onnx)
-with a YAML beside it (models/ball_detector.yaml: the ball's size and the input scaling the
-network was trained with, and how it was trained). OpenCV's dnn runs it 3.7 times faster on
-one core than the same convolutions as numpy matrix products (docs/vision.md).
+Inference needs no torch: the network is an ONNX file (models/ball_detector.onnx) with a YAML
+beside it (models/ball_detector.yaml: the ball's size and the input scaling the network was
+trained with, and how it was trained). ONNX Runtime runs it, 1.6 to 2 times faster on one core
+than OpenCV's dnn (docs/vision.md, "Runtime"); OpenCV's dnn where ONNX Runtime is not
+installed, with the same results to 1e-5.
 
 `NetDetector` has BallDetector's interface (set_field_mask, detect, detect_in), so BallTracker
 and the benchmarks use either.
@@ -18,6 +19,7 @@ and the benchmarks use either.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,10 +39,19 @@ def default_model_path() -> Path:
     return data_file(Path('models') / MODEL_FILE, 'foosball_vision')
 
 
-class BallNet:
-    """The network's forward pass on BGR uint8 images already at the network's scale."""
+RUNTIMES = ('auto', 'onnxruntime', 'opencv')  # BallNet's runtime; auto: the first installed
 
-    def __init__(self, path: str | Path | None = None) -> None:
+
+class BallNet:
+    """The network's forward pass on BGR uint8 images already at the network's scale.
+
+    `runtime` 'onnxruntime' or 'opencv' (its dnn module); 'auto' takes ONNX Runtime where it is
+    installed. `threads`: the runtime's worker threads (None: OpenCV's cv2.getNumThreads(),
+    which the tracker node and the benchmarks set to 1: one core).
+    """
+
+    def __init__(self, path: str | Path | None = None, runtime: str = 'auto',
+                 threads: int | None = None) -> None:
         path = Path(path) if path is not None else default_model_path()
         about = path.with_suffix('.yaml')
         if not path.is_file() or not about.is_file():
@@ -58,7 +69,18 @@ class BallNet:
         except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f'{about}: needs ball_diameter, stride, input_mean and '
                              f'input_scale ({error})') from error
-        self.net = cv2.dnn.readNetFromONNX(str(path))
+        if runtime not in RUNTIMES:
+            raise ValueError(f'ball detector runtime must be one of {RUNTIMES}, got {runtime!r}')
+        threads = max(1, cv2.getNumThreads()) if threads is None else int(threads)
+        session = (None if runtime == 'opencv' else
+                   _onnxruntime_session(path, threads, required=runtime == 'onnxruntime'))
+        if session is not None:
+            self.runtime = 'onnxruntime'
+            self._session = session
+            self._input = session.get_inputs()[0].name
+        else:
+            self.runtime = 'opencv'
+            self.net = cv2.dnn.readNetFromONNX(str(path))
         self.path = path
 
     def __call__(self, image: np.ndarray, flips: int = 0
@@ -97,9 +119,39 @@ class BallNet:
 
     def _forward(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         blob = cv2.dnn.blobFromImage(image, self.scale, mean=(self.mean,) * 3)
-        self.net.setInput(blob)
-        score, du, dv = self.net.forward()[0]
+        if self.runtime == 'onnxruntime':
+            score, du, dv = self._session.run(None, {self._input: blob})[0][0]
+        else:
+            self.net.setInput(blob)
+            score, du, dv = self.net.forward()[0]
         return score, du, dv
+
+
+def resolved_runtime(runtime: str) -> str:
+    """The runtime BallNet(runtime=...) uses: 'auto' is onnxruntime where it is installed."""
+    if runtime != 'auto':
+        return runtime
+    return 'onnxruntime' if importlib.util.find_spec('onnxruntime') is not None else 'opencv'
+
+
+def _onnxruntime_session(path: Path, threads: int, required: bool):
+    """An ONNX Runtime session on `threads` threads of this process, or None where ONNX
+    Runtime is not installed (an error if `required`)."""
+    try:
+        import onnxruntime
+    except ImportError as error:
+        if required:
+            raise RuntimeError('ball detector runtime onnxruntime: the onnxruntime package is '
+                               'not installed (pip install onnxruntime, or runtime: opencv)'
+                               ) from error
+        return None
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    options.execution_mode = onnxruntime.ExecutionMode.ORT_SEQUENTIAL
+    options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.log_severity_level = 3  # errors only
+    return onnxruntime.InferenceSession(str(path), options, providers=['CPUExecutionProvider'])
 
 
 FLIPS = (0, 1, 2, 3)  # mirror images averaged (BallNet.__call__)
@@ -117,6 +169,7 @@ class NetDetectorConfig:
     context_diameters: float = 2.0  # ball diameters of picture around a region searched
     search_parts: int = 1  # the whole-image search in this many bands, one per call
     flips: int = 0  # mirror images averaged with the image (BallNet): 1, 2 or 3 more passes
+    runtime: str = 'auto'  # onnxruntime, opencv (dnn), or auto: onnxruntime where installed
 
     def __post_init__(self) -> None:
         for name in ('threshold', 'tracked_threshold'):
@@ -128,6 +181,8 @@ class NetDetectorConfig:
         if self.flips not in FLIPS:
             raise ValueError(f'net flips must be one of {FLIPS} (mirror images averaged), got '
                              f'{self.flips!r}')
+        if self.runtime not in RUNTIMES:
+            raise ValueError(f'net runtime must be one of {RUNTIMES}, got {self.runtime!r}')
         if not (isinstance(self.search_parts, int) and 1 <= self.search_parts <= 16):
             raise ValueError(f'net search_parts must be an integer from 1 to 16, got '
                              f'{self.search_parts!r}')
@@ -145,7 +200,8 @@ class NetDetector:
         self.config = config if config is not None else NetDetectorConfig()
         if not ball_radius_px > 0:
             raise ValueError(f'ball radius must be positive, got {ball_radius_px!r} px')
-        self.net = net if net is not None else BallNet(self.config.model or None)
+        self.net = (net if net is not None else
+                    BallNet(self.config.model or None, runtime=self.config.runtime))
         self.radius_px = float(ball_radius_px)
         self.factor = self.net.ball_diameter / (2.0 * self.radius_px)  # network px per px
         self._logit = _logit(self.config.threshold)
