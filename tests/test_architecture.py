@@ -68,6 +68,7 @@ ROSDEP_KEYS = {
     'mcap': 'python3-mcap',
     'numba': 'python3-numba',
     'numpy': 'python3-numpy',
+    'onnxruntime': 'python3-onnxruntime-pip',  # rosdep's key for PyPI's CPU onnxruntime
     'pettingzoo': 'python3-pettingzoo',
     'pymunk': 'python3-pymunk',
     'ray': 'python3-ray',
