@@ -13,5 +13,6 @@ os.chdir(os.path.dirname(os.path.abspath(__file__)))  # data files are relative 
 setup(data_files=[
     ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
     (f'share/{PACKAGE}', ['package.xml']),
-    (f'share/{PACKAGE}/models', sorted(glob('../../models/ball_detector.*'))),
+    (f'share/{PACKAGE}/models', sorted(glob('../../models/ball_detector.*')
+                                       + glob('../../models/ball_proposals.*'))),
 ])

@@ -166,6 +166,47 @@ def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
         NetDetectorConfig(search_parts=0)
 
 
+def test_the_proposal_cascade_finds_what_the_whole_image_search_finds(table):
+    """net.proposal_model: the cheap network's best cells, checked by the model, give the
+    whole-image search's ball at its place, and nothing where the model finds nothing."""
+    cam = camera(table, noise=3.0, seed=900_007)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    tracker = BallTracker(cam.calibration, NET, table)
+    whole = tracker.detector
+    cascade = NetDetector(NetDetectorConfig(proposal_model='models/ball_proposals.onnx'),
+                          tracker.ball_radius_px)
+    cascade.set_field_mask(tracker.field_mask())
+    assert cascade.proposer is not None and cascade.proposer.stride == 8
+    rng = np.random.default_rng(900_008)
+    found_whole = found_cascade = 0
+    for _ in range(10):
+        x = rng.uniform(0.05, table.field.length - 0.05)
+        y = rng.uniform(0.05, table.field.width - 0.05)
+        physics.set_ball(x, y)
+        frame = cam.capture(physics)
+        reference, proposed = whole.detect(frame), cascade.detect(frame)
+        found_whole += reference is not None
+        if proposed is not None:
+            found_cascade += 1
+            assert reference is not None, (x, y, proposed)  # nothing the model did not find
+            # Not to the digit: a window's picture is resampled from its own corner, so its
+            # cells fall elsewhere on the ball than the whole search's (1.3 px seen).
+            assert math.hypot(proposed.u - reference.u, proposed.v - reference.v) < 2.0
+    # The proposer is weaker than the model: it may rank the ball below its 3 best peaks.
+    assert found_whole >= 8 and found_cascade >= found_whole - 1, (found_whole, found_cascade)
+    with pytest.raises(FileNotFoundError, match=r'absent\.onnx'):
+        NetDetector(NetDetectorConfig(proposal_model='models/absent.onnx'), 8.0)
+    with pytest.raises(ValueError, match='proposals'):
+        NetDetectorConfig(proposals=0)
+    with pytest.raises(ValueError, match='proposal_threshold'):
+        NetDetectorConfig(proposal_threshold=1.0)
+    with pytest.raises(ValueError, match='flips 0'):
+        NetDetectorConfig(proposal_model='models/ball_proposals.onnx', flips=3)
+    with pytest.raises(ValueError, match='choose one'):
+        NetDetectorConfig(proposal_model='models/ball_proposals.onnx', search_parts=2)
+
+
 def test_mirror_averaging_is_exactly_mirror_symmetric_and_finds_the_ball(table):
     """flips=1 on a picture stride * n + 1 pixels a side (no padding): the scores of the
     mirrored picture are the mirrored scores, cell for cell (a grid off by one cell would break

@@ -417,8 +417,8 @@ def export_onnx(network, cfg: BallDetectorTraining, path: Path,
         warnings.simplefilter('ignore')  # the TorchScript exporter's deprecation notice
         torch.onnx.export(network, torch.zeros(1, 3, PATCH, PATCH), str(path), dynamo=False,
                           input_names=['image'], output_names=['score_du_dv'],
-                          dynamic_axes={'image': {2: 'height', 3: 'width'},
-                                        'score_du_dv': {2: 'rows', 3: 'cols'}})
+                          dynamic_axes={'image': {0: 'batch', 2: 'height', 3: 'width'},
+                                        'score_du_dv': {0: 'batch', 2: 'rows', 3: 'cols'}})
     meta = {'ball_diameter': cfg.ball_diameter, 'stride': output_stride(cfg),
             'input_mean': INPUT_MEAN,
             'input_scale': INPUT_SCALE, 'receptive_field': receptive_field(cfg),

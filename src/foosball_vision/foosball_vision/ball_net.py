@@ -117,6 +117,17 @@ class BallNet:
         return (logits[:rows, :cols], (du_sum / count)[:rows, :cols],
                 (dv_sum / count)[:rows, :cols])
 
+    def batch(self, images: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(score logits, du, dv), each (n, rows, cols), for n images of one size in one pass
+        (no mirror averaging)."""
+        blob = cv2.dnn.blobFromImages(images, self.scale, mean=(self.mean,) * 3)
+        if self.runtime == 'onnxruntime':
+            out = self._session.run(None, {self._input: blob})[0]
+        else:
+            self.net.setInput(blob)
+            out = self.net.forward()
+        return out[:, 0], out[:, 1], out[:, 2]
+
     def _forward(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         blob = cv2.dnn.blobFromImage(image, self.scale, mean=(self.mean,) * 3)
         if self.runtime == 'onnxruntime':
@@ -170,6 +181,12 @@ class NetDetectorConfig:
     search_parts: int = 1  # the whole-image search in this many bands, one per call
     flips: int = 0  # mirror images averaged with the image (BallNet): 1, 2 or 3 more passes
     runtime: str = 'auto'  # onnxruntime, opencv (dnn), or auto: onnxruntime where installed
+    # A cheaper network that proposes where the whole-image search looks ('': none): its best
+    # `proposals` cells over `proposal_threshold` are checked by the model, each in a window
+    # of its own receptive field, and the best over `threshold` is the ball.
+    proposal_model: str = ''
+    proposal_threshold: float = 0.2
+    proposals: int = 3
 
     def __post_init__(self) -> None:
         for name in ('threshold', 'tracked_threshold'):
@@ -183,6 +200,18 @@ class NetDetectorConfig:
                              f'{self.flips!r}')
         if self.runtime not in RUNTIMES:
             raise ValueError(f'net runtime must be one of {RUNTIMES}, got {self.runtime!r}')
+        if not 0.0 < self.proposal_threshold < 1.0:
+            raise ValueError(f'net proposal_threshold must be a probability in (0, 1), got '
+                             f'{self.proposal_threshold!r}')
+        if not (isinstance(self.proposals, int) and 1 <= self.proposals <= 16):
+            raise ValueError(f'net proposals must be an integer from 1 to 16, got '
+                             f'{self.proposals!r}')
+        if self.proposal_model and self.flips:
+            raise ValueError('net proposal_model checks its proposals in one pass without '
+                             'mirror images: set flips 0 or proposal_model \'\'')
+        if self.proposal_model and self.search_parts != 1:
+            raise ValueError('net proposal_model and search_parts > 1 are two ways to bound '
+                             'the whole-image search: choose one')
         if not (isinstance(self.search_parts, int) and 1 <= self.search_parts <= 16):
             raise ValueError(f'net search_parts must be an integer from 1 to 16, got '
                              f'{self.search_parts!r}')
@@ -214,6 +243,22 @@ class NetDetector:
         self._field: np.ndarray | None = None
         self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
         self._part = 0  # the band of the whole-image search the next detect() looks at
+        self.proposer: BallNet | None = None
+        if self.config.proposal_model:
+            self.proposer = BallNet(_model_path(self.config.proposal_model),
+                                    runtime=self.config.runtime)
+            self._proposer_factor = self.proposer.ball_diameter / (2.0 * self.radius_px)
+            self._proposal_logit = _logit(self.config.proposal_threshold)
+            # A proposal's window: the ball's radius and half a proposal cell around it, and
+            # the context; its network picture `size` a side, and the cells inside the first.
+            half = math.ceil(self.radius_px + self.proposer.stride / self._proposer_factor / 2)
+            side = 2 * (half + self._context)
+            size = max(4, round(side * self.factor))
+            cell = (np.arange((size - 1) // self.net.stride + 1) * self.net.stride + 0.5) \
+                * side / size - 0.5
+            inside = np.nonzero((cell >= self._context) & (cell < side - self._context))[0]
+            self._window = (half + self._context, side, size,
+                            (int(inside[0]), int(inside[-1]) + 1))
 
     def set_field_mask(self, field: np.ndarray | None, rod_angle: float | None = None,
                        rods: np.ndarray | None = None) -> None:
@@ -228,12 +273,15 @@ class NetDetector:
                          int(rows.max()) + 1)
 
     def detect(self, frame: np.ndarray) -> Detection | None:
-        """Search the whole image (the field's bounding box when a field is set), or with
-        `search_parts` > 1 the next of that many bands across it: a lost ball then costs
-        a bounded share of the frame time, and is found again within search_parts frames."""
+        """Search the whole image (the field's bounding box when a field is set): with a
+        `proposal_model`, where it proposes; with `search_parts` > 1 the next of that many
+        bands across it (a lost ball then costs a bounded share of the frame time, and is
+        found again within search_parts frames)."""
         height, width = frame.shape[:2]
         box = self._box if self._box is not None else (0, 0, width, height)
         parts = self.config.search_parts
+        if self.proposer is not None:
+            return self._search_proposals(frame, box)
         if parts == 1:
             return self._search(frame, box, None)
         band = _band(box, self._part, parts)
@@ -252,23 +300,106 @@ class NetDetector:
     def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
                 near: tuple[float, float] | None, least: float | None = None,
                 context: int | None = None) -> Detection | None:
+        c = self._context if context is None else context
+        cells = self._cells(frame, box, c, self.net, self.factor, self.config.flips)
+        if cells is None:
+            return None
+        scores, du, dv, to_image = cells
+        index = int(np.argmax(scores))
+        row, col = divmod(index, scores.shape[1])
+        best = float(scores[row, col])
+        if not best >= (self._logit if least is None else least):
+            return None
+        u, v = to_image(col + du[row, col], row + dv[row, col])
+        score = 1.0 / (1.0 + math.exp(-best))
+        return Detection(u, v, math.pi * self.radius_px**2, 1.0, score=score)
+
+    def _search_proposals(self, frame: np.ndarray, box: tuple[int, int, int, int]
+                          ) -> Detection | None:
+        """The proposer's best peaks over its threshold (cells at least their 8 neighbours),
+        checked together by the model in windows of one size around them (the ball's radius
+        and a proposal cell, and `context_diameters` of picture around, as in a region of
+        interest); the best cell over `threshold` is the ball."""
+        cells = self._cells(frame, box, self._context, self.proposer, self._proposer_factor, 0,
+                            cheap=True)
+        if cells is None:
+            return None
+        scores, du, dv, to_image = cells
+        peaks = (scores >= self._proposal_logit) & (scores >= cv2.dilate(scores, _NEIGHBOURS))
+        rows, cols = np.nonzero(peaks)
+        if rows.size == 0:
+            return None
+        order = np.argsort(-scores[rows, cols])[:self.config.proposals]
+        centres = [to_image(col + du[row, col], row + dv[row, col])
+                   for row, col in zip(rows[order], cols[order], strict=True)]
+        return self._confirm(frame, centres)
+
+    def _confirm(self, frame: np.ndarray, centres: list[tuple[float, float]]
+                 ) -> Detection | None:
+        """The model's best cell over `threshold` in windows around `centres`, in one pass."""
+        half, side, size, inner = self._window
+        corners, windows = [], []
+        for u, v in centres:
+            u0, v0 = round(u) - half, round(v) - half
+            corners.append((u0, v0))
+            window = _window(frame, u0, v0, side)
+            windows.append(cv2.resize(window, (size, size), interpolation=cv2.INTER_AREA))
+        logits, du, dv = self.net.batch(windows)
+        cell = (np.arange(logits.shape[-1]) * self.net.stride + 0.5) * side / size - 0.5
+        keep = slice(inner[0], inner[1])
+        best_score, best = -math.inf, None
+        height, width = frame.shape[:2]
+        for index, (u0, v0) in enumerate(corners):
+            us, vs = u0 + cell[keep], v0 + cell[keep]
+            window_scores = logits[index, keep, keep]
+            if self._field is not None:
+                ui = np.clip(np.rint(us).astype(int), 0, width - 1)
+                vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
+                on_field = self._field[vi[:, None], ui[None, :]] > 0
+                window_scores = np.where(on_field, window_scores, -np.inf)
+            flat = int(np.argmax(window_scores))
+            row, col = divmod(flat, window_scores.shape[1])
+            if window_scores[row, col] > best_score:
+                best_score = float(window_scores[row, col])
+                r, c = row + inner[0], col + inner[0]
+                best = (u0 + ((c + du[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5,
+                        v0 + ((r + dv[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5)
+        if best is None or not best_score >= self._logit:
+            return None
+        score = 1.0 / (1.0 + math.exp(-best_score))
+        return Detection(float(best[0]), float(best[1]), math.pi * self.radius_px**2, 1.0,
+                         score=score)
+
+    def _cells(self, frame: np.ndarray, box: tuple[int, int, int, int], context: int,
+               net: BallNet, factor: float, flips: int, cheap: bool = False):
+        """`net`'s scores over `box` of the frame (-inf at cells outside it or off the field),
+        its offsets, and the map from (column, row) in cells to image pixels; None for a box
+        too small. `cheap`: the picture rescaled by halvings and a bilinear rest (several
+        times faster than by area, as the network was trained: for proposals)."""
         height, width = frame.shape[:2]
         u0, v0, u1, v1 = box
         # The picture around the box too: the network needs context at the box's edges.
-        c = self._context if context is None else context
-        cu0, cv0 = max(0, int(u0) - c), max(0, int(v0) - c)
-        cu1, cv1 = min(width, int(u1) + c), min(height, int(v1) + c)
+        cu0, cv0 = max(0, int(u0) - context), max(0, int(v0) - context)
+        cu1, cv1 = min(width, int(u1) + context), min(height, int(v1) + context)
         if cu1 - cu0 < 4 or cv1 - cv0 < 4:
             return None
         crop = frame[cv0:cv1, cu0:cu1]
         if crop.ndim == 2:
             crop = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
-        size = (max(4, round((cu1 - cu0) * self.factor)), max(4, round((cv1 - cv0) * self.factor)))
-        small = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
+        size = (max(4, round((cu1 - cu0) * factor)), max(4, round((cv1 - cv0) * factor)))
+        if cheap:
+            small = _shrink_fast(crop, size)
+        else:
+            small = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
         sx, sy = size[0] / (cu1 - cu0), size[1] / (cv1 - cv0)  # network px per image px
-        logits, du, dv = self.net(small, self.config.flips)
-        stride = self.net.stride
-        # Image pixel of each cell centre (cv2.resize: x_small + 0.5 = (x + 0.5) * s).
+        logits, du, dv = net(small, flips)
+        stride = net.stride
+
+        def to_image(col: float, row: float) -> tuple[float, float]:
+            # cv2.resize: x_small + 0.5 = (x + 0.5) * s.
+            return (float(cu0 + (col * stride + 0.5) / sx - 0.5),
+                    float(cv0 + (row * stride + 0.5) / sy - 0.5))
+
         us = cu0 + (np.arange(logits.shape[1]) * stride + 0.5) / sx - 0.5
         vs = cv0 + (np.arange(logits.shape[0]) * stride + 0.5) / sy - 0.5
         inside = ((us >= u0) & (us < u1))[None, :] & ((vs >= v0) & (vs < v1))[:, None]
@@ -276,16 +407,47 @@ class NetDetector:
             ui = np.clip(np.rint(us).astype(int), 0, width - 1)
             vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
             inside &= self._field[vi[:, None], ui[None, :]] > 0
-        scores = np.where(inside, logits, -np.inf)
-        index = int(np.argmax(scores))
-        row, col = divmod(index, scores.shape[1])
-        best = float(scores[row, col])
-        if not best >= (self._logit if least is None else least):
-            return None
-        u = cu0 + ((col + du[row, col]) * stride + 0.5) / sx - 0.5
-        v = cv0 + ((row + dv[row, col]) * stride + 0.5) / sy - 0.5
-        score = 1.0 / (1.0 + math.exp(-best))
-        return Detection(float(u), float(v), math.pi * self.radius_px**2, 1.0, score=score)
+        return np.where(inside, logits, -np.inf), du, dv, to_image
+
+
+_NEIGHBOURS = np.ones((3, 3), np.uint8)  # a cell and its 8 neighbours (peaks of a score map)
+
+
+def _window(frame: np.ndarray, u0: int, v0: int, side: int) -> np.ndarray:
+    """The frame's side x side pixels from (u0, v0), edge pixels repeated beyond the image
+    (the window's centre is in the image); grey frames come back BGR."""
+    height, width = frame.shape[:2]
+    x0, y0, x1, y1 = max(0, u0), max(0, v0), min(width, u0 + side), min(height, v0 + side)
+    window = frame[y0:y1, x0:x1]
+    if x1 - x0 != side or y1 - y0 != side:
+        window = cv2.copyMakeBorder(window, y0 - v0, v0 + side - y1, x0 - u0, u0 + side - x1,
+                                    cv2.BORDER_REPLICATE)
+    if window.ndim == 2:
+        window = cv2.cvtColor(window, cv2.COLOR_GRAY2BGR)
+    return window
+
+
+def _shrink_fast(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """`image` at `size` (w, h) by area halvings while the rest is at most 1/2, then bilinear:
+    cv2.resize's pixel mapping of the whole step (x' + 0.5 = (x + 0.5) * s) up to the odd
+    pixel a halving drops at the far edges."""
+    while image.shape[1] >= 2 * size[0] and image.shape[0] >= 2 * size[1]:
+        height, width = image.shape[:2]
+        image = cv2.resize(image[:height // 2 * 2, :width // 2 * 2], (width // 2, height // 2),
+                           interpolation=cv2.INTER_AREA)
+    return cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
+
+
+def _model_path(name: str) -> Path:
+    """`name` as given where it is a file, else looked up as the checkout's or the installed
+    share's (models/ball_detector_fast.onnx)."""
+    path = Path(name)
+    if path.is_file() or path.is_absolute():
+        return path
+    try:
+        return data_file(path, 'foosball_vision')
+    except FileNotFoundError:
+        return path  # BallNet says it is missing
 
 
 def _band(box: tuple[int, int, int, int], index: int, parts: int) -> tuple[int, int, int, int]:
