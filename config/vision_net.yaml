@@ -18,11 +18,3 @@ net:
   context_diameters: 2.0  # ball diameters of picture the network sees around a region
   search_parts: 1         # the whole-image search in this many bands, one per frame: a lost
                          # ball costs 1/N of it per frame, found again within N frames
-  runtime: auto           # onnxruntime (where installed: both locks pin it) or opencv (dnn)
-  # The whole-image search where a cheaper network proposes (the 120 fps budget: on the
-  # simulator camera at 640 x 360 frame p99 4.3 ms against 7.1 without; on the Leonhart
-  # clip 01 84.6 % found against 87.0 %): its 3 best peaks over 0.2, checked by the model.
-  # '' searches the whole image with the model (config/vision_net_footage.yaml does).
-  proposal_model: models/ball_proposals.onnx
-  proposal_threshold: 0.2 # proposer's probability at least, for a peak to be checked
-  proposals: 3            # peaks checked, best first

@@ -1,9 +1,11 @@
-# The proposal network of the whole-image search for the 120 fps table (net.proposal_model,
-# models/ball_proposals.onnx): where the ball may be, at a quarter of the cost of
-# config/train/ball_detector_fast.yaml (channels 8-24: about 28 M multiply-adds for the field
-# of a 640 x 360 frame, against 67 M); models/ball_detector.onnx checks its best cells. A third
-# stride-2 layer (cells 8 network px apart), then two dilated layers: the same receptive field
-# (63 px) and the same data as config/train/ball_detector.yaml, whose patches it can reuse:
+# The proposal network of the whole-image search for the 120 fps table (net.proposal_model in
+# config/vision_net_120fps.yaml; models/ball_proposals.onnx): where the ball may be, and
+# models/ball_detector.onnx checks its best peaks. Channels 8-24: on the field of a 640 x 360
+# frame (376 x 212 network px, ONNX Runtime, one core) p50 0.83 ms, against 1.68 ms for
+# config/train/ball_detector_fast.yaml's 16-32 and 4.55 ms for the model. A third stride-2
+# layer (cells 8 network px apart), then two dilated layers: the same receptive field (63 px)
+# and the same data as config/train/ball_detector.yaml, whose cached patches it can reuse
+# (copy runs/train/ball_detector/patches_*.npz into the run directory; 456 s here):
 #   foosball train config/train/ball_proposals.yaml
 # Patches of the simulator's camera, of the independent footage (camera, lens, light and ball
 # drawn at random per clip) and of public labelled real frames, recoloured, blurred, noised and

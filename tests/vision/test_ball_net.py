@@ -4,6 +4,7 @@ committed model on frames it was not trained on, its configuration and its train
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -98,6 +99,13 @@ def test_a_missing_model_is_a_clear_error(tmp_path):
 def test_vision_net_yaml_picks_the_learned_detector(table):
     assert NET.ball_detector == 'net'
     assert isinstance(BallTracker(camera(table).calibration, NET, table).detector, NetDetector)
+
+
+def test_vision_net_120fps_yaml_adds_the_proposal_cascade(table):
+    fast = load_vision_config(config_dir() / 'vision_net_120fps.yaml')
+    assert fast.net == replace(NET.net, proposal_model='models/ball_proposals.onnx')
+    detector = BallTracker(camera(table).calibration, fast, table).detector
+    assert detector.proposer is not None and detector.proposer.stride == 8
 
 
 def test_config_is_checked(tmp_path):
