@@ -215,6 +215,31 @@ def test_the_proposal_cascade_finds_what_the_whole_image_search_finds(table):
         NetDetectorConfig(proposal_model='models/ball_proposals.onnx', search_parts=2)
 
 
+def test_a_large_region_of_interest_is_left_to_the_proposals(table):
+    """With a proposal model, a region of interest larger than a proposal window is searched
+    by the proposals and the prediction's window (over the whole image, once per frame):
+    the ball is found though the prediction is off, and detect() on that frame adds nothing."""
+    cam = camera(table, noise=3.0, seed=900_009)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    tracker = BallTracker(cam.calibration, NET, table)
+    cascade = NetDetector(NetDetectorConfig(proposal_model='models/ball_proposals.onnx'),
+                          tracker.ball_radius_px)
+    cascade.set_field_mask(tracker.field_mask())
+    physics.set_ball(0.52, 0.31)
+    frame = cam.capture(physics)
+    u, v = cam.calibration.table_to_pixel([[0.52, 0.31]])[0]
+    near = (u + 25.0, v - 20.0)  # a prediction 32 px off, its region 160 px a side
+    roi = (round(near[0]) - 80, round(near[1]) - 80, round(near[0]) + 80, round(near[1]) + 80)
+    found = cascade.detect_in(frame, roi, near)
+    assert found is not None and math.hypot(found.u - u, found.v - v) < 2.0, found
+    assert cascade.detect(frame) is None  # this frame was searched whole already
+    assert cascade.detect(frame.copy()) is not None  # a new frame is searched
+    small = (round(u) - 10, round(v) - 10, round(u) + 10, round(v) + 10)
+    assert cascade.detect_in(frame, small, (u, v)) is not None  # the model's own search
+    assert cascade.detect(frame) is not None
+
+
 def test_mirror_averaging_is_exactly_mirror_symmetric_and_finds_the_ball(table):
     """flips=1 on a picture stride * n + 1 pixels a side (no padding): the scores of the
     mirrored picture are the mirrored scores, cell for cell (a grid off by one cell would break

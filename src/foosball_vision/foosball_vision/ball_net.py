@@ -259,6 +259,9 @@ class NetDetector:
             inside = np.nonzero((cell >= self._context) & (cell < side - self._context))[0]
             self._window = (half + self._context, side, size,
                             (int(inside[0]), int(inside[-1]) + 1))
+            # A region of interest larger than this (px^2) is left to the proposals.
+            self._roi_limit = side**2
+        self._proposed_frame: np.ndarray | None = None
 
     def set_field_mask(self, field: np.ndarray | None, rod_angle: float | None = None,
                        rods: np.ndarray | None = None) -> None:
@@ -281,6 +284,9 @@ class NetDetector:
         box = self._box if self._box is not None else (0, 0, width, height)
         parts = self.config.search_parts
         if self.proposer is not None:
+            if frame is self._proposed_frame:  # detect_in searched it all
+                self._proposed_frame = None
+                return None
             return self._search_proposals(frame, box)
         if parts == 1:
             return self._search(frame, box, None)
@@ -294,8 +300,17 @@ class NetDetector:
         threshold the best scored wins (`near` breaks no ties: the score is calibrated)."""
         margin = self.config.roi_margin_px
         u0, v0, u1, v1 = roi
-        return self._search(frame, (u0 - margin, v0 - margin, u1 + margin, v1 + margin), near,
-                            self._tracked_logit)
+        box = (u0 - margin, v0 - margin, u1 + margin, v1 + margin)
+        if self.proposer is not None and near is not None and (
+                (box[2] - box[0]) * (box[3] - box[1]) > self._roi_limit):
+            # A region of interest costlier than the proposals: they cover the whole image,
+            # with the prediction's window checked beside them; detect() on this frame then
+            # has nothing left to do.
+            self._proposed_frame = frame
+            height, width = frame.shape[:2]
+            whole = self._box if self._box is not None else (0, 0, width, height)
+            return self._search_proposals(frame, whole, near, self._tracked_logit)
+        return self._search(frame, box, near, self._tracked_logit)
 
     def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
                 near: tuple[float, float] | None, least: float | None = None,
@@ -314,7 +329,8 @@ class NetDetector:
         score = 1.0 / (1.0 + math.exp(-best))
         return Detection(u, v, math.pi * self.radius_px**2, 1.0, score=score)
 
-    def _search_proposals(self, frame: np.ndarray, box: tuple[int, int, int, int]
+    def _search_proposals(self, frame: np.ndarray, box: tuple[int, int, int, int],
+                          near: tuple[float, float] | None = None, least: float | None = None
                           ) -> Detection | None:
         """The proposer's best peaks over its threshold (cells at least their 8 neighbours),
         checked together by the model in windows of one size around them (the ball's radius
@@ -327,15 +343,17 @@ class NetDetector:
         scores, du, dv, to_image = cells
         peaks = (scores >= self._proposal_logit) & (scores >= cv2.dilate(scores, _NEIGHBOURS))
         rows, cols = np.nonzero(peaks)
-        if rows.size == 0:
-            return None
         order = np.argsort(-scores[rows, cols])[:self.config.proposals]
         centres = [to_image(col + du[row, col], row + dv[row, col])
                    for row, col in zip(rows[order], cols[order], strict=True)]
-        return self._confirm(frame, centres)
+        if near is not None:
+            centres.insert(0, near)
+        if not centres:
+            return None
+        return self._confirm(frame, centres, least)
 
-    def _confirm(self, frame: np.ndarray, centres: list[tuple[float, float]]
-                 ) -> Detection | None:
+    def _confirm(self, frame: np.ndarray, centres: list[tuple[float, float]],
+                 least: float | None = None) -> Detection | None:
         """The model's best cell over `threshold` in windows around `centres`, in one pass."""
         half, side, size, inner = self._window
         corners, windows = [], []
@@ -364,7 +382,7 @@ class NetDetector:
                 r, c = row + inner[0], col + inner[0]
                 best = (u0 + ((c + du[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5,
                         v0 + ((r + dv[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5)
-        if best is None or not best_score >= self._logit:
+        if best is None or not best_score >= (self._logit if least is None else least):
             return None
         score = 1.0 / (1.0 + math.exp(-best_score))
         return Detection(float(best[0]), float(best[1]), math.pi * self.radius_px**2, 1.0,
