@@ -143,23 +143,39 @@ def test_finds_the_ball_on_the_simulator_camera(table):
         assert np.median(errors) < 1.5, (colour, errors)  # px: 2.6 mm at 640 x 360
 
 
-def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
-    """search_parts=3: each detect() looks at the next band, and a sweep of three calls finds
-    every ball the whole-image search finds, in the band that holds it, at its place."""
-    cam = camera(table, noise=3.0, seed=900_004)
+def scene_with_detector(table, seed: int, config: NetDetectorConfig):
+    """A noisy simulator camera over the table with every rod lifted, the tracker of
+    config/vision_net.yaml on it, and a NetDetector of `config` on the same field."""
+    cam = camera(table, noise=3.0, seed=seed)
     physics = TablePhysics(table)
     lift_all_rods(table, physics)
     tracker = BallTracker(cam.calibration, NET, table)
-    whole = tracker.detector
-    banded = NetDetector(NetDetectorConfig(search_parts=3), tracker.ball_radius_px)
-    banded.set_field_mask(tracker.field_mask())
-    rng = np.random.default_rng(900_005)
-    found_whole = found_banded = 0
-    for _ in range(6):
+    detector = NetDetector(config, tracker.ball_radius_px)
+    detector.set_field_mask(tracker.field_mask())
+    return cam, physics, tracker, detector
+
+
+def frames_with_the_ball(table, cam, physics, seed: int, count: int):
+    """(x, y, frame): the ball at `count` random points of the field, filmed."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
         x = rng.uniform(0.05, table.field.length - 0.05)
         y = rng.uniform(0.05, table.field.width - 0.05)
         physics.set_ball(x, y)
-        frame = cam.capture(physics)
+        yield x, y, cam.capture(physics)
+
+
+CASCADE = NetDetectorConfig(proposal_model='models/ball_proposals.onnx')
+
+
+def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
+    """search_parts=3: each detect() looks at the next band, and a sweep of three calls finds
+    every ball the whole-image search finds, in the band that holds it, at its place."""
+    cam, physics, tracker, banded = scene_with_detector(table, 900_004,
+                                                        NetDetectorConfig(search_parts=3))
+    whole = tracker.detector
+    found_whole = found_banded = 0
+    for x, y, frame in frames_with_the_ball(table, cam, physics, 900_005, 6):
         u, v = cam.calibration.table_to_pixel([[x, y]])[0]
 
         def on_ball(detection, u=u, v=v) -> bool:
@@ -177,22 +193,11 @@ def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
 def test_the_proposal_cascade_finds_what_the_whole_image_search_finds(table):
     """net.proposal_model: the cheap network's best cells, checked by the model, give the
     whole-image search's ball at its place, and nothing where the model finds nothing."""
-    cam = camera(table, noise=3.0, seed=900_007)
-    physics = TablePhysics(table)
-    lift_all_rods(table, physics)
-    tracker = BallTracker(cam.calibration, NET, table)
+    cam, physics, tracker, cascade = scene_with_detector(table, 900_007, CASCADE)
     whole = tracker.detector
-    cascade = NetDetector(NetDetectorConfig(proposal_model='models/ball_proposals.onnx'),
-                          tracker.ball_radius_px)
-    cascade.set_field_mask(tracker.field_mask())
     assert cascade.proposer is not None and cascade.proposer.stride == 8
-    rng = np.random.default_rng(900_008)
     found_whole = found_cascade = 0
-    for _ in range(10):
-        x = rng.uniform(0.05, table.field.length - 0.05)
-        y = rng.uniform(0.05, table.field.width - 0.05)
-        physics.set_ball(x, y)
-        frame = cam.capture(physics)
+    for x, y, frame in frames_with_the_ball(table, cam, physics, 900_008, 10):
         reference, proposed = whole.detect(frame), cascade.detect(frame)
         found_whole += reference is not None
         if proposed is not None:
@@ -219,13 +224,7 @@ def test_a_large_region_of_interest_is_left_to_the_proposals(table):
     """With a proposal model, a region of interest larger than a proposal window is searched
     by the proposals and the prediction's window (over the whole image, once per frame):
     the ball is found though the prediction is off, and detect() on that frame adds nothing."""
-    cam = camera(table, noise=3.0, seed=900_009)
-    physics = TablePhysics(table)
-    lift_all_rods(table, physics)
-    tracker = BallTracker(cam.calibration, NET, table)
-    cascade = NetDetector(NetDetectorConfig(proposal_model='models/ball_proposals.onnx'),
-                          tracker.ball_radius_px)
-    cascade.set_field_mask(tracker.field_mask())
+    cam, physics, _, cascade = scene_with_detector(table, 900_009, CASCADE)
     physics.set_ball(0.52, 0.31)
     frame = cam.capture(physics)
     u, v = cam.calibration.table_to_pixel([[0.52, 0.31]])[0]
