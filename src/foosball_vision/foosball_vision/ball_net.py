@@ -14,7 +14,9 @@ than OpenCV's dnn (docs/vision.md, "Runtime"); OpenCV's dnn where ONNX Runtime i
 installed, with the same results to 1e-5.
 
 `NetDetector` has BallDetector's interface (set_field_mask, detect, detect_in), so BallTracker
-and the benchmarks use either.
+and the benchmarks use either. With a proposal model (models/ball_proposals.onnx, a cheaper
+network of the same kind) the whole-image search checks only where it proposes: the 120 fps
+budget (config/vision_net_120fps.yaml).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import importlib.util
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -257,8 +260,8 @@ class NetDetector:
             cell = (np.arange((size - 1) // self.net.stride + 1) * self.net.stride + 0.5) \
                 * side / size - 0.5
             inside = np.nonzero((cell >= self._context) & (cell < side - self._context))[0]
-            self._window = (half + self._context, side, size,
-                            (int(inside[0]), int(inside[-1]) + 1))
+            self._window = ProposalWindow(half + self._context, side, size,
+                                          slice(int(inside[0]), int(inside[-1]) + 1))
             # A region of interest larger than this (px^2) is left to the proposals.
             self._roi_limit = side**2
         self._proposed_frame: np.ndarray | None = None
@@ -297,7 +300,9 @@ class NetDetector:
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
                   near: tuple[float, float] | None = None) -> Detection | None:
         """The ball inside roi = (u0, v0, u1, v1) (half-open), or None; among cells over the
-        threshold the best scored wins (`near` breaks no ties: the score is calibrated)."""
+        threshold the best scored wins (`near` breaks no ties: the score is calibrated).
+        With a proposal model, a region larger than a proposal's window is left to the
+        proposals over the whole image and the window at `near` (the prediction)."""
         margin = self.config.roi_margin_px
         u0, v0, u1, v1 = roi
         box = (u0 - margin, v0 - margin, u1 + margin, v1 + margin)
@@ -355,7 +360,7 @@ class NetDetector:
     def _confirm(self, frame: np.ndarray, centres: list[tuple[float, float]],
                  least: float | None = None) -> Detection | None:
         """The model's best cell over `threshold` in windows around `centres`, in one pass."""
-        half, side, size, inner = self._window
+        half, side, size, keep = self._window
         corners, windows = [], []
         for u, v in centres:
             u0, v0 = round(u) - half, round(v) - half
@@ -364,7 +369,6 @@ class NetDetector:
             windows.append(cv2.resize(window, (size, size), interpolation=cv2.INTER_AREA))
         logits, du, dv = self.net.batch(windows)
         cell = (np.arange(logits.shape[-1]) * self.net.stride + 0.5) * side / size - 0.5
-        keep = slice(inner[0], inner[1])
         best_score, best = -math.inf, None
         height, width = frame.shape[:2]
         for index, (u0, v0) in enumerate(corners):
@@ -379,7 +383,7 @@ class NetDetector:
             row, col = divmod(flat, window_scores.shape[1])
             if window_scores[row, col] > best_score:
                 best_score = float(window_scores[row, col])
-                r, c = row + inner[0], col + inner[0]
+                r, c = row + keep.start, col + keep.start
                 best = (u0 + ((c + du[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5,
                         v0 + ((r + dv[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5)
         if best is None or not best_score >= (self._logit if least is None else least):
@@ -426,6 +430,17 @@ class NetDetector:
             vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
             inside &= self._field[vi[:, None], ui[None, :]] > 0
         return np.where(inside, logits, -np.inf), du, dv, to_image
+
+
+class ProposalWindow(NamedTuple):
+    """Where the model checks a proposal: `half` px from the proposal to the window's edge
+    (`side` px a side), `size` network px a side, its cells `keep` x `keep` inside the part
+    the proposal may be in (the rest is context)."""
+
+    half: int
+    side: int
+    size: int
+    keep: slice
 
 
 _NEIGHBOURS = np.ones((3, 3), np.uint8)  # a cell and its 8 neighbours (peaks of a score map)
