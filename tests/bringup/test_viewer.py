@@ -9,6 +9,7 @@ import asyncio
 import base64
 import contextlib
 import json
+import os
 import re
 import struct
 import subprocess
@@ -218,6 +219,31 @@ def test_every_thread_of_the_viewer_yields_to_the_game(node_process):
     thread.join(timeout=5)
     started_at = os.getpriority(os.PRIO_PROCESS, 0)  # the viewer inherits the test's
     assert len(tasks) > 5 and niceness == {max(10, started_at)}, (len(tasks), niceness)
+
+
+CHILD_PRIORITIES = """
+import os, threading, time
+from foosball_viewer.viewer_node import lower_priority, restore_priority
+def threads():
+    return sorted({os.getpriority(os.PRIO_PROCESS, int(task))
+                   for task in os.listdir('/proc/self/task')})
+threading.Thread(target=time.sleep, args=(5,), daemon=True).start()
+lower_priority(10)
+lowered = threads()
+restore_priority(0)
+print(lowered, threads())
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason='raising a priority back needs root (or '
+                    'RLIMIT_NICE); elsewhere the viewer stays lowered')
+def test_the_viewer_is_back_at_its_priority_to_shut_down():
+    """restore_priority undoes lower_priority in every thread: a viewer shut down at
+    niceness 10 on a busy machine took 4-7 s, past the launcher's 5 s before SIGTERM."""
+    result = subprocess.run([sys.executable, '-c', CHILD_PRIORITIES], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ['[10]', '[0]'], result.stdout
 
 
 PLAYBACK_CONTROL = 0x03  # the binary opcode of a client's playback control request

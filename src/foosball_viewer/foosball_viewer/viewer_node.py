@@ -29,6 +29,7 @@ timer takes and decodes them at most `rate` times a second, with no callback per
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 
@@ -80,6 +81,16 @@ def lower_priority(niceness: int) -> None:
         thread_id = int(thread)
         if os.getpriority(os.PRIO_PROCESS, thread_id) < niceness:
             os.setpriority(os.PRIO_PROCESS, thread_id, niceness)
+
+
+def restore_priority(niceness: int) -> None:
+    """Every thread of this process back to `niceness` where the system allows it (root, or
+    an RLIMIT_NICE that permits; otherwise they stay lowered): the shutdown of a lowered
+    viewer on a busy machine took over 5 s, ten times as long as at the normal priority."""
+    with contextlib.suppress(OSError):
+        for thread in os.listdir('/proc/self/task'):
+            with contextlib.suppress(OSError):  # a thread gone, or no permission
+                os.setpriority(os.PRIO_PROCESS, int(thread), niceness)
 
 
 def latest_qos(latched: bool = False) -> QoSProfile:
@@ -282,7 +293,14 @@ class ViewerNode(FoosballNode):
 
 
 def main(args=None) -> None:
-    run_node(ViewerNode, args=args)
+    # The teardown and the interpreter's exit at the priority the viewer started with, also
+    # when the signal came while it was still starting: lowered, on a busy machine, they
+    # outlasted the launcher's 5 s before SIGTERM (4-7 s measured; 0.6 s at nice 0).
+    started = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        run_node(ViewerNode, args=args, before_destroy=lambda _node: restore_priority(started))
+    finally:
+        restore_priority(started)
 
 
 if __name__ == '__main__':
