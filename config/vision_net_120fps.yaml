@@ -4,7 +4,7 @@
 # the ball may be; the model (models/ball_detector.onnx) checks its 3 best peaks, and the
 # tracker's prediction where its region of interest has grown larger than such a check.
 # Measured (docs/vision.md, "The learned ball detector"): on the simulator camera, frame p99
-# 3.5-3.7 ms at 640 x 360 and 4.6-5.2 ms at 1280 x 720 (two runs) against 7.1 and 10.3 ms
+# 3.4-3.7 ms at 640 x 360 and 4.4-5.2 ms at 1280 x 720 (three runs) against 7.1 and 10.3 ms
 # with config/vision_net.yaml, 99.3 and 99.8 % of the balls found; on the held-out Leonhart
 # clip 02 (30 fps, pans and cuts) 80.8 % found and 18.3 % false against 88.0 % and 12.8 %:
 # where the time allows, or for footage, config/vision_net.yaml is the more accurate. Only

@@ -74,15 +74,12 @@ class BallNet:
                              f'input_scale ({error})') from error
         if runtime not in RUNTIMES:
             raise ValueError(f'ball detector runtime must be one of {RUNTIMES}, got {runtime!r}')
-        threads = max(1, cv2.getNumThreads()) if threads is None else int(threads)
-        session = (None if runtime == 'opencv' else
-                   _onnxruntime_session(path, threads, required=runtime == 'onnxruntime'))
-        if session is not None:
-            self.runtime = 'onnxruntime'
-            self._session = session
-            self._input = session.get_inputs()[0].name
+        self.runtime = resolved_runtime(runtime)
+        if self.runtime == 'onnxruntime':
+            threads = max(1, cv2.getNumThreads()) if threads is None else int(threads)
+            self._session = _onnxruntime_session(path, threads)
+            self._input = self._session.get_inputs()[0].name
         else:
-            self.runtime = 'opencv'
             self.net = cv2.dnn.readNetFromONNX(str(path))
         self.path = path
 
@@ -148,17 +145,14 @@ def resolved_runtime(runtime: str) -> str:
     return 'onnxruntime' if importlib.util.find_spec('onnxruntime') is not None else 'opencv'
 
 
-def _onnxruntime_session(path: Path, threads: int, required: bool):
-    """An ONNX Runtime session on `threads` threads of this process, or None where ONNX
-    Runtime is not installed (an error if `required`)."""
+def _onnxruntime_session(path: Path, threads: int):
+    """An ONNX Runtime session on `threads` threads of this process."""
     try:
         import onnxruntime
     except ImportError as error:
-        if required:
-            raise RuntimeError('ball detector runtime onnxruntime: the onnxruntime package is '
-                               'not installed (pip install onnxruntime, or runtime: opencv)'
-                               ) from error
-        return None
+        raise RuntimeError('ball detector runtime onnxruntime: the onnxruntime package is '
+                           'not installed (pip install onnxruntime, or runtime: opencv)'
+                           ) from error
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
@@ -185,8 +179,8 @@ class NetDetectorConfig:
     flips: int = 0  # mirror images averaged with the image (BallNet): 1, 2 or 3 more passes
     runtime: str = 'auto'  # onnxruntime, opencv (dnn), or auto: onnxruntime where installed
     # A cheaper network that proposes where the whole-image search looks ('': none): its best
-    # `proposals` cells over `proposal_threshold` are checked by the model, each in a window
-    # of its own receptive field, and the best over `threshold` is the ball.
+    # `proposals` peaks over `proposal_threshold` are checked by the model, each in a window
+    # of the ball and `context_diameters` around it, and the best over `threshold` is the ball.
     proposal_model: str = ''
     proposal_threshold: float = 0.2
     proposals: int = 3
@@ -260,8 +254,8 @@ class NetDetector:
             cell = (np.arange((size - 1) // self.net.stride + 1) * self.net.stride + 0.5) \
                 * side / size - 0.5
             inside = np.nonzero((cell >= self._context) & (cell < side - self._context))[0]
-            self._window = ProposalWindow(half + self._context, side, size,
-                                          slice(int(inside[0]), int(inside[-1]) + 1))
+            keep = slice(int(inside[0]), int(inside[-1]) + 1)
+            self._window = ProposalWindow(half + self._context, side, size, keep, cell[keep])
             # A region of interest larger than this (px^2) is left to the proposals.
             self._roi_limit = side**2
         self._proposed_frame: np.ndarray | None = None
@@ -330,17 +324,15 @@ class NetDetector:
         best = float(scores[row, col])
         if not best >= (self._logit if least is None else least):
             return None
-        u, v = to_image(col + du[row, col], row + dv[row, col])
-        score = 1.0 / (1.0 + math.exp(-best))
-        return Detection(u, v, math.pi * self.radius_px**2, 1.0, score=score)
+        return self._detection(*to_image(col + du[row, col], row + dv[row, col]), best)
 
     def _search_proposals(self, frame: np.ndarray, box: tuple[int, int, int, int],
                           near: tuple[float, float] | None = None, least: float | None = None
                           ) -> Detection | None:
         """The proposer's best peaks over its threshold (cells at least their 8 neighbours),
         checked together by the model in windows of one size around them (the ball's radius
-        and a proposal cell, and `context_diameters` of picture around, as in a region of
-        interest); the best cell over `threshold` is the ball."""
+        and half a proposal cell, and `context_diameters` of picture around, as in a region
+        of interest); the best cell over `threshold` is the ball."""
         cells = self._cells(frame, box, self._context, self.proposer, self._proposer_factor, 0,
                             cheap=True)
         if cells is None:
@@ -360,7 +352,7 @@ class NetDetector:
     def _confirm(self, frame: np.ndarray, centres: list[tuple[float, float]],
                  least: float | None = None) -> Detection | None:
         """The model's best cell over `threshold` in windows around `centres`, in one pass."""
-        half, side, size, keep = self._window
+        half, side, size, keep, centres_px = self._window
         corners, windows = [], []
         for u, v in centres:
             u0, v0 = round(u) - half, round(v) - half
@@ -368,29 +360,34 @@ class NetDetector:
             window = _window(frame, u0, v0, side)
             windows.append(cv2.resize(window, (size, size), interpolation=cv2.INTER_AREA))
         logits, du, dv = self.net.batch(windows)
-        cell = (np.arange(logits.shape[-1]) * self.net.stride + 0.5) * side / size - 0.5
+        scale = side / size  # image px per network px
         best_score, best = -math.inf, None
-        height, width = frame.shape[:2]
         for index, (u0, v0) in enumerate(corners):
-            us, vs = u0 + cell[keep], v0 + cell[keep]
             window_scores = logits[index, keep, keep]
             if self._field is not None:
-                ui = np.clip(np.rint(us).astype(int), 0, width - 1)
-                vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
-                on_field = self._field[vi[:, None], ui[None, :]] > 0
+                on_field = self._on_field(u0 + centres_px, v0 + centres_px)
                 window_scores = np.where(on_field, window_scores, -np.inf)
             flat = int(np.argmax(window_scores))
             row, col = divmod(flat, window_scores.shape[1])
             if window_scores[row, col] > best_score:
                 best_score = float(window_scores[row, col])
                 r, c = row + keep.start, col + keep.start
-                best = (u0 + ((c + du[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5,
-                        v0 + ((r + dv[index, r, c]) * self.net.stride + 0.5) * side / size - 0.5)
+                best = (u0 + ((c + du[index, r, c]) * self.net.stride + 0.5) * scale - 0.5,
+                        v0 + ((r + dv[index, r, c]) * self.net.stride + 0.5) * scale - 0.5)
         if best is None or not best_score >= (self._logit if least is None else least):
             return None
-        score = 1.0 / (1.0 + math.exp(-best_score))
-        return Detection(float(best[0]), float(best[1]), math.pi * self.radius_px**2, 1.0,
-                         score=score)
+        return self._detection(*best, best_score)
+
+    def _on_field(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        """(len(vs), len(us)) bools: the field mask at those pixels (clipped to the image)."""
+        height, width = self._field.shape[:2]
+        ui = np.clip(np.rint(us).astype(int), 0, width - 1)
+        vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
+        return self._field[vi[:, None], ui[None, :]] > 0
+
+    def _detection(self, u: float, v: float, logit: float) -> Detection:
+        return Detection(float(u), float(v), math.pi * self.radius_px**2, 1.0,
+                         score=1.0 / (1.0 + math.exp(-logit)))
 
     def _cells(self, frame: np.ndarray, box: tuple[int, int, int, int], context: int,
                net: BallNet, factor: float, flips: int, cheap: bool = False):
@@ -426,21 +423,21 @@ class NetDetector:
         vs = cv0 + (np.arange(logits.shape[0]) * stride + 0.5) / sy - 0.5
         inside = ((us >= u0) & (us < u1))[None, :] & ((vs >= v0) & (vs < v1))[:, None]
         if self._field is not None:
-            ui = np.clip(np.rint(us).astype(int), 0, width - 1)
-            vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
-            inside &= self._field[vi[:, None], ui[None, :]] > 0
+            inside &= self._on_field(us, vs)
         return np.where(inside, logits, -np.inf), du, dv, to_image
 
 
 class ProposalWindow(NamedTuple):
     """Where the model checks a proposal: `half` px from the proposal to the window's edge
     (`side` px a side), `size` network px a side, its cells `keep` x `keep` inside the part
-    the proposal may be in (the rest is context)."""
+    the proposal may be in (the rest is context), their centres at `centres` px from the
+    window's corner (along either axis)."""
 
     half: int
     side: int
     size: int
     keep: slice
+    centres: np.ndarray
 
 
 _NEIGHBOURS = np.ones((3, 3), np.uint8)  # a cell and its 8 neighbours (peaks of a score map)
@@ -473,7 +470,7 @@ def _shrink_fast(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 def _model_path(name: str) -> Path:
     """`name` as given where it is a file, else looked up as the checkout's or the installed
-    share's (models/ball_detector_fast.onnx)."""
+    share's (models/ball_proposals.onnx)."""
     path = Path(name)
     if path.is_file() or path.is_absolute():
         return path
