@@ -87,6 +87,9 @@ def test_video_without_loop_ends_and_the_node_stays_up(test_node, ros_node, vide
                                     loop=False))
     images, _ = subscribe(test_node)
     output.wait_for('ended; no more frames', 30, test_node)
+    # The last frames may still be on their way when the log line comes (a stress run saw
+    # one arrive after it): let them in, then nothing more may come.
+    spin_for(test_node, 1.0)
     count = len(images)  # frames sent before the subscription matched are gone
     assert count <= FRAMES
     spin_for(test_node, 1.5)
