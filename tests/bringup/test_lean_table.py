@@ -132,9 +132,12 @@ def test_table_launch_runs_without_the_laboratory(table_env, tmp_path, ros_domai
              'viewer:=true', 'viewer_port:=0'],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         output = Output(launch)
-        # Every stage at work: the recorder records the agent's targets, the bridge drives.
-        wait_until(lambda: ('recording /away/rod_targets' in output.text
-                   and 'motors enabled' in output.text and 'Foxglove: open' in output.text)
+        # Every stage at work: the recorder has written a first message of the tracker's
+        # ball, the bridge's rod state and the agent's targets (it says so at each topic's first
+        # message), the bridge drives and the viewer serves.
+        ready = ('recording /ball ', 'recording /rods/state ', 'recording /away/rod_targets ',
+                 'motors enabled', 'Foxglove: open')
+        wait_until(lambda: all(line in output.text for line in ready)
                    or launch.poll() is not None, 120, describe='the table running')
         assert launch.poll() is None, output.text
         launch.send_signal(signal.SIGINT)
