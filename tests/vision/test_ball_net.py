@@ -239,6 +239,25 @@ def test_a_large_region_of_interest_is_left_to_the_proposals(table):
     assert cascade.detect(frame) is not None
 
 
+def test_after_a_frame_without_the_ball_the_region_is_left_to_the_proposals(table):
+    """A coasting track (the last frame searched ended without the ball) does not pay for a
+    region of interest and the whole-image search both: its small region goes to the
+    proposals, which find the ball outside it; a live track's region is the model's own."""
+    cam, physics, _, cascade = scene_with_detector(table, 900_010, CASCADE)
+    physics.set_ball(0.52, 0.31)
+    frame = cam.capture(physics)
+    u, v = cam.calibration.table_to_pixel([[0.52, 0.31]])[0]
+    far = (u + 60.0, v + 40.0)  # a prediction well off the ball, its region small
+    roi = (round(far[0]) - 10, round(far[1]) - 10, round(far[0]) + 10, round(far[1]) + 10)
+    assert cascade.detect(frame) is not None  # a live track
+    assert cascade.detect_in(frame, roi, far) is None  # its region alone is searched
+    assert cascade.detect(np.zeros_like(frame)) is None  # then a frame without the ball
+    found = cascade.detect_in(frame, roi, far)
+    assert found is not None and math.hypot(found.u - u, found.v - v) < 2.0, found
+    assert cascade.detect(frame) is None  # this frame was searched whole already
+    assert cascade.detect_in(frame, roi, far) is None  # the track is live again
+
+
 def test_mirror_averaging_is_exactly_mirror_symmetric_and_finds_the_ball(table):
     """flips=1 on a picture stride * n + 1 pixels a side (no padding): the scores of the
     mirrored picture are the mirrored scores, cell for cell (a grid off by one cell would break

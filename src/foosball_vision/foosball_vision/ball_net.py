@@ -259,6 +259,7 @@ class NetDetector:
             # A region of interest larger than this (px^2) is left to the proposals.
             self._roi_limit = side**2
         self._proposed_frame: np.ndarray | None = None
+        self._missed = False  # the last frame searched ended without the ball
 
     def set_field_mask(self, field: np.ndarray | None, rod_angle: float | None = None,
                        rods: np.ndarray | None = None) -> None:
@@ -284,32 +285,40 @@ class NetDetector:
             if frame is self._proposed_frame:  # detect_in searched it all
                 self._proposed_frame = None
                 return None
-            return self._search_proposals(frame, box)
-        if parts == 1:
-            return self._search(frame, box, None)
-        band = _band(box, self._part, parts)
-        self._part = (self._part + 1) % parts
-        return self._search(frame, band, None, context=self._band_context)
+            found = self._search_proposals(frame, box)
+        elif parts == 1:
+            found = self._search(frame, box, None)
+        else:
+            band = _band(box, self._part, parts)
+            self._part = (self._part + 1) % parts
+            found = self._search(frame, band, None, context=self._band_context)
+        self._missed = found is None
+        return found
 
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
                   near: tuple[float, float] | None = None) -> Detection | None:
         """The ball inside roi = (u0, v0, u1, v1) (half-open), or None; among cells over the
         threshold the best scored wins (`near` breaks no ties: the score is calibrated).
-        With a proposal model, a region larger than a proposal's window is left to the
-        proposals over the whole image and the window at `near` (the prediction)."""
+        With a proposal model, a region larger than a proposal's window, and any region
+        after a frame without the ball (a coasting track: the ball is likely still hidden), is
+        left to the proposals over the whole image and the window at `near` (the prediction):
+        a frame then never pays for a failed region and the whole-image search both."""
         margin = self.config.roi_margin_px
         u0, v0, u1, v1 = roi
         box = (u0 - margin, v0 - margin, u1 + margin, v1 + margin)
         if self.proposer is not None and near is not None and (
-                (box[2] - box[0]) * (box[3] - box[1]) > self._roi_limit):
-            # A region of interest costlier than the proposals: they cover the whole image,
-            # with the prediction's window checked beside them; detect() on this frame then
-            # has nothing left to do.
+                self._missed or (box[2] - box[0]) * (box[3] - box[1]) > self._roi_limit):
+            # A region of interest costlier than the proposals, or likely to fail: they cover
+            # the whole image, with the prediction's window checked beside them; detect() on
+            # this frame then has nothing left to do.
             self._proposed_frame = frame
             height, width = frame.shape[:2]
             whole = self._box if self._box is not None else (0, 0, width, height)
-            return self._search_proposals(frame, whole, near, self._tracked_logit)
-        return self._search(frame, box, near, self._tracked_logit)
+            found = self._search_proposals(frame, whole, near, self._tracked_logit)
+        else:
+            found = self._search(frame, box, near, self._tracked_logit)
+        self._missed = found is None
+        return found
 
     def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
                 near: tuple[float, float] | None, least: float | None = None,
