@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -22,6 +23,7 @@ from foosball_learning.ball_detector import (
     receptive_field,
 )
 from foosball_sim.physics import TablePhysics
+from foosball_vision import ball_net
 from foosball_vision.ball_net import BallNet, NetDetector, NetDetectorConfig
 from foosball_vision.tracking import BallTracker, VisionConfig, load_vision_config
 
@@ -89,6 +91,18 @@ def test_the_recorded_receptive_field_is_the_networks(one_torch_thread, layout):
             assert moved == seen, (offset, field)
     with pytest.raises(ValueError, match='strided'):
         BallDetectorTraining(strided=4, channels=(8,) * 7)
+
+
+def test_the_network_input_is_opencvs_blob_to_the_bit():
+    """The planes-split input of large images is cv2.dnn.blobFromImage's, value for value."""
+    rng = np.random.default_rng(3)
+    for height, width in ((60, 60), (208, 370), (333, 129)):
+        image = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
+        for mean, scale in ((127.5, 0.015625), (101.3, 1 / 57.0)):
+            reference = cv2.dnn.blobFromImage(image, scale, mean=(mean,) * 3)
+            blob = ball_net._blob(image, mean, scale)
+            assert blob.dtype == np.float32 and blob.flags.c_contiguous
+            assert np.array_equal(blob, reference), (height, width, mean, scale)
 
 
 def test_a_missing_model_is_a_clear_error(tmp_path):

@@ -129,7 +129,7 @@ class BallNet:
         return out[:, 0], out[:, 1], out[:, 2]
 
     def _forward(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        blob = cv2.dnn.blobFromImage(image, self.scale, mean=(self.mean,) * 3)
+        blob = _blob(image, self.mean, self.scale)
         if self.runtime == 'onnxruntime':
             score, du, dv = self._session.run(None, {self._input: blob})[0][0]
         else:
@@ -447,6 +447,25 @@ class ProposalWindow(NamedTuple):
     size: int
     keep: slice
     centres: np.ndarray
+
+
+# From this many pixels on, an image's planes split and scaled one by one become the network's
+# input faster than by cv2.dnn.blobFromImage (one core: 45 against 153 us at 160 x 160, 120
+# against 165 us at 280 x 280; 16 against 10 us at 60 x 60).
+_SPLIT_BLOB_PIXELS = 128 * 128
+
+
+def _blob(image: np.ndarray, mean: float, scale: float) -> np.ndarray:
+    """cv2.dnn.blobFromImage(image, scale, mean=(mean,) * 3) to the bit: (x - mean) * scale in
+    float32, (1, 3, H, W), for an (H, W, 3) uint8 image."""
+    height, width = image.shape[:2]
+    if height * width < _SPLIT_BLOB_PIXELS:
+        return cv2.dnn.blobFromImage(image, scale, mean=(mean,) * 3)
+    blob = np.empty((1, 3, height, width), np.float32)
+    for channel, plane in enumerate(cv2.split(image)):
+        np.subtract(plane, np.float32(mean), out=blob[0, channel], dtype=np.float32)
+    blob *= np.float32(scale)
+    return blob
 
 
 _NEIGHBOURS = np.ones((3, 3), np.uint8)  # a cell and its 8 neighbours (peaks of a score map)
