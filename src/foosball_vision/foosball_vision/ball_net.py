@@ -238,6 +238,9 @@ class NetDetector:
         self._band_context = max(self._context,
                                  math.ceil(self.net.receptive_field / 2 / self.factor))
         self._field: np.ndarray | None = None
+        self._field_sums: np.ndarray | None = None  # the field's integral image (pixels on it)
+        # The cells inside the box and on the field, per whole-image search's (or band's) key.
+        self._inside: dict[tuple, np.ndarray] = {}
         self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
         self._part = 0  # the band of the whole-image search the next detect() looks at
         self.proposer: BallNet | None = None
@@ -267,7 +270,9 @@ class NetDetector:
         direction and mask are not needed: the network learned what a rod over a ball is."""
         del rod_angle, rods
         self._field = field
+        self._field_sums = None if field is None else cv2.integral((field > 0).view(np.uint8))
         self._box = None
+        self._inside = {}
         if field is not None and field.any():
             rows, cols = np.nonzero(field)
             self._box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1,
@@ -287,11 +292,11 @@ class NetDetector:
                 return None
             found = self._search_proposals(frame, box)
         elif parts == 1:
-            found = self._search(frame, box, None)
+            found = self._search(frame, box, None, whole=True)
         else:
             band = _band(box, self._part, parts)
             self._part = (self._part + 1) % parts
-            found = self._search(frame, band, None, context=self._band_context)
+            found = self._search(frame, band, None, context=self._band_context, whole=True)
         self._missed = found is None
         return found
 
@@ -322,9 +327,9 @@ class NetDetector:
 
     def _search(self, frame: np.ndarray, box: tuple[int, int, int, int],
                 near: tuple[float, float] | None, least: float | None = None,
-                context: int | None = None) -> Detection | None:
+                context: int | None = None, whole: bool = False) -> Detection | None:
         c = self._context if context is None else context
-        cells = self._cells(frame, box, c, self.net, self.factor, self.config.flips)
+        cells = self._cells(frame, box, c, self.net, self.factor, self.config.flips, whole=whole)
         if cells is None:
             return None
         scores, du, dv, to_image = cells
@@ -343,7 +348,7 @@ class NetDetector:
         and half a proposal cell, and `context_diameters` of picture around, as in a region
         of interest); the best cell over `threshold` is the ball."""
         cells = self._cells(frame, box, self._context, self.proposer, self._proposer_factor, 0,
-                            cheap=True)
+                            cheap=True, whole=True)
         if cells is None:
             return None
         scores, du, dv, to_image = cells
@@ -373,8 +378,8 @@ class NetDetector:
         best_score, best = -math.inf, None
         for index, (u0, v0) in enumerate(corners):
             window_scores = logits[index, keep, keep]
-            if self._field is not None:
-                on_field = self._on_field(u0 + centres_px, v0 + centres_px)
+            on_field = self._on_field(u0 + centres_px, v0 + centres_px)
+            if on_field is not None:
                 window_scores = np.where(on_field, window_scores, -np.inf)
             flat = int(np.argmax(window_scores))
             row, col = divmod(flat, window_scores.shape[1])
@@ -387,11 +392,20 @@ class NetDetector:
             return None
         return self._detection(*best, best_score)
 
-    def _on_field(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        """(len(vs), len(us)) bools: the field mask at those pixels (clipped to the image)."""
+    def _on_field(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray | None:
+        """(len(vs), len(us)) bools: the field mask at those pixels (increasing, clipped to the
+        image); None without a field, or where the rectangle they span lies on it (four reads
+        of the integral image instead of the lookup: the common case, a fifth of the cost)."""
+        if self._field is None:
+            return None
         height, width = self._field.shape[:2]
         ui = np.clip(np.rint(us).astype(int), 0, width - 1)
         vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
+        left, right, top, bottom = int(ui[0]), int(ui[-1]) + 1, int(vi[0]), int(vi[-1]) + 1
+        sums = self._field_sums
+        if (int(sums[bottom, right]) - int(sums[top, right]) - int(sums[bottom, left])
+                + int(sums[top, left])) == (right - left) * (bottom - top):
+            return None
         return self._field[vi[:, None], ui[None, :]] > 0
 
     def _detection(self, u: float, v: float, logit: float) -> Detection:
@@ -399,11 +413,13 @@ class NetDetector:
                          score=1.0 / (1.0 + math.exp(-logit)))
 
     def _cells(self, frame: np.ndarray, box: tuple[int, int, int, int], context: int,
-               net: BallNet, factor: float, flips: int, cheap: bool = False):
+               net: BallNet, factor: float, flips: int, cheap: bool = False,
+               whole: bool = False):
         """`net`'s scores over `box` of the frame (-inf at cells outside it or off the field),
         its offsets, and the map from (column, row) in cells to image pixels; None for a box
         too small. `cheap`: the picture rescaled by halvings and a bilinear rest (several
-        times faster than by area, as the network was trained: for proposals)."""
+        times faster than by area, as the network was trained: for proposals). `whole`: a
+        box of the whole-image search, the same each time: its cells' mask is kept."""
         height, width = frame.shape[:2]
         u0, v0, u1, v1 = box
         # The picture around the box too: the network needs context at the box's edges.
@@ -428,11 +444,17 @@ class NetDetector:
             return (float(cu0 + (col * stride + 0.5) / sx - 0.5),
                     float(cv0 + (row * stride + 0.5) / sy - 0.5))
 
-        us = cu0 + (np.arange(logits.shape[1]) * stride + 0.5) / sx - 0.5
-        vs = cv0 + (np.arange(logits.shape[0]) * stride + 0.5) / sy - 0.5
-        inside = ((us >= u0) & (us < u1))[None, :] & ((vs >= v0) & (vs < v1))[:, None]
-        if self._field is not None:
-            inside &= self._on_field(us, vs)
+        key = (box, cu0, cv0, cu1, cv1, logits.shape, stride)
+        inside = self._inside.get(key) if whole else None
+        if inside is None:
+            us = cu0 + (np.arange(logits.shape[1]) * stride + 0.5) / sx - 0.5
+            vs = cv0 + (np.arange(logits.shape[0]) * stride + 0.5) / sy - 0.5
+            inside = ((us >= u0) & (us < u1))[None, :] & ((vs >= v0) & (vs < v1))[:, None]
+            on_field = self._on_field(us, vs)
+            if on_field is not None:
+                inside &= on_field
+            if whole:
+                self._inside[key] = inside
         return np.where(inside, logits, -np.inf), du, dv, to_image
 
 
