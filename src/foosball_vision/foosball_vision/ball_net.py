@@ -1,4 +1,4 @@
-"""The learned ball detector: a small fully convolutional network, run by OpenCV's dnn module.
+"""The learned ball detector: a small fully convolutional network, run by ONNX Runtime or OpenCV.
 
 The network sees the image rescaled so that the ball is `ball_diameter` pixels across (from
 the calibration's scale), whatever the camera's resolution, and gives per cell of a grid
