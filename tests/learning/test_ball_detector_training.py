@@ -101,3 +101,11 @@ def _tiny():
     from foosball_learning.ball_detector import BallDetectorTraining
 
     return BallDetectorTraining(sim_frames=0, footage_clips=0)
+
+
+def test_foosball_train_help_names_every_trainer():
+    """`foosball train --help` (the module's docstring) lists each algorithm it accepts."""
+    from foosball_bringup import train as train_command
+
+    for algorithm, module in train_command.TRAINERS.items():
+        assert f"'{algorithm}'" in train_command.__doc__ and module in train_command.__doc__

@@ -1,7 +1,8 @@
 """Train a learning agent from a YAML config (docs/learning.md); the YAML's `algorithm` picks
 the trainer: 'dqn' (the thesis' DQN, foosball_learning.dqn), 'dagger' (imitation,
-foosball_learning.imitation), 'ppo' (PPO from scratch, foosball_learning.ppo) or 'league'
-(PPO against a growing pool of opponents, foosball_learning.league).
+foosball_learning.imitation), 'ppo' (PPO from scratch, foosball_learning.ppo), 'league'
+(PPO against a growing pool of opponents, foosball_learning.league) or 'ball_detector' (the
+learned ball detector's network, foosball_learning.ball_detector; docs/vision.md).
 
 examples:
   foosball train config/train/thesis_dqn.yaml                   the thesis' 2M-step run
@@ -9,6 +10,7 @@ examples:
   foosball train config/train/thesis_dqn.yaml --resume          continue after an interruption
   foosball train config/train/learned.yaml --backend ray --address 10.0.0.5:6379
                                      collection and evaluation games on a Ray cluster
+  foosball train config/train/ball_detector.yaml                the ball detector's network
 
 The run directory (default runs/train/<config name>) gets config.yaml, log.csv,
 checkpoints/ (step_<N>.pt, latest.pt: load one with `agent: dqn`, `checkpoint: PATH`),
