@@ -6,10 +6,10 @@
 # the last frame ended without the ball. Measured (docs/vision.md, "The learned ball
 # detector"): on the simulator camera (seeds 6061 and 7373, held out), frame p99 3.1-3.4 ms
 # at 640 x 360 and 4.1-4.7 ms at 1280 x 720 (6061: 6.8 and 10.0 ms with
-# config/vision_net.yaml), 99.8-100 % of the balls found; on the held-out Leonhart clip 02 (30 fps, pans and cuts) 80.8 %
-# found and 18.3 % false against 88.0 % and 12.8 %:
-# where the time allows, or for footage, config/vision_net.yaml is the more accurate. Only
-# what differs from config/vision.yaml is here; missing keys keep the defaults.
+# config/vision_net.yaml), 99.8-100 % of the balls found; on the held-out Leonhart clip 02
+# (30 fps, pans and cuts) 80.8 % found and 18.3 % false against 88.0 % and 12.8 %: where the
+# time allows, or for footage, config/vision_net.yaml is the more accurate. Only what differs
+# from config/vision.yaml is here; missing keys keep the defaults.
 ball_detector: net
 net:
   model: ''               # the ONNX file; '' is models/ball_detector.onnx
