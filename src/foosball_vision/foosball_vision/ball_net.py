@@ -393,9 +393,10 @@ class NetDetector:
         return self._detection(*best, best_score)
 
     def _on_field(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray | None:
-        """(len(vs), len(us)) bools: the field mask at those pixels (increasing, clipped to the
-        image); None without a field, or where the rectangle they span lies on it (four reads
-        of the integral image instead of the lookup: the common case, a fifth of the cost)."""
+        """(len(vs), len(us)) bools: the field mask at pixels `us` x `vs` (each increasing,
+        clipped to the image); None without a field, or where the rectangle they span lies on
+        it (four reads of the integral image instead of the lookup: the common case, a fifth
+        of the cost)."""
         if self._field is None:
             return None
         height, width = self._field.shape[:2]
