@@ -11,7 +11,7 @@ import yaml
 from vision_support import camera, lift_all_rods
 
 from foosball_core.table import Table, config_dir, load_table
-from foosball_evaluation.tracker_benchmark import benchmark_tracker
+from foosball_evaluation.tracker_benchmark import benchmark_tracker, target_lines
 from foosball_sim.physics import TablePhysics
 from foosball_vision.tracking import (
     BallTracker,
@@ -109,6 +109,24 @@ def test_benchmark_meets_the_targets_on_noisy_blurred_occluded_footage(table):
     assert result.false_detections == 0
     assert result.percentile('steady_velocity_error', 50) < 0.05
     assert result.p99_ms > 0
+
+
+def test_benchmark_judges_each_size_by_its_frame_budget(table):
+    """The report's verdicts: 3 ms p99 at 640 x 360 (with the accuracy targets), 5 ms at
+    1280 x 720 (issue 25), each met or missed by its own run's p99."""
+    small, large = benchmark_tracker(table, seconds=1.0, seed=2)
+    assert (small.width, large.width) == (640, 1280)
+
+    def verdicts(small_p99: float, large_p99: float) -> list[str]:
+        return target_lines([dataclasses.replace(small, p99_ms=small_p99),
+                             dataclasses.replace(large, p99_ms=large_p99)])
+
+    first, second = verdicts(2.9, 5.1)
+    assert first.startswith('targets at 640x360: p99 per frame <= 3 ms: met')
+    assert second == 'target at 1280x720: p99 per frame <= 5 ms: MISSED'
+    first, second = verdicts(3.1, 4.9)
+    assert 'p99 per frame <= 3 ms: MISSED' in first
+    assert second == 'target at 1280x720: p99 per frame <= 5 ms: met'
 
 
 def test_config_changes_reach_the_pipeline(table):

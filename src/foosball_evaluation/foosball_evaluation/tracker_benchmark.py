@@ -43,7 +43,8 @@ from foosball_sim.policies import ScriptedPolicy, TrackingBlocker
 from foosball_vision.ball_net import resolved_runtime
 from foosball_vision.tracking import BallTracker, VisionConfig, load_vision_config
 
-FRAME_BUDGET_MS = 3.0  # target p99 per frame at 640 x 360
+# Issue 25's target p99 per frame, by image size: the 120 fps budget, everything included.
+FRAME_BUDGETS_MS = {(640, 360): 3.0, (1280, 720): 5.0}
 SIZES = ((640, 360), (1280, 720))
 _STEADY_FRAMES = 6  # frames after a velocity jump that do not count as "steady"
 _JUMP = 0.3  # m/s change between frames taken as a contact
@@ -369,17 +370,31 @@ def print_sim_report(table: Table, seconds: float = 30.0, seed: int = 0,
               f'({r.detection_rate:.2%}), {r.false_detections} false detections in '
               f'{r.hidden_frames} hidden frames; {r.occlusions} occlusions, predicted through '
               f'with {pair("occluded_error_mm", 1)} mm error')
+    for line in target_lines(results):
+        print(line)
+    return results
+
+
+def target_lines(results: Sequence[TrackerBenchmark]) -> list[str]:
+    """The verdicts on the targets: TARGETS on the first (640 x 360) run, the p99 frame
+    budget of FRAME_BUDGETS_MS on each other run of a size it names."""
     small = results[0]
     checks = (
-        small.p99_ms <= FRAME_BUDGET_MS,
+        small.p99_ms <= FRAME_BUDGETS_MS[(640, 360)],
         small.percentile('position_error_mm', 50) <= 3.0,
         small.detection_rate >= 0.99,
         small.false_detections == 0,
     )
     verdicts = ', '.join(f'{name} {target}: {"met" if ok else "MISSED"}'
                          for (name, target), ok in zip(TARGETS.items(), checks, strict=True))
-    print(f'targets at {small.width}x{small.height}: {verdicts}')
-    return results
+    lines = [f'targets at {small.width}x{small.height}: {verdicts}']
+    for result in results[1:]:
+        budget = FRAME_BUDGETS_MS.get((result.width, result.height))
+        if budget is not None:
+            verdict = 'met' if result.p99_ms <= budget else 'MISSED'
+            lines.append(f'target at {result.width}x{result.height}: p99 per frame <= '
+                         f'{budget:g} ms: {verdict}')
+    return lines
 
 
 # Issue 15's targets on independent footage: (what, target, check of one run).
