@@ -182,30 +182,6 @@ def frames_with_the_ball(table, cam, physics, seed: int, count: int):
 CASCADE = NetDetectorConfig(proposal_model='models/ball_proposals.onnx')
 
 
-def test_the_field_lookup_skips_only_cells_all_on_the_field():
-    """_on_field: None (no restriction) exactly where every sampled pixel is on the field,
-    else the mask at those pixels, also for pixels clipped to the image's edge."""
-    detector = NetDetector(NetDetectorConfig(), 8.0)
-    field = np.zeros((120, 200), np.uint8)
-    cv2.fillConvexPoly(field, np.array([[20, 10], [190, 25], [170, 115], [5, 100]]), 255)
-    detector.set_field_mask(field)
-    rng = np.random.default_rng(5)
-    unrestricted = 0
-    for _ in range(300):
-        us = np.sort(rng.uniform(-10, 210, rng.integers(1, 8)))
-        vs = np.sort(rng.uniform(-10, 130, rng.integers(1, 8)))
-        ui = np.clip(np.rint(us).astype(int), 0, 199)
-        vi = np.clip(np.rint(vs).astype(int), 0, 119)
-        lookup = field[vi[:, None], ui[None, :]] > 0
-        on_field = detector._on_field(us, vs)
-        if on_field is None:
-            unrestricted += 1
-            assert lookup.all(), (us, vs)
-        else:
-            assert np.array_equal(on_field, lookup), (us, vs)
-    assert unrestricted > 10
-
-
 def test_the_banded_search_sweeps_the_whole_field_one_band_per_call(table):
     """search_parts=3: each detect() looks at the next band, and a sweep of three calls finds
     every ball the whole-image search finds, in the band that holds it, at its place."""

@@ -238,7 +238,6 @@ class NetDetector:
         self._band_context = max(self._context,
                                  math.ceil(self.net.receptive_field / 2 / self.factor))
         self._field: np.ndarray | None = None
-        self._field_sums: np.ndarray | None = None  # the field's integral image (pixels on it)
         # The cells inside the box and on the field, per whole-image search's (or band's) key.
         self._inside: dict[tuple, np.ndarray] = {}
         self._box: tuple[int, int, int, int] | None = None  # the field's bounding box
@@ -270,7 +269,6 @@ class NetDetector:
         direction and mask are not needed: the network learned what a rod over a ball is."""
         del rod_angle, rods
         self._field = field
-        self._field_sums = None if field is None else cv2.integral((field > 0).view(np.uint8))
         self._box = None
         self._inside = {}
         if field is not None and field.any():
@@ -393,20 +391,13 @@ class NetDetector:
         return self._detection(*best, best_score)
 
     def _on_field(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray | None:
-        """(len(vs), len(us)) bools: the field mask at pixels `us` x `vs` (each increasing,
-        clipped to the image); None without a field, or where the rectangle they span lies on
-        it (four reads of the integral image instead of the lookup: the common case, a fifth
-        of the cost)."""
+        """(len(vs), len(us)) bools: the field mask at pixels `us` x `vs` (clipped to the
+        image); None without a field."""
         if self._field is None:
             return None
         height, width = self._field.shape[:2]
         ui = np.clip(np.rint(us).astype(int), 0, width - 1)
         vi = np.clip(np.rint(vs).astype(int), 0, height - 1)
-        left, right, top, bottom = int(ui[0]), int(ui[-1]) + 1, int(vi[0]), int(vi[-1]) + 1
-        sums = self._field_sums
-        if (int(sums[bottom, right]) - int(sums[top, right]) - int(sums[bottom, left])
-                + int(sums[top, left])) == (right - left) * (bottom - top):
-            return None
         return self._field[vi[:, None], ui[None, :]] > 0
 
     def _detection(self, u: float, v: float, logit: float) -> Detection:
