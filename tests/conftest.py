@@ -152,6 +152,27 @@ def spin_until(node, condition, timeout: float, processes=()) -> None:
         rclpy.spin_once(node, timeout_sec=0.05)
 
 
+def call_until_answered(spin_once, client, request, timeout: float = 20.0,
+                        resend_after: float = 3.0):
+    """Call a service, sending the request again while unanswered; spin_once() spins the
+    caller's node or executor once (a short timeout). The server's discovery of the client's
+    response reader can lag behind wait_for_service / service_is_ready on a busy machine: Fast
+    DDS then drops the response, and only a new request gets one."""
+    import time
+
+    start = time.monotonic()
+    futures = [client.call_async(request)]
+    while time.monotonic() - start < timeout:
+        spin_once()
+        answered = [future for future in futures if future.done()]
+        if answered:
+            return answered[0]
+        if time.monotonic() - start > resend_after * len(futures):
+            futures.append(client.call_async(request))
+    raise AssertionError(f'no answer from {client.srv_name} in {timeout} s '
+                         f'({len(futures)} requests sent)')
+
+
 @pytest.fixture
 def lockstep_game(test_node, ros_node):
     """Start a lockstep sim_node and watch it from the test node: returns (sim process,

@@ -6,6 +6,7 @@ import time
 
 import pytest
 import rclpy
+from conftest import call_until_answered
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 
 from foosball_interfaces.msg import BallState, GameState, RodTargets
@@ -32,25 +33,6 @@ def sample_messages() -> dict[str, object]:
     return {'ball': ball, 'rod_targets': targets, 'game_state': game}
 
 
-def call_until_answered(node, client, request, timeout: float = 20.0, resend_after: float = 3.0):
-    """Call a service, sending the request again while unanswered.
-
-    The server's discovery of the client's response reader can lag behind wait_for_service on a
-    busy machine; Fast DDS then drops the response, and only a new request gets one.
-    """
-    start = time.monotonic()
-    futures = [client.call_async(request)]
-    while time.monotonic() - start < timeout:
-        rclpy.spin_once(node, timeout_sec=0.1)
-        answered = [future for future in futures if future.done()]
-        if answered:
-            return answered[0]
-        if time.monotonic() - start > resend_after * len(futures):
-            futures.append(client.call_async(request))
-    raise AssertionError(f'no answer from {client.srv_name} in {timeout} s '
-                         f'({len(futures)} requests sent)')
-
-
 def test_messages_and_service_cross_processes(ros_domain, python_node):
     echo = python_node('interfaces_echo.py')
     rclpy.init(domain_id=ros_domain)
@@ -66,7 +48,8 @@ def test_messages_and_service_cross_processes(ros_domain, python_node):
                 message)
         client = node.create_client(ResetGame, '/echo/reset')
         assert client.wait_for_service(timeout_sec=20), 'echo node never offered /echo/reset'
-        future = call_until_answered(node, client, ResetGame.Request(seed=42))
+        future = call_until_answered(lambda: rclpy.spin_once(node, timeout_sec=0.1), client,
+                                     ResetGame.Request(seed=42))
 
         deadline = time.monotonic() + 20
         while len(received) < len(sent) and time.monotonic() < deadline:

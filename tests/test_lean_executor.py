@@ -8,6 +8,7 @@ import time
 
 import pytest
 import rclpy
+from conftest import call_until_answered
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -71,14 +72,9 @@ def test_messages_timers_and_services_are_served(nodes):
 
     trigger = client.create_client(Trigger, '/lean/trigger')
     spin_until(executor, trigger.service_is_ready)
-    # Asked again while unanswered: Fast DDS drops a reply sent before the server has matched
-    # the client's reply reader, which service_is_ready does not wait for.
-    for _ in range(4):
-        future = trigger.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=3.0)
-        if future.done():
-            break
-    assert future.done() and future.result().success
+    future = call_until_answered(lambda: executor.spin_once(timeout_sec=0.1), trigger,
+                                 Trigger.Request(), timeout=12.0)
+    assert future.result().success
 
 
 def test_entities_made_and_destroyed_while_spinning(nodes):

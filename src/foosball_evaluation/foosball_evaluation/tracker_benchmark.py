@@ -307,7 +307,7 @@ def _run_footage(table: Table, footage_config: FootageConfig, seconds: float, se
 # --- report ---------------------------------------------------------------------------------
 
 TARGETS = {  # the targets, checked on the 640 x 360 run
-    'p99 per frame': '<= 3 ms',
+    'p99 per frame': f'<= {FRAME_BUDGETS_MS[(640, 360)]:g} ms',
     'median position error': '<= 3 mm',
     'detection of visible frames': '>= 99 %',
     'false detections while hidden': '0',
@@ -406,7 +406,8 @@ FOOTAGE_TARGETS = (
      lambda r: r.percentile('position_error_mm', 50) <= (2.0 if r.width <= 640 else 1.0)),
     ('p95 position error', '<= 6 mm', lambda r: r.percentile('position_error_mm', 95) <= 6.0),
     ('median velocity error', '<= 0.05 m/s', lambda r: r.percentile('velocity_error', 50) <= 0.05),
-    ('p99 per frame at 640x360', '<= 3 ms', lambda r: r.width > 640 or r.p99_ms <= 3.0),
+    ('p99 per frame at 640x360', f'<= {FRAME_BUDGETS_MS[(640, 360)]:g} ms',
+     lambda r: r.width > 640 or r.p99_ms <= FRAME_BUDGETS_MS[(640, 360)]),
 )
 
 

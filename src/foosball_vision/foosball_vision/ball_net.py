@@ -436,7 +436,7 @@ class NetDetector:
             return (float(cu0 + (col * stride + 0.5) / sx - 0.5),
                     float(cv0 + (row * stride + 0.5) / sy - 0.5))
 
-        key = (box, cu0, cv0, cu1, cv1, logits.shape, stride)
+        key = (box, cu0, cv0, cu1, cv1, logits.shape, stride) if whole else None
         inside = self._inside.get(key) if whole else None
         if inside is None:
             us = cu0 + (np.arange(logits.shape[1]) * stride + 0.5) / sx - 0.5
