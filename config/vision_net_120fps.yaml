@@ -4,8 +4,8 @@
 # the ball may be; the model (models/ball_detector.onnx) checks its 3 best peaks, and the
 # tracker's prediction where its region of interest has grown larger than such a check or
 # the last frame ended without the ball. Measured (docs/vision.md, "The learned ball
-# detector"): on the simulator camera (seeds 6061 and 7373, held out), frame p99 3.1-3.4 ms
-# at 640 x 360 and 4.1-4.7 ms at 1280 x 720 (6061: 6.8 and 10.0 ms with
+# detector"): on the simulator camera (seeds 6061 and 7373, no choice made on them), frame
+# p99 3.1-3.4 ms at 640 x 360 and 4.1-4.7 ms at 1280 x 720 (6061: 6.8 and 10.0 ms with
 # config/vision_net.yaml), 99.8-100 % of the balls found; on the held-out Leonhart clip 02
 # (30 fps, pans and cuts) 80.8 % found and 18.3 % false against 88.0 % and 12.8 %: where the
 # time allows, or for footage, config/vision_net.yaml is the more accurate. Only what differs
