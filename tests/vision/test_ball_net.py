@@ -272,6 +272,65 @@ def test_after_a_frame_without_the_ball_the_region_is_left_to_the_proposals(tabl
     assert cascade.detect_in(frame, roi, far) is None  # the track is live again
 
 
+@pytest.mark.parametrize('config', [CASCADE, NET.net], ids=['proposals', 'whole search'])
+def test_the_search_keeps_within_the_box_it_is_given(table, config):
+    """detect(frame, within) and the proposals of detect_in search only the part of the
+    field inside `within` (the tracker's reach): the ball outside it is not found, inside it
+    is; a box off the field finds nothing."""
+    cam, physics, _, detector = scene_with_detector(table, 900_011, config)
+    physics.set_ball(0.52, 0.31)
+    frame = cam.capture(physics)
+    u, v = cam.calibration.table_to_pixel([[0.52, 0.31]])[0]
+    around = (round(u) - 40, round(v) - 40, round(u) + 40, round(v) + 40)
+    beside = (round(u) + 30, round(v) - 40, round(u) + 110, round(v) + 40)
+    found = detector.detect(frame, around)
+    assert found is not None and math.hypot(found.u - u, found.v - v) < 2.0, found
+    assert detector.detect(frame.copy(), beside) is None
+    assert detector.detect(frame.copy(), (-200, -200, -100, -100)) is None
+    assert detector.detect(frame.copy()) is not None
+    if config.proposal_model:  # after a frame without the ball: the proposals, within
+        far = (u + 60.0, v + 40.0)
+        roi = (round(far[0]) - 10, round(far[1]) - 10, round(far[0]) + 10, round(far[1]) + 10)
+        assert detector.detect(np.zeros_like(frame)) is None
+        assert detector.detect_in(frame, roi, far, beside) is None
+        found = detector.detect_in(frame.copy(), roi, far, around)
+        assert found is not None and math.hypot(found.u - u, found.v - v) < 2.0, found
+
+
+def test_the_tracker_searches_where_the_ball_can_have_gone(table):
+    """BallTracker.reach: after a measurement, the pixel box of the field within
+    filter.max_speed of it (and a ball diameter), growing with the time since; None before
+    the first measurement and once it covers the field. A ball put down out of that reach in
+    one frame is found once the reach has grown to it, not before."""
+    cam = camera(table, noise=3.0, seed=900_012)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    tracker = BallTracker(cam.calibration, load_vision_config(
+        config_dir() / 'vision_net_120fps.yaml'), table)
+    dt = 1.0 / 120
+    assert tracker.reach(0.0) is None
+    start, jump = (0.45, 0.2), (1.05, 0.31)
+    physics.set_ball(*start)
+    assert tracker.process(cam.capture(physics), 0.0).visible
+    speed = tracker.config.filter.max_speed
+    for frames in (1, 3):
+        u0, v0, u1, v1 = tracker.reach(frames * dt)
+        radius = speed * frames * dt + 2 * table.ball.radius
+        x, y = start
+        inside = [(x + radius * 0.95, y), (x - radius * 0.95, y + radius * 0.9)]
+        outside = [(x + radius * 1.3, y), (x - radius * 1.3, y + radius * 0.5)]
+        for (x, y), expected in [(point, True) for point in inside] + [
+                (point, False) for point in outside]:
+            pu, pv = tracker.to_pixel(x, y)
+            assert (u0 <= pu < u1 and v0 <= pv < v1) == expected, (frames, x, y)
+    assert tracker.reach(1.0) is None  # 15 m in a second: anywhere
+    physics.set_ball(*jump)  # 0.6 m away in one frame (a restart, a hand)
+    needed = math.ceil((jump[0] - start[0] - 2 * table.ball.radius) / (speed * dt))
+    found_at = next(k for k in range(1, 30)
+                    if tracker.process(cam.capture(physics), k * dt).visible)
+    assert needed - 1 <= found_at <= needed + 3, (found_at, needed)
+
+
 def test_mirror_averaging_is_exactly_mirror_symmetric_and_finds_the_ball(table):
     """flips=1 on a picture stride * n + 1 pixels a side (no padding): the scores of the
     mirrored picture are the mirrored scores, cell for cell (a grid off by one cell would break

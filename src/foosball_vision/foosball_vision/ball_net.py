@@ -276,36 +276,43 @@ class NetDetector:
             self._box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1,
                          int(rows.max()) + 1)
 
-    def detect(self, frame: np.ndarray) -> Detection | None:
-        """Search the whole image (the field's bounding box when a field is set): with a
-        `proposal_model`, where it proposes; with `search_parts` > 1 the next of that many
+    def detect(self, frame: np.ndarray, within: tuple[int, int, int, int] | None = None
+               ) -> Detection | None:
+        """Search the whole image (the field's bounding box when a field is set), or its
+        part `within` (u0, v0, u1, v1): the box the ball can be in (the tracker's reach): with
+        a `proposal_model`, where it proposes; with `search_parts` > 1 the next of that many
         bands across it (a lost ball then costs a bounded share of the frame time, and is
-        found again within search_parts frames)."""
-        height, width = frame.shape[:2]
-        box = self._box if self._box is not None else (0, 0, width, height)
+        found again within search_parts frames; `within` is not used then)."""
+        if self.proposer is not None and frame is self._proposed_frame:
+            self._proposed_frame = None  # detect_in searched it all
+            return None
+        whole = self._whole(frame)
         parts = self.config.search_parts
-        if self.proposer is not None:
-            if frame is self._proposed_frame:  # detect_in searched it all
-                self._proposed_frame = None
-                return None
-            found = self._search_proposals(frame, box)
-        elif parts == 1:
-            found = self._search(frame, box, None, whole=True)
-        else:
-            band = _band(box, self._part, parts)
+        if parts > 1:  # no proposal model then (NetDetectorConfig)
+            band = _band(whole, self._part, parts)
             self._part = (self._part + 1) % parts
             found = self._search(frame, band, None, context=self._band_context, whole=True)
+        else:
+            box = _overlap(whole, within)
+            if box is None:  # the reach is off the field
+                found = None
+            elif self.proposer is not None:
+                found = self._search_proposals(frame, box, whole=box == whole)
+            else:
+                found = self._search(frame, box, None, whole=box == whole)
         self._missed = found is None
         return found
 
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
-                  near: tuple[float, float] | None = None) -> Detection | None:
+                  near: tuple[float, float] | None = None,
+                  within: tuple[int, int, int, int] | None = None) -> Detection | None:
         """The ball inside roi = (u0, v0, u1, v1) (half-open), or None; among cells over the
         threshold the best scored wins (`near` breaks no ties: the score is calibrated).
         With a proposal model, a region larger than a proposal's window, and any region
         after a frame without the ball (a coasting track: the ball is likely still hidden), is
-        left to the proposals over the whole image and the window at `near` (the prediction):
-        a frame then never pays for a failed region and the whole-image search both."""
+        left to the proposals over the whole image (its part `within`, the tracker's reach)
+        and the window at `near` (the prediction): a frame then never pays for a failed
+        region and the whole-image search both."""
         margin = self.config.roi_margin_px
         u0, v0, u1, v1 = roi
         box = (u0 - margin, v0 - margin, u1 + margin, v1 + margin)
@@ -315,9 +322,11 @@ class NetDetector:
             # the whole image, with the prediction's window checked beside them; detect() on
             # this frame then has nothing left to do.
             self._proposed_frame = frame
-            height, width = frame.shape[:2]
-            whole = self._box if self._box is not None else (0, 0, width, height)
-            found = self._search_proposals(frame, whole, near, self._tracked_logit)
+            whole = self._whole(frame)
+            box = _overlap(whole, within)
+            found = (self._confirm(frame, [near], self._tracked_logit) if box is None else
+                     self._search_proposals(frame, box, near, self._tracked_logit,
+                                            whole=box == whole))
         else:
             found = self._search(frame, box, near, self._tracked_logit)
         self._missed = found is None
@@ -338,15 +347,23 @@ class NetDetector:
             return None
         return self._detection(*to_image(col + du[row, col], row + dv[row, col]), best)
 
+    def _whole(self, frame: np.ndarray) -> tuple[int, int, int, int]:
+        """The whole-image search's box: the field's bounding box, else the image."""
+        if self._box is not None:
+            return self._box
+        height, width = frame.shape[:2]
+        return (0, 0, width, height)
+
     def _search_proposals(self, frame: np.ndarray, box: tuple[int, int, int, int],
-                          near: tuple[float, float] | None = None, least: float | None = None
-                          ) -> Detection | None:
+                          near: tuple[float, float] | None = None, least: float | None = None,
+                          whole: bool = True) -> Detection | None:
         """The proposer's best peaks over its threshold (cells at least their 8 neighbours),
         checked together by the model in windows of one size around them (the ball's radius
         and half a proposal cell, and `context_diameters` of picture around, as in a region
-        of interest); the best cell over `threshold` is the ball."""
+        of interest); the best cell over `threshold` is the ball. `whole`: `box` is the
+        whole-image search's (its cells' mask is kept)."""
         cells = self._cells(frame, box, self._context, self.proposer, self._proposer_factor, 0,
-                            cheap=True, whole=True)
+                            cheap=True, whole=whole)
         if cells is None:
             return None
         scores, du, dv, to_image = cells
@@ -520,6 +537,16 @@ def _model_path(name: str) -> Path:
         return data_file(path, 'foosball_vision')
     except FileNotFoundError:
         return path  # BallNet says it is missing
+
+
+def _overlap(box: tuple[int, int, int, int], within: tuple[int, int, int, int] | None
+             ) -> tuple[int, int, int, int] | None:
+    """The part of `box` inside `within` (None: all of it); None where they do not meet."""
+    if within is None:
+        return box
+    u0, v0 = max(box[0], within[0]), max(box[1], within[1])
+    u1, v1 = min(box[2], within[2]), min(box[3], within[3])
+    return (u0, v0, u1, v1) if u0 < u1 and v0 < v1 else None
 
 
 def _band(box: tuple[int, int, int, int], index: int, parts: int) -> tuple[int, int, int, int]:

@@ -252,9 +252,12 @@ class BallDetector:
         return hsv, mask
 
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
-                  near: tuple[float, float] | None = None) -> Detection | None:
+                  near: tuple[float, float] | None = None,
+                  within: tuple[int, int, int, int] | None = None) -> Detection | None:
         """The ball inside roi = (u0, v0, u1, v1) (half-open, clipped to the image), or None.
-        Among several blobs the one nearest `near` (pixels) wins, else the best sized."""
+        Among several blobs the one nearest `near` (pixels) wins, else the best sized.
+        `within` (the tracker's reach, NetDetector's) is not needed: the region is small."""
+        del within
         height, width = frame.shape[:2]
         u0, v0, u1, v1 = roi
         u0, v0 = max(0, int(u0)), max(0, int(v0))
@@ -265,10 +268,13 @@ class BallDetector:
         hsv, mask = self._colour(frame[v0:v1, u0:u1], field)
         return self._best(mask, 1, u0, v0, near, hsv=hsv)
 
-    def detect(self, frame: np.ndarray) -> Detection | None:
+    def detect(self, frame: np.ndarray, within: tuple[int, int, int, int] | None = None
+               ) -> Detection | None:
         """Search the whole image: at reduced resolution, then refined at full resolution
         around the best coarse blobs (the best few: a foot the reduced picture cannot tell
-        from a ball must not hide the ball)."""
+        from a ball must not hide the ball). `within`, the box the ball can be in (the
+        tracker's reach), is not used: this search is cheap enough (0.4 ms at 640 x 360)."""
+        del within
         factor = self.coarse_factor
         if factor == 1:
             hsv, mask = self._colour(frame, self._field)

@@ -103,6 +103,11 @@ class BallFilter:
         """Expected spread of the next measurement around the prediction, per axis."""
         return math.sqrt(self.p00 + self._r)
 
+    @property
+    def last_measurement(self) -> tuple[float, float, float] | None:
+        """(t, x, y) of the last accepted measurement; None before the first."""
+        return self._last_z
+
     def hidden_for(self, t: float) -> float:
         """Seconds since the last measurement (infinity without a track)."""
         return math.inf if self.last_fix is None else t - self.last_fix

@@ -183,6 +183,7 @@ class BallTracker:
         inverse = np.linalg.inv(calibration.homography)
         self._inv = (inverse / inverse[2, 2]).tolist()
         self._gate = self.config.filter.gate_sigma
+        self._max_speed = self.config.filter.max_speed  # m/s: how far the ball can have gone
         self._roi_base = 2.0 * self.ball_radius_px + self.config.detector.roi_margin_px
         self._roi_max = max(calibration.width, calibration.height) / 4
         self._lens = calibration.lens  # None: the homography alone maps pixels
@@ -256,16 +257,17 @@ class BallTracker:
         taken = stamp + self._middle  # the instant the pixels show the ball at
         kalman.predict(taken)
         found, search = None, 'none'
+        reach = self.reach(taken)
         if kalman.initialised and kalman.t == taken:
             u, v = self.to_pixel(kalman.x, kalman.y)
             half = self._roi_base + self._gate * kalman.innovation_stddev * self.px_per_m
             if half <= self._roi_max and math.isfinite(u) and math.isfinite(v):
                 roi = (math.floor(u - half), math.floor(v - half),
                        math.ceil(u + half) + 1, math.ceil(v + half) + 1)
-                found = self._locate(self.detector.detect_in(frame, roi, (u, v)))
+                found = self._locate(self.detector.detect_in(frame, roi, (u, v), reach))
                 search = 'roi'
         if found is None:
-            found = self._locate(self.detector.detect(frame))
+            found = self._locate(self.detector.detect(frame, reach))
             search = 'full'
         detection = measured = None
         if found is not None:
@@ -286,6 +288,34 @@ class BallTracker:
                                  self.config.filter.max_position_stddev)
         self.last = result
         return result
+
+    def reach(self, t: float) -> tuple[int, int, int, int] | None:
+        """The pixel box (u0, v0, u1, v1) the ball's centre can be in at time `t`: within
+        filter.max_speed of its last measurement, on the field; None where that is the whole
+        field (no measurement yet, or long enough ago). A detector searches no farther."""
+        last = self.filter.last_measurement
+        if last is None or not t >= last[0]:
+            return None
+        fix_t, x, y = last
+        radius = self._max_speed * (t - fix_t) + 2.0 * self.table.ball.radius
+        x_min, x_max, y_min, y_max = self._field
+        x0, x1 = max(x_min, x - radius), min(x_max, x + radius)
+        y0, y1 = max(y_min, y - radius), min(y_max, y + radius)
+        if x0 == x_min and x1 == x_max and y0 == y_min and y1 == y_max:
+            return None
+        if x0 > x1 or y0 > y1:  # the last fix off the field (a ball just scored): anywhere
+            return None
+        # A homography maps the box's edges to straight lines; a lens bows them: midpoints.
+        steps = (x0, x1) if self._lens is None else (x0, (x0 + x1) / 2, x1)
+        points = [self.to_pixel(px, py) for px in steps
+                  for py in ((y0, y1) if self._lens is None else (y0, (y0 + y1) / 2, y1))]
+        us, vs = [point[0] for point in points], [point[1] for point in points]
+        edges = (min(us), min(vs), max(us), max(vs))
+        if not all(math.isfinite(edge) for edge in edges):
+            return None
+        margin = self.ball_radius_px
+        return (math.floor(edges[0] - margin), math.floor(edges[1] - margin),
+                math.ceil(edges[2] + margin) + 1, math.ceil(edges[3] + margin) + 1)
 
     def _locate(self, detection: Detection | None
                 ) -> tuple[Detection, tuple[float, float]] | None:
