@@ -69,3 +69,6 @@ camera:
   # detector finds its middle, and /ball's position is carried to the image's stamp.
   exposure: 0.0        # s the shutter is open (the synthetic camera's frames: instant)
   stamp: middle        # which instant of the exposure the image stamp is: start, middle, end
+  # One fixed camera without cuts: between frames the ball moves at most filter.max_speed,
+  # so a lost ball is searched for only where it can have gone. false: edited footage (cuts).
+  continuous: true

@@ -22,3 +22,7 @@ net:
   context_diameters: 2.0  # ball diameters of picture the network sees around a region
   search_parts: 1         # the whole-image search in one piece (footage pans and cuts)
   flips: 3                # mirror images averaged with the picture: left-right, up-down, both
+camera:
+  # Edited footage: a cut puts the ball anywhere, so a lost ball is searched for everywhere,
+  # not only within filter.max_speed of where it was last seen (config/vision.yaml).
+  continuous: false

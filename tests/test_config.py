@@ -52,6 +52,7 @@ def test_camera_config_errors_name_the_file_and_the_field(tmp_path, text, parts)
     ('detector: {hue: 3}\n', ['detector', "unknown options ['hue']; valid options:"]),
     ('filter: {gate_sigma: wide}\n', ['filter', "gate_sigma must be a number, not 'wide'"]),
     ('detector: {ball_hsv_low: 5}\n', ['detector', 'ball_hsv_low must be a list, not 5']),
+    ('camera: {continuous: sometimes}\n', ['camera', "continuous must be bool, not 'sometimes'"]),
     ('tracker: {}\n', ["unknown options ['tracker']; valid options: ball_detector, camera, "
                           'detector, filter, net']),
 ])

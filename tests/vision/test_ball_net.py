@@ -324,6 +324,9 @@ def test_the_tracker_searches_where_the_ball_can_have_gone(table):
             pu, pv = tracker.to_pixel(x, y)
             assert (u0 <= pu < u1 and v0 <= pv < v1) == expected, (frames, x, y)
     assert tracker.reach(1.0) is None  # 15 m in a second: anywhere
+    edited = replace(tracker.config, camera=replace(tracker.config.camera, continuous=False))
+    cut = BallTracker(cam.calibration, edited, table)  # edited footage: a cut, anywhere
+    assert cut.process(cam.capture(physics), 0.0).visible and cut.reach(dt) is None
     physics.set_ball(*jump)  # 0.6 m away in one frame (a restart, a hand)
     needed = math.ceil((jump[0] - start[0] - 2 * table.ball.radius) / (speed * dt))
     found_at = next(k for k in range(1, 30)

@@ -46,16 +46,24 @@ STAMP_INSTANTS = {'start': 0.5, 'middle': 0.0, 'end': -0.5}  # exposure from sta
 @dataclass(frozen=True)
 class CameraTiming:
     """When an image's pixels were taken (`camera:` in config/vision.yaml): the exposure
-    time and which instant of it the image's stamp is (camera drivers differ)."""
+    time, which instant of it the image's stamp is (camera drivers differ), and whether the
+    images are one camera's uncut stream."""
 
     exposure: float = 0.0  # s the shutter is open; a moving ball is a streak that long
     stamp: str = 'middle'  # the stamp's instant: 'start', 'middle' or 'end' of the exposure
+    # One fixed camera without cuts: between two images the ball moves at most
+    # filter.max_speed, so a lost ball is searched for only where it can have gone
+    # (BallTracker.reach). False for edited footage (a tournament video's cuts).
+    continuous: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.exposure, bool) or not isinstance(self.exposure, int | float) or \
                 not (math.isfinite(self.exposure) and 0 <= self.exposure < 1):
             raise ValueError(f'camera exposure must be seconds in [0, 1), got {self.exposure!r}')
         object.__setattr__(self, 'exposure', float(self.exposure))
+        if not isinstance(self.continuous, bool):
+            raise ValueError(f'camera continuous must be true or false, got '
+                             f'{self.continuous!r}')
         if self.stamp not in STAMP_INSTANTS:
             raise ValueError(f"camera stamp must be 'start', 'middle' or 'end', not "
                              f'{self.stamp!r}')
@@ -292,9 +300,10 @@ class BallTracker:
     def reach(self, t: float) -> tuple[int, int, int, int] | None:
         """The pixel box (u0, v0, u1, v1) the ball's centre can be in at time `t`: within
         filter.max_speed of its last measurement, on the field; None where that is the whole
-        field (no measurement yet, or long enough ago). A detector searches no farther."""
+        field (no measurement yet, or long enough ago) or the images are not one uncut stream
+        (camera.continuous false). A detector searches no farther."""
         last = self.filter.last_measurement
-        if last is None or not t >= last[0]:
+        if last is None or not t >= last[0] or not self.config.camera.continuous:
             return None
         fix_t, x, y = last
         radius = self._max_speed * (t - fix_t) + 2.0 * self.table.ball.radius
