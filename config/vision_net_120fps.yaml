@@ -6,12 +6,12 @@
 # the last frame ended without the ball; a lost ball only within the tracker's reach
 # (camera.continuous, config/vision.yaml). Measured (docs/vision.md, "The learned ball
 # detector"): on the simulator camera (seeds 6061 and 7373, no choice made on them), frame
-# p99 1.90-1.93 ms at 640 x 360 and 2.71-2.98 ms at 1280 x 720 on one core of an AMD EPYC
-# (Zen 5; 3.1-3.4 and 4.1-4.7 ms on an earlier CPU before the reach), 99.6-99.8 % of the
-# balls found; on the held-out Leonhart clip 02 (30 fps, pans and cuts) 82.7 % found and
-# 14.5 % false against config/vision_net_footage.yaml's 91.3 % and 10.0 %: for footage,
-# that config is the more accurate. Only what differs from config/vision.yaml is here;
-# missing keys keep the defaults.
+# p99 1.26-1.93 ms at 640 x 360 and 1.78-2.98 ms at 1280 x 720 on one core of an AMD EPYC
+# (Zen 5, whose speed drifted; 3.1-3.4 and 4.1-4.7 ms on an earlier CPU before the reach),
+# 99.6-99.8 % of the balls found; on the held-out Leonhart clip 02 (30 fps, pans and cuts)
+# 82.7 % found and 14.5 % false against config/vision_net_footage.yaml's 91.3 % and 10.0 %:
+# for footage, that config is the more accurate. Only what differs from config/vision.yaml
+# is here; missing keys keep the defaults.
 ball_detector: net
 net:
   model: ''               # the ONNX file; '' is models/ball_detector.onnx
