@@ -11,7 +11,9 @@
                                  rod command, /ball to rod targets, p50/p99/max
 
 Benchmarks report; they never fail because a machine is slow. All but `ros` and `latency` run
-on one core; those two run the launch files' processes, as launched, on every core.
+on one core; those two run the launch files' processes, as launched, on every core. Each
+first prints the machine and a reference loop's time just then (foosball_core.machine): a
+shared machine's speed drifts, so compare figures only where that time is about the same.
 """
 
 from __future__ import annotations
@@ -172,8 +174,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from foosball_core.machine import machine_line
+
     if getattr(args, 'one_core', True):
         pin_to_one_core()
+    print(machine_line(), flush=True)
     return args.bench(args)
 
 
