@@ -319,10 +319,10 @@ def test_the_tracker_searches_where_the_ball_can_have_gone(table):
         x, y = start
         inside = [(x + radius * 0.95, y), (x - radius * 0.95, y + radius * 0.9)]
         outside = [(x + radius * 1.3, y), (x - radius * 1.3, y + radius * 0.5)]
-        for (x, y), expected in [(point, True) for point in inside] + [
+        for (px, py), expected in [(point, True) for point in inside] + [
                 (point, False) for point in outside]:
-            pu, pv = tracker.to_pixel(x, y)
-            assert (u0 <= pu < u1 and v0 <= pv < v1) == expected, (frames, x, y)
+            pu, pv = tracker.to_pixel(px, py)
+            assert (u0 <= pu < u1 and v0 <= pv < v1) == expected, (frames, px, py)
     assert tracker.reach(1.0) is None  # 15 m in a second: anywhere
     edited = replace(tracker.config, camera=replace(tracker.config.camera, continuous=False))
     cut = BallTracker(cam.calibration, edited, table)  # edited footage: a cut, anywhere

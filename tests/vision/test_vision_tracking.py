@@ -129,6 +129,25 @@ def test_benchmark_judges_each_size_by_its_frame_budget(table):
     assert second == 'target at 1280x720: p99 per frame <= 5 ms: met'
 
 
+def test_the_reach_is_computed_only_for_a_detector_that_uses_it(table, monkeypatch):
+    """The colour detector does not limit its search to the tracker's reach, so the tracker
+    does not compute it on that path (the 120 Hz loop); the learned detector gets it."""
+    cam = camera(table, noise=3.0, seed=31)
+    physics = TablePhysics(table)
+    lift_all_rods(table, physics)
+    physics.set_ball(0.4, 0.3)
+    asked = []
+    monkeypatch.setattr(BallTracker, 'reach', lambda self, t: asked.append(t))
+    colour = BallTracker(cam.calibration, VisionConfig(), table)
+    for k in range(3):
+        colour.process(cam.capture(physics), k / 120)
+    assert asked == []
+    net = BallTracker(cam.calibration, load_vision_config(config_dir() / 'vision_net.yaml'),
+                      table)
+    net.process(cam.capture(physics), 0.0)
+    assert len(asked) == 1
+
+
 def test_config_changes_reach_the_pipeline(table):
     config = VisionConfig()
     config = dataclasses.replace(

@@ -355,12 +355,18 @@ class Detected(Protocol):
 
 class BallFinder(Protocol):
     """A ball detector for images of one size (foosball_vision.detector.BallDetector, or
-    the learned foosball_vision.ball_net): a whole-image search and a search in a region."""
+    the learned foosball_vision.ball_net): a whole-image search and a search in a region,
+    each kept `within` the box the tracker's reach gives (BallTracker.reach) where it uses
+    one (`uses_reach`)."""
 
-    def detect(self, frame: np.ndarray) -> Detected | None: ...
+    uses_reach: bool
+
+    def detect(self, frame: np.ndarray, within: tuple[int, int, int, int] | None = None
+               ) -> Detected | None: ...
 
     def detect_in(self, frame: np.ndarray, roi: tuple[int, int, int, int],
-                  near: tuple[float, float] | None = None) -> Detected | None: ...
+                  near: tuple[float, float] | None = None,
+                  within: tuple[int, int, int, int] | None = None) -> Detected | None: ...
 
 
 FinderFactory = Callable[[int, int], BallFinder]  # (width, height) -> a detector for that size

@@ -221,6 +221,8 @@ class NetDetector:
     rescaled by ball_diameter / (2 * ball_radius_px) before the network sees it.
     """
 
+    uses_reach = True  # its whole-image searches keep `within` the tracker's reach
+
     def __init__(self, config: NetDetectorConfig | None, ball_radius_px: float,
                  net: BallNet | None = None) -> None:
         self.config = config if config is not None else NetDetectorConfig()

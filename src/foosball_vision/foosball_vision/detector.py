@@ -154,6 +154,10 @@ class BallDetector:
     sets the area bounds, the reduction of the whole-image search and the refinement window.
     """
 
+    # The tracker's reach (BallTracker.reach) is not needed: the whole-image search is cheap
+    # (about 0.4 ms at 640 x 360), so the tracker does not compute it for this detector.
+    uses_reach = False
+
     def __init__(self, config: DetectorConfig | None, ball_radius_px: float) -> None:
         self.config = config if config is not None else DetectorConfig()
         if not ball_radius_px > 0:
@@ -256,7 +260,7 @@ class BallDetector:
                   within: tuple[int, int, int, int] | None = None) -> Detection | None:
         """The ball inside roi = (u0, v0, u1, v1) (half-open, clipped to the image), or None.
         Among several blobs the one nearest `near` (pixels) wins, else the best sized.
-        `within` (the tracker's reach, NetDetector's) is not needed: the region is small."""
+        `within` is not used (`uses_reach`)."""
         del within
         height, width = frame.shape[:2]
         u0, v0, u1, v1 = roi
@@ -272,8 +276,7 @@ class BallDetector:
                ) -> Detection | None:
         """Search the whole image: at reduced resolution, then refined at full resolution
         around the best coarse blobs (the best few: a foot the reduced picture cannot tell
-        from a ball must not hide the ball). `within`, the box the ball can be in (the
-        tracker's reach), is not used: this search is cheap enough (0.4 ms at 640 x 360)."""
+        from a ball must not hide the ball). `within` is not used (`uses_reach`)."""
         del within
         factor = self.coarse_factor
         if factor == 1:

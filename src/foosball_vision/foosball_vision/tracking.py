@@ -265,7 +265,8 @@ class BallTracker:
         taken = stamp + self._middle  # the instant the pixels show the ball at
         kalman.predict(taken)
         found, search = None, 'none'
-        reach = self.reach(taken)
+        # Where the ball can be, for a detector that limits its search to it.
+        reach = self.reach(taken) if getattr(self.detector, 'uses_reach', True) else None
         if kalman.initialised and kalman.t == taken:
             u, v = self.to_pixel(kalman.x, kalman.y)
             half = self._roi_base + self._gate * kalman.innovation_stddev * self.px_per_m
@@ -311,8 +312,6 @@ class BallTracker:
         x0, x1 = max(x_min, x - radius), min(x_max, x + radius)
         y0, y1 = max(y_min, y - radius), min(y_max, y + radius)
         if x0 == x_min and x1 == x_max and y0 == y_min and y1 == y_max:
-            return None
-        if x0 > x1 or y0 > y1:  # the last fix off the field (a ball just scored): anywhere
             return None
         # A homography maps the box's edges to straight lines; a lens bows them: midpoints.
         steps = (x0, x1) if self._lens is None else (x0, (x0 + x1) / 2, x1)
