@@ -257,6 +257,9 @@ def _foot_offset(spin, depth, contact):  # pragma: no cover - compiled
 def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max_speed,
              max_accel, player_rod, player_offset, rod_x_own, opp_x0, opp_y0, opp_vx0, opp_vy0,
              opp_down0, final_ball, goals):  # pragma: no cover - compiled
+    # A foot's y is needed only where the ball is within its rod's reach in x (in about one
+    # substep in ten): it is summed there from the frame's start, as substep after substep
+    # would have moved it, so every result is the same to the bit as moving all feet.
     dt, rate = params[P_DT], params[P_RATE]
     depth, contact = params[P_DEPTH], params[P_CONTACT]
     radius = params[P_RADIUS]
@@ -264,10 +267,9 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     joint_count = joints0.shape[0]
     rods = joint_count // 2
     players = player_rod.shape[0]
-    own_y = np.empty(players)
+    own_slide = np.empty(rods)  # the slides at the frame's start (the feet's y from them)
     own_down = np.empty(rods, dtype=np.bool_)
-    opp_rod_x = np.empty(rods)  # the opponent's feet: x per rod (they share it), y per foot
-    opp_y = np.empty(players)
+    opp_rod_x = np.empty(rods)  # the opponent's feet's x, per rod (they share it)
     opp_frames = opp_x0.shape[0]
     opp_moving = opp_frames > 1  # else held still: its feet never move, need no substeps
     offset = np.empty(rods)
@@ -280,6 +282,22 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     rod_first = np.zeros(rods + 1, dtype=np.int64)  # players are stored rod by rod
     for p in range(players):
         rod_first[player_rod[p] + 1] = p + 1
+    max_substeps = int(params[P_MAX_SUBSTEPS])
+    damping_of = np.empty(max_substeps + 1)  # the damping of one substep, by their count
+    for count in range(1, max_substeps + 1):
+        damping_of[count] = params[P_DAMPING] ** (dt / count)
+    # The opponent per rod and frame (its feet share x, velocity and reach): contiguous.
+    opp_rod_x0 = np.empty((opp_frames, rods))
+    opp_rod_vx = np.empty((opp_frames, rods))
+    opp_rod_vy = np.empty((opp_frames, rods))
+    opp_rod_down = np.empty((opp_frames, rods), dtype=np.bool_)
+    for g in range(opp_frames):
+        for r in range(rods):
+            opp_rod_x0[g, r] = opp_x0[g, rod_first[r]]
+            opp_rod_vx[g, r] = opp_vx0[g, rod_first[r]]
+            opp_rod_vy[g, r] = opp_vy0[g, rod_first[r]]
+            opp_rod_down[g, r] = opp_down0[g, rod_first[r]]
+    last_target = targets.shape[1] - 1
     for n in range(targets.shape[0]):
         joints = joints0.copy()
         joint_velocity = joint_velocity0.copy()
@@ -289,22 +307,21 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             offset[r] = depth * math.tan(clamped_spin[r])
             new_offset[r] = offset[r]
         for k in range(steps):
-            target = targets[n, min(k, targets.shape[1] - 1)]
+            kt = min(k, last_target)
             f = min(k, opp_frames - 1)
             for r in range(rods):  # where each rod's feet start this frame
                 own_rod_x[r] = rod_x_own[r] + offset[r]
-            for p in range(players):
-                own_y[p] = width / 2 + joints[player_rod[p]] + player_offset[p]
+            for r in range(rods):
+                own_slide[r] = joints[r]  # the feet's y at the frame's start: lazily, below
             if opp_moving or k == 0:
                 for r in range(rods):
-                    opp_rod_x[r] = opp_x0[f, rod_first[r]]
-                for p in range(players):
-                    opp_y[p] = opp_y0[f, p]
+                    opp_rod_x[r] = opp_rod_x0[f, r]
             for j in range(joint_count):  # the simulator's joint law
-                if joint_velocity[j] == 0.0 and joints[j] == target[j]:
+                target = targets[n, kt, j]
+                if joint_velocity[j] == 0.0 and joints[j] == target:
                     continue  # at rest on its target: the law leaves it there
                 joints[j], joint_velocity[j] = _joint_step(
-                    joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
+                    joints[j], joint_velocity[j], target, max_speed[j], max_accel[j], dt, rate)
             for r in range(rods):
                 spin = min(max(joints[rods + r], -contact), contact)
                 if spin != clamped_spin[r]:  # else the same foot offset as before
@@ -324,53 +341,53 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 if gap <= reach_x + (ball_speed + abs(speed_x[r])) * dt:
                     rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
                 if opp_moving:  # the opponent's rod r (its feet share vx and vy)
-                    first = rod_first[r]
-                    opp_speed_x = abs(opp_vx0[f, first])
+                    opp_speed_x = abs(opp_rod_vx[f, r])
                     if abs(x - opp_rod_x[r]) <= reach_x + (ball_speed + opp_speed_x) * dt:
-                        rod_speed = max(rod_speed, opp_speed_x, abs(opp_vy0[f, first]))
+                        rod_speed = max(rod_speed, opp_speed_x, abs(opp_rod_vy[f, r]))
             travel = (ball_speed + rod_speed) * dt
-            substeps = min(int(params[P_MAX_SUBSTEPS]),
-                           max(1, math.ceil(travel / params[P_MAX_TRAVEL])))
+            substeps = min(max_substeps, max(1, math.ceil(travel / params[P_MAX_TRAVEL])))
             h = dt / substeps
-            damping = params[P_DAMPING] ** h
-            for _ in range(substeps):
+            damping = damping_of[substeps]
+            for sub in range(substeps):
                 x += vx * h
                 y += vy * h
                 for r in range(rods):
                     own_rod_x[r] += speed_x[r] * h
-                    if own_rod_vy[r] != 0.0:
-                        step_y = own_rod_vy[r] * h
-                        for p in range(rod_first[r], rod_first[r + 1]):
-                            own_y[p] += step_y
                 if opp_moving:
                     for r in range(rods):
-                        first = rod_first[r]
-                        opp_rod_x[r] += opp_vx0[f, first] * h
-                        if opp_vy0[f, first] != 0.0:
-                            step_y = opp_vy0[f, first] * h
-                            for p in range(first, rod_first[r + 1]):
-                                opp_y[p] += step_y
+                        opp_rod_x[r] += opp_rod_vx[f, r] * h
                 pre_vx, pre_vy = vx, vy
                 vx *= damping
                 vy *= damping
                 x, y, vx, vy = _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params)
                 # A rod's feet share its x: a ball out of the rod's reach skips them all.
+                # Their y is where sub + 1 substeps of the rod's slide took them.
                 for r in range(rods):
                     first, last = rod_first[r], rod_first[r + 1]
                     if not own_down[r] or abs(x - own_rod_x[r]) > reach_x:
                         continue
+                    step_y = own_rod_vy[r] * h
                     for p in range(first, last):
+                        foot_y = width / 2 + own_slide[r] + player_offset[p]
+                        if own_rod_vy[r] != 0.0:
+                            for _ in range(sub + 1):
+                                foot_y += step_y
                         x, y, vx, vy = _collide_foot(
-                            x, y, vx, vy, pre_vx, pre_vy, own_rod_x[r], own_y[p], speed_x[r],
+                            x, y, vx, vy, pre_vx, pre_vy, own_rod_x[r], foot_y, speed_x[r],
                             own_rod_vy[r], params)
                 for r in range(rods):
                     first, last = rod_first[r], rod_first[r + 1]
-                    if not opp_down0[f, first] or abs(x - opp_rod_x[r]) > reach_x:
+                    if not opp_rod_down[f, r] or abs(x - opp_rod_x[r]) > reach_x:
                         continue
+                    step_y = opp_rod_vy[f, r] * h
                     for p in range(first, last):
+                        foot_y = opp_y0[f, p]
+                        if opp_moving and opp_rod_vy[f, r] != 0.0:
+                            for _ in range(sub + 1):
+                                foot_y += step_y
                         x, y, vx, vy = _collide_foot(
-                            x, y, vx, vy, pre_vx, pre_vy, opp_rod_x[r], opp_y[p],
-                            opp_vx0[f, first], opp_vy0[f, first], params)
+                            x, y, vx, vy, pre_vx, pre_vy, opp_rod_x[r], foot_y,
+                            opp_rod_vx[f, r], opp_rod_vy[f, r], params)
             x, y, vx, vy = _contain(x, y, vx, vy, params)
             if x > length + radius:
                 goals[n, 0] = 1
