@@ -399,7 +399,7 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
         final_ball[n, 2], final_ball[n, 3] = vx, vy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')  # into the kernel's substep loop
 def _ball_forces(x, y, vx, vy, params):  # pragma: no cover
     """foosball_sim.physics.TablePhysics._ball_forces."""
     dt = params[P_DT]
@@ -423,7 +423,7 @@ def _ball_forces(x, y, vx, vy, params):  # pragma: no cover
     return vx, vy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')  # into the kernel's substep loop
 def _bounce(vx, vy, pre_vx, pre_vy, nx, ny, surface_vx, surface_vy, restitution):
     """Velocity after an impact on a surface with normal n (pointing at the ball): the
     relative normal speed before the step comes back scaled by the restitution."""
@@ -435,7 +435,7 @@ def _bounce(vx, vy, pre_vx, pre_vy, nx, ny, surface_vx, surface_vy, restitution)
     return vx + (wanted - normal) * nx, vy + (wanted - normal) * ny
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')  # into the kernel's substep loop
 def _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params):  # pragma: no cover
     if (params[P_FREE_X0] < x < params[P_FREE_X1]
             and params[P_FREE_Y0] < y < params[P_FREE_Y1]):
@@ -458,7 +458,7 @@ def _collide_walls(x, y, vx, vy, pre_vx, pre_vy, walls, params):  # pragma: no c
     return x, y, vx, vy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')  # into the kernel's substep loop
 def _collide_foot(x, y, vx, vy, pre_vx, pre_vy, fx, fy, fvx, fvy, params):  # pragma: no cover
     """Circle against the axis-aligned box of one footprint."""
     hx, hy, radius = params[P_HX], params[P_HY], params[P_RADIUS]
@@ -484,7 +484,7 @@ def _collide_foot(x, y, vx, vy, pre_vx, pre_vy, fx, fy, fvx, fvy, params):  # pr
     return x + nx * push, y + ny * push, vx, vy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline='always')  # into the kernel's substep loop
 def _contain(x, y, vx, vy, params):  # pragma: no cover
     """foosball_sim.physics.TablePhysics._contain_ball."""
     radius, length, width = params[P_RADIUS], params[P_LENGTH], params[P_WIDTH]
