@@ -21,8 +21,10 @@ test: setup
 test-fast: setup
 	@source scripts/env.sh && ruff check . && python -m pytest $(PYTEST_WORKERS) -m 'not ros and not slow'
 
+# Lint alone (ruff's rules of pyproject.toml, line length 99). Not `ruff format --check`: the
+# code keeps continuation lines aligned with their opening bracket, which ruff format rewrites.
 lint: setup
-	@source scripts/env.sh && ruff check . && ruff format --check .
+	@source scripts/env.sh && ruff check .
 
 # The firmware and its simavr harness (firmware/README.md; setup builds them too), its
 # firmware-in-the-loop tests against the emulator and the firmware, and their timing figures.
