@@ -156,7 +156,8 @@ def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
     ball's size count: the people around a table move too."""
     size_range = None if ball_radius_px is None else \
         tuple(math.pi * (f * ball_radius_px) ** 2 for f in BALL_SIZE_RANGE)
-    candidates: list[list[tuple[tuple, float, float, np.ndarray, np.ndarray]]] = []
+    # per frame: (colour key, area, circularity, (u, v, mask in its box), median HSV)
+    candidates: list[list[tuple[tuple, float, float, tuple, np.ndarray]]] = []
     for frame in frames:
         difference = cv2.absdiff(frame, still).max(axis=2)
         threshold = max(25.0, 6.0 * float(np.median(difference)))
@@ -186,14 +187,17 @@ def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
             if circularity < 0.8 or area < 0.8 * hull_area or \
                     area > stadium + 0.5 * (short * long - stadium):
                 continue
-            blob = np.zeros(mask.shape, np.uint8)
-            cv2.drawContours(blob, [hull], -1, 255, -1)
-            blob &= mask
+            # The blob within its hull's bounding box (a whole-frame mask per blob took
+            # 30 of the 47 s of a 1080p clip of 85 frames); the frame's mask at the end.
+            u, v, width, height = cv2.boundingRect(hull)
+            blob = np.zeros((height, width), np.uint8)
+            cv2.drawContours(blob, [hull], -1, 255, -1, offset=(-u, -v))
+            blob &= mask[v:v + height, u:u + width]
             if hsv is None:
                 hsv = cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
-            median = np.median(hsv[blob > 0], axis=0)
+            median = np.median(hsv[v:v + height, u:u + width][blob > 0], axis=0)
             key = ('grey', 0) if median[1] < UNSATURATED else ('hue', int(median[0]) // HUE_BIN)
-            blobs.append((key, area, circularity, blob, median))
+            blobs.append((key, area, circularity, (u, v, blob), median))
         candidates.append(blobs)
     keys = {blob[0] for blobs in candidates for blob in blobs}
     if not keys:
@@ -221,10 +225,16 @@ def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
             abs(float(median[2]) - colour[2]) <= 80
 
     masks: list[np.ndarray | None] = []
-    for blobs in candidates:
+    for frame, blobs in zip(frames, candidates, strict=True):
         fitting = [(-circularity, blob) for key, area, circularity, blob, median in blobs
                    if alike(ball, key) and abs(math.log(area / size)) < 0.7 and close(median)]
-        masks.append(min(fitting, key=lambda item: item[0])[1] if len(fitting) == 1 else None)
+        if len(fitting) != 1:
+            masks.append(None)
+            continue
+        u, v, blob = fitting[0][1]
+        whole = np.zeros(frame.shape[:2], np.uint8)
+        whole[v:v + blob.shape[0], u:u + blob.shape[1]] = blob
+        masks.append(whole)
     return masks
 
 
