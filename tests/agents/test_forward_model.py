@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from foosball_agents.forward_model import P_FREE_X0, P_FREE_X1, P_FREE_Y1, ForwardModel
+from foosball_agents.forward_model import (
+    P_FREE_X0,
+    P_FREE_X1,
+    P_FREE_Y1,
+    ForwardModel,
+    free_box,
+)
 from foosball_core.table import Team, load_table
 from foosball_evaluation.fidelity import position_errors, sample_states
 
@@ -84,6 +90,29 @@ def test_the_reach_boxes_skip_only_walls_the_ball_cannot_touch(table):
         np.testing.assert_array_equal(boxed.ball, exact.ball)
         np.testing.assert_array_equal(boxed.goals_for, exact.goals_for)
         np.testing.assert_array_equal(boxed.goals_against, exact.goals_against)
+
+
+def test_the_free_box_meets_no_wall_and_reaches_each_wall_it_faces(table):
+    """A ball strictly inside the free box is out of every wall's reach box, and each side of
+    the box lies on a reach box's edge (it could not be pushed out: the box is not needlessly
+    small); where the walls leave no room it holds nothing."""
+    model = ForwardModel(table)
+    boxes = model._walls[:, 5:9]
+    x0, x1, y0, y1 = model._params[P_FREE_X0:P_FREE_Y1 + 1]
+    assert x0 < x1 and y0 < y1
+    meets = (boxes[:, 1] > x0) & (boxes[:, 0] < x1) & (boxes[:, 3] > y0) & (boxes[:, 2] < y1)
+    assert not meets.any()
+    for side, edge in ((0, x0), (1, x1), (2, y0), (3, y1)):
+        grown = [x0, x1, y0, y1]
+        grown[side] += -1e-6 if side in (0, 2) else 1e-6
+        gx0, gx1, gy0, gy1 = grown
+        assert ((boxes[:, 1] > gx0) & (boxes[:, 0] < gx1) & (boxes[:, 3] > gy0)
+                & (boxes[:, 2] < gy1)).any(), f'side {side} at {edge} could move out'
+    # this table's walls lie outside the field: the band is a ball radius, not the reach
+    radius = table.ball.radius
+    np.testing.assert_allclose([x0, y0], [radius, radius], atol=1e-12)
+    everywhere = np.array([[-1.0, 2.0, 0.2, 0.5], [-1.0, 2.0, -1.0, 0.3], [-1.0, 2.0, 0.4, 2.0]])
+    assert list(free_box(everywhere, 1.2, 0.68)) == [1.0, -1.0, 1.0, -1.0]
 
 
 def test_an_opponent_held_at_its_targets_is_the_static_opponent(table):

@@ -76,17 +76,11 @@ class ForwardModel:
         params[P_MAX_TRAVEL] = table.physics.max_travel_per_substep
         params[P_MAX_SUBSTEPS] = table.physics.max_substeps
         params[P_WALL_E] = field.wall_restitution
-        # The free box: where the ball touches no wall, found as the box whose every side
-        # clears every wall's reach box (all walls lie outside the field, so it is the
-        # field less a band of the reach; empty where a wall reaches in).
         reach = walls[0].radius + table.ball.radius
         boxes = np.array([[min(w.start[0], w.end[0]) - reach, max(w.start[0], w.end[0]) + reach,
                            min(w.start[1], w.end[1]) - reach, max(w.start[1], w.end[1]) + reach]
                           for w in walls])
-        free = np.array([reach, field.length - reach, reach, field.width - reach])
-        inside = ((boxes[:, 1] > free[0]) & (boxes[:, 0] < free[1])
-                  & (boxes[:, 3] > free[2]) & (boxes[:, 2] < free[3]))
-        params[P_FREE_X0:P_FREE_Y1 + 1] = free if not inside.any() else [1.0, -1.0, 1.0, -1.0]
+        params[P_FREE_X0:P_FREE_Y1 + 1] = free_box(boxes, field.length, field.width)
         self._params = params
         # Per wall: its ends, restitution, and its bounding box grown by the contact reach,
         # outside which the ball cannot touch it (a cheap test before the exact one).
@@ -183,6 +177,28 @@ class ForwardModel:
                  self._rod_x_own, opponent.x, opponent.y, opponent.vx, opponent.vy,
                  opponent.down, final_ball, goals)
         return RolloutResult(final_ball, goals[:, 0], goals[:, 1])
+
+
+def free_box(boxes: np.ndarray, length: float, width: float) -> np.ndarray:
+    """(x0, x1, y0, y1) of an open box in the field that meets none of the walls' reach boxes
+    (W, 4: x0, x1, y0, y1): a ball strictly inside touches no wall. The field, each side
+    moved in past every box that reaches into it, the side that loses least first (the walls'
+    capsules lie outside the field, so this is the field less a band of a ball radius, not of
+    the whole reach); (1, -1, 1, -1), which holds nothing, where no box is left."""
+    free = [0.0, length, 0.0, width]
+    for _ in range(4 * len(boxes)):  # each pass moves a side in; a box is cleared at once
+        x0, x1, y0, y1 = free
+        meets = [box for box in boxes
+                 if box[1] > x0 and box[0] < x1 and box[3] > y0 and box[2] < y1]
+        if not meets:
+            return np.array(free)
+        bx0, bx1, by0, by1 = meets[0]
+        losses = (bx1 - x0, x1 - bx0, by1 - y0, y1 - by0)
+        side = int(np.argmin(losses))
+        free[side] = (bx1, bx0, by1, by0)[side]
+        if free[0] >= free[1] or free[2] >= free[3]:
+            break
+    return np.array([1.0, -1.0, 1.0, -1.0])
 
 
 def opponent_view(table: Table, observation: Observation) -> Observation:
