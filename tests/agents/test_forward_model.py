@@ -23,9 +23,10 @@ def table():
 
 def test_forward_model_follows_the_simulator_over_a_quarter_second(table):
     errors = position_errors(table, count=200, horizon=0.25, seed=1)
-    # Measured: 99% of states within 1 cm, median 1.9 um (free rolls differ only by the
-    # rounding of other substep counts: the model's rule skips rods out of the ball's reach);
-    # the rest are collisions resolved in a different order (docs/physics.md).
+    # Measured (2026-12-24): 95.5 % of these states within 1 cm, 90 % within 1 mm, median
+    # 1.9 um (free rolls differ only by the rounding of other substep counts: the model's rule
+    # skips rods out of the ball's reach); the rest are collisions, resolved in fewer substeps
+    # and in another order (docs/physics.md).
     assert np.mean(errors <= 0.01) >= 0.95, f'only {np.mean(errors <= 0.01):.0%} within 1 cm'
     assert np.median(errors) < 1e-5
 
