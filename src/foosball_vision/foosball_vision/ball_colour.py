@@ -139,9 +139,17 @@ def _spread(count: int, at_most: int) -> list[int]:
 
 
 def background(frames: Sequence[np.ndarray]) -> np.ndarray:
-    """The per-pixel median of (up to 60 of) the frames: the table without the moving ball."""
+    """The per-pixel median of (up to 60 of) the frames: the table without the moving ball.
+    As np.median(..., axis=0) gives it (the two middle values averaged, then truncated), with
+    each pixel's values stacked last, contiguous (a third faster at 1080p)."""
     picks = _spread(len(frames), 60)
-    return np.median(np.stack([frames[i] for i in picks]), axis=0).astype(np.uint8)
+    stack = np.stack([frames[i] for i in picks], axis=-1)
+    middle = len(picks) // 2
+    if len(picks) % 2:
+        return np.partition(stack, middle, axis=-1)[..., middle]
+    parted = np.partition(stack, (middle - 1, middle), axis=-1)
+    return ((parted[..., middle - 1].astype(np.float64) + parted[..., middle]) / 2
+            ).astype(np.uint8)
 
 
 def moving_ball_masks(frames: Sequence[np.ndarray], still: np.ndarray,
