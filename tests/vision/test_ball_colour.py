@@ -23,6 +23,7 @@ from foosball_sim.physics import TablePhysics
 from foosball_vision.ball_colour import (
     ClipError,
     ColourBand,
+    background,
     fit_band,
     learn_ball_look,
     read_clip,
@@ -100,6 +101,19 @@ def test_band_on_independent_footage_separates_the_ball(table, colour):
     assert look.inside['ball'] > 0.9
     if colour == 'orange':  # a white ball's band holds some shaded felt (and the rods)
         assert look.inside['felt'] < 0.01
+
+
+@pytest.mark.parametrize('count', [1, 2, 5, 6, 60, 75])
+def test_the_background_is_the_per_pixel_median_of_the_frames(count):
+    """numpy's median across (up to 60 spread) frames, to the grey level: odd and even counts,
+    middle values that differ by one (the average's .5 truncated)."""
+    rng = np.random.default_rng(count)
+    frames = [rng.integers(0, 256, (7, 9, 3), dtype=np.uint8) for _ in range(count)]
+    picks = sorted({round(i * (count - 1) / 59) for i in range(60)}) if count > 60 else \
+        range(count)
+    expected = np.median(np.stack([frames[i] for i in picks]), axis=0).astype(np.uint8)
+    assert background(frames).dtype == np.uint8
+    np.testing.assert_array_equal(background(frames), expected)
 
 
 def test_the_hue_band_wraps_through_zero_for_red():
