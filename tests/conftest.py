@@ -7,6 +7,7 @@ import itertools
 import os
 import subprocess
 import sys
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -53,6 +54,9 @@ def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
     return domain_id
 
 
+NODE_STOP_TIMEOUT = 10  # s a started process has to end after SIGTERM before it is killed
+
+
 @pytest.fixture
 def node_process(ros_domain: int) -> Iterator:
     """Start helper processes in the test's domain; every one is stopped when the test ends."""
@@ -71,10 +75,13 @@ def node_process(ros_domain: int) -> Iterator:
             process.terminate()
     for process in started:
         try:
-            process.wait(timeout=10)
+            process.wait(timeout=NODE_STOP_TIMEOUT)
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+            # Not a failure of the test, but a node should end on SIGTERM: say which one.
+            warnings.warn(f'{" ".join(map(str, process.args))} outlived SIGTERM by '
+                          f'{NODE_STOP_TIMEOUT} s and was killed', stacklevel=1)
 
 
 @pytest.fixture
