@@ -325,10 +325,9 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
         for k in range(steps):
             kt = min(k, last_target)
             f = min(k, opp_frames - 1)
-            for r in range(rods):  # where each rod's feet start this frame
+            for r in range(rods):  # where each rod's feet start this frame (y: lazily, below)
                 own_rod_x[r] = rod_x_own[r] + offset[r]
-            for r in range(rods):
-                own_slide[r] = joints[r]  # the feet's y at the frame's start: lazily, below
+                own_slide[r] = joints[r]
             if opp_moving or k == 0:
                 for r in range(rods):
                     opp_rod_x[r] = opp_rod_x0[f, r]

@@ -266,7 +266,7 @@ class BallTracker:
         kalman.predict(taken)
         found, search = None, 'none'
         # Where the ball can be, for a detector that limits its search to it.
-        reach = self.reach(taken) if getattr(self.detector, 'uses_reach', True) else None
+        reach = self.reach(taken) if self.detector.uses_reach else None
         if kalman.initialised and kalman.t == taken:
             u, v = self.to_pixel(kalman.x, kalman.y)
             half = self._roi_base + self._gate * kalman.innovation_stddev * self.px_per_m
