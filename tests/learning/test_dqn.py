@@ -102,6 +102,22 @@ def test_action_codec_encode_inverts_decode(mode):
     np.testing.assert_array_equal(codec.encode(slide, spin, current), choices)
 
 
+@pytest.mark.parametrize('mode', ['relative', 'absolute', 'residual'])
+def test_action_codec_decodes_one_rod_as_it_decodes_all_four(mode):
+    """decode_rod (guided's next-best choices) gives a rod's targets to the bit, clamps
+    included: the current slides reach past the travel."""
+    codec = ActionCodec(TABLE, mode)
+    rng = np.random.default_rng(1)
+    choices = rng.integers(0, codec.nvec, (50, 4))
+    current = rng.uniform(-1.2, 1.2, (50, 4)) * codec.travel
+    slide, spin = codec.decode(choices, current)
+    for rod in range(4):
+        for row in range(50):
+            rod_slide, rod_spin = codec.decode_rod(rod, choices[row, rod:rod + 1],
+                                                   current[row, rod])
+            assert rod_slide[0] == slide[row, rod] and rod_spin[0] == spin[row, rod]
+
+
 def test_action_codec_takes_sbs_targets_to_the_nearest_choice():
     encoder = decoder = ActionCodec(TABLE, 'relative')
     presets = TABLE.spin_presets

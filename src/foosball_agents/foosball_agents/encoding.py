@@ -392,6 +392,18 @@ class ActionCodec:
             np.maximum(slide, -self.travel, out=slide)
         return slide, self._spin[self._rods, action]
 
+    def decode_rod(self, rod: int, choices: np.ndarray,
+                   current_slide: float) -> tuple[np.ndarray, np.ndarray]:
+        """(slide targets, spin targets) of one rod's choices (k,), in range (unchecked):
+        element for element what `decode` gives that rod."""
+        slide = self._slide[rod, choices]
+        if self._relative:
+            slide += current_slide
+            travel = self.travel[rod]
+            np.minimum(slide, travel, out=slide)
+            np.maximum(slide, -travel, out=slide)
+        return slide, self._spin[rod, choices]
+
     def encode(self, slide, spin, current_slide) -> np.ndarray:
         """(..., 4) int64 choices nearest rod targets (slide, spin): the slide clamped to the
         rod's travel (all that decode reaches), then the nearest step or offset from

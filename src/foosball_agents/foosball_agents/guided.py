@@ -114,14 +114,15 @@ class GuidedSearchAgent(CheckedAgent):
         count = self._alternatives
         if count == 0:
             return
-        start = self.check_count
-        block = np.repeat(proposal.choices[None], ROD_COUNT * count, axis=0)
+        rows = candidates[self.check_count:self._first_random, 0]
+        rows[:, :ROD_COUNT] = proposal.slide
+        rows[:, ROD_COUNT:] = proposal.spin
         for rod, rod_values in enumerate(proposal.values):
             ranked = np.argsort(rod_values)[::-1]  # best first; the greedy choice leads
-            block[rod * count:(rod + 1) * count, rod] = ranked[1:count + 1]
-        slide, spin = self.codec.decode(block, proposal.reference)
-        candidates[start:self._first_random, 0, :ROD_COUNT] = slide
-        candidates[start:self._first_random, 0, ROD_COUNT:] = spin
+            slide, spin = self.codec.decode_rod(rod, ranked[1:count + 1],
+                                                proposal.reference[rod])
+            rows[rod * count:(rod + 1) * count, rod] = slide
+            rows[rod * count:(rod + 1) * count, rod + ROD_COUNT] = spin
 
     def _fill_random(self, candidates: np.ndarray) -> None:
         """Random Search's draw: slides uniform over each rod's travel, preset spins."""

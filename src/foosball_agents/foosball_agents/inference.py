@@ -365,6 +365,15 @@ class InferencePolicy:
         self._affine = [fold_rod(self.config, rod) for rod in weights.rods]
         self._convolutions = [fold_rod_convolutions(self.config, rod) for rod in weights.rods]
         self._mask = self.config.input_mask()
+        # Without convolutions every rod's first layer reads the same state: one product for
+        # all four (each output row the same dot product as alone, so the same to the bit).
+        self._first: Affine | None = None
+        if not self.config.convolution and all(len(layers) > 1 for layers in self._affine):
+            self._first = (np.vstack([layers[0][0] for layers in self._affine]),
+                           np.concatenate([layers[0][1] for layers in self._affine]))
+            ends = np.cumsum([len(layers[0][1]) for layers in self._affine])
+            self._first_slices = [slice(end - len(layers[0][1]), end)
+                                  for end, layers in zip(ends, self._affine, strict=True)]
 
     def _convolved(self, state: np.ndarray, convolutions: list[Affine]) -> np.ndarray:
         """The convolutions' output, flattened as torch's flatten(1): the fully connected
@@ -376,10 +385,29 @@ class InferencePolicy:
 
     def q_values(self, state: np.ndarray) -> list[np.ndarray]:
         """The Q-values of every rod for one flat float32 state."""
+        if self._first is not None:
+            return self._stacked_q_values(state)
         values = []
         for layers, convolutions in zip(self._affine, self._convolutions, strict=True):
             activation = self._convolved(state, convolutions) if convolutions else state
             for weight, bias in layers[:-1]:
+                activation = weight @ activation
+                activation += bias
+                np.maximum(activation, 0.0, out=activation)
+            weight, bias = layers[-1]
+            values.append(weight @ activation + bias)
+        return values
+
+    def _stacked_q_values(self, state: np.ndarray) -> list[np.ndarray]:
+        """q_values with the rods' first layers as one product (the 120 Hz loop's case)."""
+        weight, bias = self._first
+        first = weight @ state
+        first += bias
+        np.maximum(first, 0.0, out=first)
+        values = []
+        for layers, rod_slice in zip(self._affine, self._first_slices, strict=True):
+            activation = first[rod_slice]
+            for weight, bias in layers[1:-1]:
                 activation = weight @ activation
                 activation += bias
                 np.maximum(activation, 0.0, out=activation)

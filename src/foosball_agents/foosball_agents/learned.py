@@ -55,9 +55,10 @@ class InterceptInputs:
         self.scale = np.concatenate([1.0 / table.slide_travel,
                                      np.full(len(table.slide_travel), 1.0 / SPIN_SCALE)])
         self._targets = np.empty(len(self.scale))
+        self.last_targets: RodTargets | None = None  # IB's targets for the last observation
 
     def __call__(self, observation: Observation) -> np.ndarray:
-        targets = self.blocker.act(observation)
+        targets = self.last_targets = self.blocker.act(observation)
         rods = len(targets.slide)
         self._targets[:rods], self._targets[rods:] = targets.slide, targets.spin
         inputs = (self._targets * self.scale).astype(np.float32)
@@ -138,6 +139,9 @@ class DQNAgent:
                              f' do not fit this table ({self.codec.nvec.tolist()})')
         self.inputs = network_input(table, self.network_config)
         self.blocker = InterpolatedBlock(table)  # residual actions offset its targets
+        # With intercepts the input already asked IB (stateless): propose reuses its answer.
+        extra = self.inputs.extra
+        self._intercepts = extra if isinstance(extra, InterceptInputs) else None
 
     def act(self, observation: Observation) -> RodTargets:
         proposal = self.propose(observation)
@@ -147,9 +151,12 @@ class DQNAgent:
         """The network's greedy targets and what they were decoded from. Interpolated
         Block runs once, where residual actions or `need_blocker` ask for it."""
         values = self.policy.q_values(self.inputs(observation))
-        choices = np.array([int(np.argmax(rod_values)) for rod_values in values])
-        blocker_slide = (np.asarray(self.blocker.act(observation).slide, dtype=float)
-                         if need_blocker or self.codec.needs_blocker else None)
+        choices = np.array([rod_values.argmax() for rod_values in values])
+        blocker_slide = None
+        if need_blocker or self.codec.needs_blocker:
+            blocker = (self._intercepts.last_targets if self._intercepts is not None
+                       else self.blocker.act(observation))
+            blocker_slide = np.asarray(blocker.slide, dtype=float)
         reference = (blocker_slide if self.codec.needs_blocker
                      else np.asarray(observation.targets.slide, dtype=float))
         slide, spin = self.codec.decode(choices, reference)

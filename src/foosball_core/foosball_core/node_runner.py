@@ -7,7 +7,6 @@ helpers of a node, and its main() (the one core module that imports rclpy).
 
 from __future__ import annotations
 
-import gc
 import importlib
 import inspect
 import math
@@ -27,6 +26,7 @@ from rclpy.subscription import Subscription
 from rclpy.waitable import NumberOfEntities
 from rosgraph_msgs.msg import Clock
 
+from foosball_core.heap import settle_heap
 from foosball_core.loop_monitor import LoopReport
 from foosball_core.shutdown import ShutdownSignals, ShutdownWatchdog, program_name
 from foosball_core.throttle import WarningThrottle
@@ -359,16 +359,6 @@ def spin_lean(node: Node) -> None:
         executor.spin()
     finally:
         executor.remove_node(node)
-
-
-def settle_heap() -> None:
-    """Collect the start-up's garbage once, then move every surviving object out of the
-    collector's reach (gc.freeze): a full collection walks every object alive and took
-    90-290 ms on this machine with numba and an agent loaded, inside whichever callback it
-    fell on (an agent's decision over the 8.3 ms frame). Later collections see only the objects
-    made afterwards; frozen objects are still freed when their last reference goes."""
-    gc.collect()
-    gc.freeze()
 
 
 def run_node(node_factory: Callable[[], N], *, args: list[str] | None = None,

@@ -1,8 +1,11 @@
 """Decision-time benchmark of the agents (`foosball bench agents`): one process, one core.
 
 Each agent plays seeded games against IB at its default hyperparameters; every decision is
-timed. The first decision is made (and dropped) before timing, so that numba's compiled
-kernels are loaded from their cache and a one-off compile does not count as a decision.
+timed. The agents compile their kernels when made (ForwardModel.warm_up), and the heap is
+then settled as agent_node settles it once its node is made (foosball_core.heap.settle_heap:
+the start-up's objects frozen out of the collector's reach), so that a decision is timed as
+the node makes it: in a 30 s game against CS, guided's p99 was 0.79 and 0.69 ms with every
+start-up object left to the collector, 0.61 and 0.63 ms settled (the same 3,600 states).
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from foosball_core.heap import settle_heap
 from foosball_core.table import Table, Team
 from foosball_sim.match import run_match
 
@@ -42,10 +46,12 @@ def benchmark_agent(name: str, table: Table, seconds: float = 30.0, games: int =
     times = []
     for game_index in range(games):
         agent = make_agent(name, table, params, seed=seed + game_index)
+        opponent_policy = make_agent(opponent, table, seed=seed)
         # No warm-up call: agents compile their kernels when made (ForwardModel.warm_up), and
         # an extra decision would consume the agent's random stream before the seeded game.
-        record = run_match(agent, make_agent(opponent, table, seed=seed), seed=seed + game_index,
-                           table=table, time_limit=seconds)
+        settle_heap()
+        record = run_match(agent, opponent_policy, seed=seed + game_index, table=table,
+                           time_limit=seconds)
         times.append(record.decision_times[Team.HOME])
     times_ms = np.concatenate(times) * 1000.0
     return DecisionTimes(name, len(times_ms), float(np.percentile(times_ms, 50)),
