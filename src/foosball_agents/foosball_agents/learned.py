@@ -199,6 +199,8 @@ class CheckedAgent(DQNAgent):
                                     ROD_COUNT).astype(np.int64)
         self._other_spins = np.array([[other for other in range(spins) if other != own]
                                       for own in range(spins)])
+        self._from_network = ~self._from_ib
+        self._spin_column = self._rod + ROD_COUNT
         self._rows = np.arange(len(self._rod))
         self._members = self._rows.reshape(ROD_COUNT, per_rod)
         self._candidates = np.empty((len(self._rod) + 1, 1, 2 * ROD_COUNT))
@@ -214,13 +216,13 @@ class CheckedAgent(DQNAgent):
         check_count rows of candidates (N, 1, 8): each the network's targets with one rod
         changed, to its other spins or to IB's slide (blocker_slide) with each spin."""
         spin_choice = self._spin_choice.copy()
-        spin_choice[~self._from_ib] = self._other_spins[self.codec.spin_index(spin)].ravel()
+        spin_choice[self._from_network] = self._other_spins[self.codec.spin_index(spin)].ravel()
         rows = candidates[:len(self._rows), 0]
         rows[:, :ROD_COUNT] = slide
         rows[:, ROD_COUNT:] = spin
         rows[self._rows, self._rod] = np.where(self._from_ib, blocker_slide[self._rod],
                                                slide[self._rod])
-        rows[self._rows, self._rod + ROD_COUNT] = self.presets[spin_choice]
+        rows[self._rows, self._spin_column] = self.presets[spin_choice]
 
     def act(self, observation: Observation) -> RodTargets:
         proposal = self.propose(observation, need_blocker=True)
