@@ -21,6 +21,7 @@ import dataclasses
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -353,6 +354,23 @@ def _convolve_same(series: np.ndarray, kernel: np.ndarray, bias: np.ndarray) -> 
     return np.einsum('oik,itk->ot', kernel, windows, optimize=True) + bias[:, None]
 
 
+def _relu_layer(layer: Affine, activation: np.ndarray) -> np.ndarray:
+    """max(W a + b, 0), computed in the product's own buffer."""
+    weight, bias = layer
+    output = weight @ activation
+    output += bias
+    np.maximum(output, 0.0, out=output)
+    return output
+
+
+def _head(layers: list[Affine], activation: np.ndarray) -> np.ndarray:
+    """A rod's remaining layers: ReLU layers, then the last affine map (its Q-values)."""
+    for layer in layers[:-1]:
+        activation = _relu_layer(layer, activation)
+    weight, bias = layers[-1]
+    return weight @ activation + bias
+
+
 class InferencePolicy:
     """Greedy choices of trained networks for one state at a time, as fast as possible:
     folded numpy matrices (batch norm and eq. 4.3 folded in), no torch."""
@@ -368,12 +386,13 @@ class InferencePolicy:
         # Without convolutions every rod's first layer reads the same state: one product for
         # all four (each output row the same dot product as alone, so the same to the bit).
         self._first: Affine | None = None
+        self._first_slices: list[slice] = []  # each rod's rows of the stacked first layer
         if not self.config.convolution and all(len(layers) > 1 for layers in self._affine):
             self._first = (np.vstack([layers[0][0] for layers in self._affine]),
                            np.concatenate([layers[0][1] for layers in self._affine]))
-            ends = np.cumsum([len(layers[0][1]) for layers in self._affine])
-            self._first_slices = [slice(end - len(layers[0][1]), end)
-                                  for end, layers in zip(ends, self._affine, strict=True)]
+            starts = np.cumsum([0] + [len(layers[0][1]) for layers in self._affine])
+            self._first_slices = [slice(start, end) for start, end in pairwise(starts)]
+            self._after_first = [layers[1:] for layers in self._affine]
 
     def _convolved(self, state: np.ndarray, convolutions: list[Affine]) -> np.ndarray:
         """The convolutions' output, flattened as torch's flatten(1): the fully connected
@@ -385,35 +404,13 @@ class InferencePolicy:
 
     def q_values(self, state: np.ndarray) -> list[np.ndarray]:
         """The Q-values of every rod for one flat float32 state."""
-        if self._first is not None:
-            return self._stacked_q_values(state)
-        values = []
-        for layers, convolutions in zip(self._affine, self._convolutions, strict=True):
-            activation = self._convolved(state, convolutions) if convolutions else state
-            for weight, bias in layers[:-1]:
-                activation = weight @ activation
-                activation += bias
-                np.maximum(activation, 0.0, out=activation)
-            weight, bias = layers[-1]
-            values.append(weight @ activation + bias)
-        return values
-
-    def _stacked_q_values(self, state: np.ndarray) -> list[np.ndarray]:
-        """q_values with the rods' first layers as one product (the 120 Hz loop's case)."""
-        weight, bias = self._first
-        first = weight @ state
-        first += bias
-        np.maximum(first, 0.0, out=first)
-        values = []
-        for layers, rod_slice in zip(self._affine, self._first_slices, strict=True):
-            activation = first[rod_slice]
-            for weight, bias in layers[1:-1]:
-                activation = weight @ activation
-                activation += bias
-                np.maximum(activation, 0.0, out=activation)
-            weight, bias = layers[-1]
-            values.append(weight @ activation + bias)
-        return values
+        if self._first is not None:  # the 120 Hz loop's case: the first layers stacked
+            first = _relu_layer(self._first, state)
+            return [_head(layers, first[rod_slice])
+                    for layers, rod_slice in zip(self._after_first, self._first_slices,
+                                                 strict=True)]
+        return [_head(layers, self._convolved(state, convolutions) if convolutions else state)
+                for layers, convolutions in zip(self._affine, self._convolutions, strict=True)]
 
     def choose(self, state: np.ndarray) -> np.ndarray:
         """(4,) int64 greedy choices for one state."""
