@@ -145,6 +145,12 @@ def test_node(ros_domain):
     rclpy.try_shutdown()
 
 
+def every_step(balls: dict[int, tuple[float, float]], last: int) -> bool:
+    """Whether lockstep_game's balls hold every step from 0 to `last` (a count would also
+    pass with step 0 in and the last one still on its way)."""
+    return all(step in balls for step in range(last + 1))
+
+
 def spin_until(node, condition, timeout: float, processes=()) -> None:
     """Spin a test node until condition() holds; fail if a process dies or time runs out."""
     import time

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import spin_until
+from conftest import every_step, spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -46,8 +46,7 @@ def test_two_agent_nodes_play_the_in_process_game(test_node, lockstep_game, agen
     away = agent_node('away_agent', agent='sb', team='away', seed=seed)
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
                timeout=120, processes=(sim, home, away))
-    spin_until(test_node, lambda: balls.keys() >= set(range(round(time_limit * 120) + 1)),
-               timeout=10)  # every step, 0 to the last (a count would pass without the last)
+    spin_until(test_node, lambda: every_step(balls, round(time_limit * 120)), timeout=10)
 
     table = load_table()
     record = run_match(InterpolatedBlock(table), SimpleBlock(table), seed, table=table,

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import spin_until
+from conftest import every_step, spin_until
 
 from foosball_agents.networks import NetworkConfig, QNetworks, save_checkpoint
 from foosball_agents.reference import SimpleBlock
@@ -45,8 +45,7 @@ def test_dqn_agent_node_plays_the_in_process_game(test_node, lockstep_game, agen
     away = agent_node('away_agent', agent='sb', team='away', seed=seed)
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
                timeout=120, processes=(sim, home, away))
-    spin_until(test_node, lambda: balls.keys() >= set(range(round(time_limit * 120) + 1)),
-               timeout=10)  # every step, 0 to the last (a count would pass without the last)
+    spin_until(test_node, lambda: every_step(balls, round(time_limit * 120)), timeout=10)
 
     table = load_table()
     record = run_match(make_agent('dqn', table, {'checkpoint': str(path)}), SimpleBlock(table),
@@ -75,8 +74,7 @@ def test_the_learned_agent_node_plays_the_in_process_game(test_node, lockstep_ga
     away = agent_node('away_agent', agent='learned', team='away')
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
                timeout=120, processes=(sim, home, away))
-    spin_until(test_node, lambda: balls.keys() >= set(range(round(time_limit * 120) + 1)),
-               timeout=10)  # every step, 0 to the last (a count would pass without the last)
+    spin_until(test_node, lambda: every_step(balls, round(time_limit * 120)), timeout=10)
 
     table = load_table()
     record = run_match(SimpleBlock(table), make_agent('learned', table), seed, table=table,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rclpy
-from conftest import spin_until
+from conftest import every_step, spin_until
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -35,8 +35,7 @@ def test_lockstep_game_over_ros_matches_the_in_process_runner(test_node, lockste
     away = python_node('scripted_agent.py', 'away', 'blocker')
     spin_until(test_node, lambda: games and games[-1].phase == GameState.PHASE_FINISHED,
                timeout=120, processes=(sim, home, away))
-    spin_until(test_node, lambda: balls.keys() >= set(range(round(time_limit * 120) + 1)),
-               timeout=10)  # every step, 0 to the last (a count would pass without the last)
+    spin_until(test_node, lambda: every_step(balls, round(time_limit * 120)), timeout=10)
 
     table = load_table()
     record = run_match(ScriptedPolicy(table), TrackingBlocker(table), seed=seed, table=table,

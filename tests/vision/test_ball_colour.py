@@ -23,6 +23,7 @@ from foosball_sim.physics import TablePhysics
 from foosball_vision.ball_colour import (
     ClipError,
     ColourBand,
+    _spread,
     background,
     fit_band,
     learn_ball_look,
@@ -109,8 +110,7 @@ def test_the_background_is_the_per_pixel_median_of_the_frames(count):
     middle values that differ by one (the average's .5 truncated)."""
     rng = np.random.default_rng(count)
     frames = [rng.integers(0, 256, (7, 9, 3), dtype=np.uint8) for _ in range(count)]
-    picks = sorted({round(i * (count - 1) / 59) for i in range(60)}) if count > 60 else \
-        range(count)
+    picks = _spread(count, 60)  # the frames background() reads (every one up to 60)
     expected = np.median(np.stack([frames[i] for i in picks]), axis=0).astype(np.uint8)
     assert background(frames).dtype == np.uint8
     np.testing.assert_array_equal(background(frames), expected)
