@@ -43,6 +43,28 @@ def test_rollout_candidates_are_independent(table):
     np.testing.assert_array_equal(together, alone)
 
 
+def test_candidates_changed_only_at_rods_the_ball_never_nears_reuse_the_future_exactly(table):
+    """The kernel rolls the last candidate first and copies its future to candidates that
+    differ from it only at rods the ball never came near: rolled one by one (each its own
+    reference, nothing copied), every future must be the same to the bit."""
+    model = ForwardModel(table)
+    rng = np.random.default_rng(7)
+    low, high = model.bounds
+    for index, observation in enumerate(sample_states(table, 120, seed=8)):
+        targets = np.repeat(rng.uniform(low, high, (1, 3, 8)), 9, axis=0)
+        for row in range(8):  # one rod changed (slide and spin, at a random step on)
+            rod, step = row % 4, rng.integers(0, 3)
+            for joint in (rod, 4 + rod):
+                targets[row, step:, joint] = rng.uniform(low[joint], high[joint])
+        opponent = None if index % 2 else np.zeros(8)
+        together = model.rollout(observation, targets, 30, opponent)
+        for row in range(len(targets)):
+            alone = model.rollout(observation, targets[row:row + 1], 30, opponent)
+            np.testing.assert_array_equal(together.ball[row], alone.ball[0])
+            assert together.goals_for[row] == alone.goals_for[0]
+            assert together.goals_against[row] == alone.goals_against[0]
+
+
 def test_a_free_ball_heading_into_the_goal_counts_as_scored(table):
     model = ForwardModel(table)
     observation = sample_states(table, 1, seed=2)[0]

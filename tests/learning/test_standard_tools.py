@@ -173,14 +173,19 @@ def test_render_rgb_array_draws_the_table(maker):
     if maker == 'gymnasium':
         env = gymnasium.make('Foosball-v0', render_mode='rgb_array')
         env.reset(seed=1)
+        env.action_space.seed(1)
         first = env.render()
         for _ in range(30):
             env.step(env.action_space.sample())
     else:
         env = foosball_v0.parallel_env(render_mode='rgb_array')
         env.reset(seed=1)
+        for agent in env.agents:
+            env.action_space(agent).seed(1)
         first = env.render()
-        for _ in range(30):
+        for _ in range(30):  # a random action may end the point early: stop there
+            if not env.agents:
+                break
             env.step({agent: env.action_space(agent).sample() for agent in env.agents})
     later = env.render()
     assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3

@@ -8,8 +8,11 @@ substepping, with the opponent held static at its current position (thesis 3.1.1
 the opponent's targets, moving its rods towards them by the same joint law.
 
 The model runs in the team's own frame (it attacks +x) and is compiled with numba: one
-rollout of 40 candidates over 0.25 s costs well under a millisecond. tests/agents/
-test_forward_model.py bounds its disagreement with the pymunk simulator.
+rollout of 40 candidates over 0.25 s costs well under a millisecond. Candidates that differ
+from the last one only at rods the ball never comes near share its future, copied rather than
+rolled again (a planner's per-rod variations of one plan: most of them, where the ball is far
+from the rod changed). tests/agents/test_forward_model.py bounds its disagreement with the
+pymunk simulator and checks the copies against candidates rolled alone.
 
 A ForwardModel runs its kernel once when it is made (`warm_up`): numba loads a kernel from
 its cache (tens of ms, more on a busy machine) or compiles it (seconds) on its first call,
@@ -34,6 +37,7 @@ from foosball_core.walls import wall_segments
  P_EDGE_W, P_EDGE_A, P_CORNER, P_CORNER_A, P_LENGTH, P_WIDTH, P_GOAL0, P_GOAL1, P_WALL_R,
  P_MAX_TRAVEL, P_MAX_SUBSTEPS, P_WALL_E, P_FREE_X0, P_FREE_X1, P_FREE_Y0, P_FREE_Y1,
  P_COUNT) = range(27)
+NEAR_MARGIN = 1e-9  # m: rounding room in the test of which rods the ball came near
 
 _joint_step = numba.njit(cache=True)(joint_step)
 
@@ -276,6 +280,9 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     # A foot's y is needed only where the ball is within its rod's reach in x (in about one
     # substep in ten): it is summed there from the frame's start, as substep after substep
     # would have moved it, so every result is the same to the bit as moving all feet.
+    # The last candidate is rolled first, noting which of the own rods the ball came near
+    # enough for any spin of theirs to count; a candidate that differs from it only in rods
+    # the ball never came near has its future to the bit and is not rolled again.
     dt, rate = params[P_DT], params[P_RATE]
     depth, contact = params[P_DEPTH], params[P_CONTACT]
     radius = params[P_RADIUS]
@@ -314,7 +321,21 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             opp_rod_vy[g, r] = opp_vy0[g, rod_first[r]]
             opp_rod_down[g, r] = opp_down0[g, rod_first[r]]
     last_target = targets.shape[1] - 1
-    for n in range(targets.shape[0]):
+    # Any spin's foot lies within max_offset of its rod in x and moves by at most twice that
+    # in a frame: farther from the rod, it can neither touch the ball nor add substeps.
+    max_offset = abs(depth * math.tan(contact))
+    frame_reach = reach_x + max_offset + 2.0 * max_offset * rate * dt + NEAR_MARGIN
+    substep_reach = reach_x + max_offset + NEAR_MARGIN
+    near = np.zeros(rods, dtype=np.bool_)
+    count = targets.shape[0]
+    reference = count - 1
+    for i in range(count):
+        n = reference if i == 0 else i - 1
+        recording = i == 0
+        if not recording and not _differs_near(targets, n, reference, near):
+            final_ball[n, :] = final_ball[reference, :]
+            goals[n, :] = goals[reference, :]
+            continue
         joints = joints0.copy()
         joint_velocity = joint_velocity0.copy()
         x, y, vx, vy = ball0[0], ball0[1], ball0[2], ball0[3]
@@ -352,6 +373,8 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             # stay out of the ball's reach in x cannot touch it, however fast it slides.
             rod_speed = 0.0
             for r in range(rods):
+                if recording and abs(x - rod_x_own[r]) <= frame_reach + ball_speed * dt:
+                    near[r] = True
                 gap = abs(x - rod_x_own[r] - offset[r])
                 if gap <= reach_x + (ball_speed + abs(speed_x[r])) * dt:
                     rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
@@ -378,6 +401,8 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 # A rod's feet share its x: a ball out of the rod's reach skips them all.
                 # Their y is where sub + 1 substeps of the rod's slide took them.
                 for r in range(rods):
+                    if recording and abs(x - rod_x_own[r]) <= substep_reach:
+                        near[r] = True
                     first, last = rod_first[r], rod_first[r + 1]
                     if not own_down[r] or abs(x - own_rod_x[r]) > reach_x:
                         continue
@@ -412,6 +437,20 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 break
         final_ball[n, 0], final_ball[n, 1] = x, y
         final_ball[n, 2], final_ball[n, 3] = vx, vy
+
+
+@numba.njit(cache=True)
+def _differs_near(targets, n, reference, near):  # pragma: no cover - compiled
+    """Whether candidate n's targets differ from the reference's for a rod marked near."""
+    rods = near.shape[0]
+    for r in range(rods):
+        if not near[r]:
+            continue
+        for k in range(targets.shape[1]):
+            if (targets[n, k, r] != targets[reference, k, r]
+                    or targets[n, k, rods + r] != targets[reference, k, rods + r]):
+                return True
+    return False
 
 
 @numba.njit(cache=True, inline='always')  # into the kernel's substep loop
