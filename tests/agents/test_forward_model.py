@@ -43,10 +43,11 @@ def test_rollout_candidates_are_independent(table):
     np.testing.assert_array_equal(together, alone)
 
 
-def test_candidates_changed_only_at_rods_the_ball_never_nears_reuse_the_future_exactly(table):
-    """The kernel rolls the last candidate first and copies its future to candidates that
-    differ from it only at rods the ball never came near: rolled one by one (each its own
-    reference, nothing copied), every future must be the same to the bit."""
+def test_candidates_share_the_reference_future_until_the_ball_nears_a_rod_they_change(table):
+    """The kernel rolls the last candidate first and shares its future with the others up to
+    the frame the ball nears a rod where they differ (all of it where it never does): rolled
+    one by one (each its own reference, nothing shared), every future must be the same to the
+    bit."""
     model = ForwardModel(table)
     rng = np.random.default_rng(7)
     low, high = model.bounds

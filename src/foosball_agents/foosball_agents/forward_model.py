@@ -8,11 +8,12 @@ substepping, with the opponent held static at its current position (thesis 3.1.1
 the opponent's targets, moving its rods towards them by the same joint law.
 
 The model runs in the team's own frame (it attacks +x) and is compiled with numba: one
-rollout of 40 candidates over 0.25 s costs well under a millisecond. Candidates that differ
-from the last one only at rods the ball never comes near share its future, copied rather than
-rolled again (a planner's per-rod variations of one plan: most of them, where the ball is far
-from the rod changed). tests/agents/test_forward_model.py bounds its disagreement with the
-pymunk simulator and checks the copies against candidates rolled alone.
+rollout of 40 candidates over 0.25 s costs well under a millisecond. A candidate shares the
+last candidate's future until the ball comes near a rod where the two differ: it is simulated
+from that frame on only, and not at all where the ball never comes near such a rod (a
+planner's per-rod variations of one plan, where the ball is far from the rod changed).
+tests/agents/test_forward_model.py bounds its disagreement with the pymunk simulator and
+checks the shared futures against candidates rolled alone.
 
 A ForwardModel runs its kernel once when it is made (`warm_up`): numba loads a kernel from
 its cache (tens of ms, more on a busy machine) or compiles it (seconds) on its first call,
@@ -280,9 +281,11 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     # A foot's y is needed only where the ball is within its rod's reach in x (in about one
     # substep in ten): it is summed there from the frame's start, as substep after substep
     # would have moved it, so every result is the same to the bit as moving all feet.
-    # The last candidate is rolled first, noting which of the own rods the ball came near
-    # enough for any spin of theirs to count; a candidate that differs from it only in rods
-    # the ball never came near has its future to the bit and is not rolled again.
+    # The last candidate, the reference, is rolled first, noting its ball at each frame and
+    # when the ball first came near each own rod (near enough for any spin of the rod to
+    # count). Another candidate's future is the reference's to the bit until the ball comes
+    # near a rod whose targets differ: it is rolled from that frame (its joints brought there
+    # by their law alone), and not at all where that never happens.
     dt, rate = params[P_DT], params[P_RATE]
     depth, contact = params[P_DEPTH], params[P_CONTACT]
     radius = params[P_RADIUS]
@@ -326,30 +329,48 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
     max_offset = abs(depth * math.tan(contact))
     frame_reach = reach_x + max_offset + 2.0 * max_offset * rate * dt + NEAR_MARGIN
     substep_reach = reach_x + max_offset + NEAR_MARGIN
-    near = np.zeros(rods, dtype=np.bool_)
+    first_near = np.full(rods, steps, dtype=np.int64)  # the frame each rod first came near
+    reference_ball = np.empty((steps, 4))  # the reference's ball at each frame's start
+    reference_end = steps - 1  # the reference's last frame (earlier where it scored)
     count = targets.shape[0]
     reference = count - 1
     for i in range(count):
         n = reference if i == 0 else i - 1
         recording = i == 0
-        if not recording and not _differs_near(targets, n, reference, near):
+        start = 0 if recording else _divergence(targets, n, reference, first_near)
+        if start > reference_end:  # the reference's future to the bit
             final_ball[n, :] = final_ball[reference, :]
             goals[n, :] = goals[reference, :]
             continue
         joints = joints0.copy()
         joint_velocity = joint_velocity0.copy()
-        x, y, vx, vy = ball0[0], ball0[1], ball0[2], ball0[3]
+        for k in range(start):  # up to where it differs: its joints alone, the ball as the
+            for j in range(joint_count):  # reference's (the same law as below)
+                target = targets[n, min(k, last_target), j]
+                if joint_velocity[j] == 0.0 and joints[j] == target:
+                    continue
+                joints[j], joint_velocity[j] = _joint_step(
+                    joints[j], joint_velocity[j], target, max_speed[j], max_accel[j], dt, rate)
+        if start == 0:
+            x, y, vx, vy = ball0[0], ball0[1], ball0[2], ball0[3]
+        else:
+            x, y = reference_ball[start, 0], reference_ball[start, 1]
+            vx, vy = reference_ball[start, 2], reference_ball[start, 3]
         for r in range(rods):
             clamped_spin[r] = min(max(joints[rods + r], -contact), contact)
             offset[r] = depth * math.tan(clamped_spin[r])
             new_offset[r] = offset[r]
-        for k in range(steps):
+        for k in range(start, steps):
             kt = min(k, last_target)
             f = min(k, opp_frames - 1)
+            if recording:
+                reference_ball[k, 0], reference_ball[k, 1] = x, y
+                reference_ball[k, 2], reference_ball[k, 3] = vx, vy
+                reference_end = k
             for r in range(rods):  # where each rod's feet start this frame (y: lazily, below)
                 own_rod_x[r] = rod_x_own[r] + offset[r]
                 own_slide[r] = joints[r]
-            if opp_moving or k == 0:
+            if opp_moving or k == start:
                 for r in range(rods):
                     opp_rod_x[r] = opp_rod_x0[f, r]
             for j in range(joint_count):  # the simulator's joint law
@@ -373,8 +394,9 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             # stay out of the ball's reach in x cannot touch it, however fast it slides.
             rod_speed = 0.0
             for r in range(rods):
-                if recording and abs(x - rod_x_own[r]) <= frame_reach + ball_speed * dt:
-                    near[r] = True
+                if (recording and first_near[r] == steps
+                        and abs(x - rod_x_own[r]) <= frame_reach + ball_speed * dt):
+                    first_near[r] = k
                 gap = abs(x - rod_x_own[r] - offset[r])
                 if gap <= reach_x + (ball_speed + abs(speed_x[r])) * dt:
                     rod_speed = max(rod_speed, abs(speed_x[r]), abs(joint_velocity[r]))
@@ -401,8 +423,9 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 # A rod's feet share its x: a ball out of the rod's reach skips them all.
                 # Their y is where sub + 1 substeps of the rod's slide took them.
                 for r in range(rods):
-                    if recording and abs(x - rod_x_own[r]) <= substep_reach:
-                        near[r] = True
+                    if (recording and first_near[r] == steps
+                            and abs(x - rod_x_own[r]) <= substep_reach):
+                        first_near[r] = k
                     first, last = rod_first[r], rod_first[r + 1]
                     if not own_down[r] or abs(x - own_rod_x[r]) > reach_x:
                         continue
@@ -440,17 +463,21 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
 
 
 @numba.njit(cache=True)
-def _differs_near(targets, n, reference, near):  # pragma: no cover - compiled
-    """Whether candidate n's targets differ from the reference's for a rod marked near."""
-    rods = near.shape[0]
+def _divergence(targets, n, reference, first_near):  # pragma: no cover - compiled
+    """The first frame candidate n's future can differ from the reference's: the earliest
+    that the ball came near a rod whose targets differ (len(first_near) rods; the horizon
+    where none does)."""
+    rods = first_near.shape[0]
+    start = np.iinfo(np.int64).max
     for r in range(rods):
-        if not near[r]:
+        if first_near[r] >= start:
             continue
         for k in range(targets.shape[1]):
             if (targets[n, k, r] != targets[reference, k, r]
                     or targets[n, k, rods + r] != targets[reference, k, rods + r]):
-                return True
-    return False
+                start = first_near[r]
+                break
+    return start
 
 
 @numba.njit(cache=True, inline='always')  # into the kernel's substep loop
