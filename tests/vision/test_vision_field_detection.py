@@ -43,13 +43,17 @@ LEONHART_FRAMES = Path('/work/data/kickertech/data/leonhart/black-green/01/pictu
 # white wall face on the sides and the far end, its visible end (the near wall's top edge)
 # at the near end. One frame per camera position of clip 01 (frames 156-234, 241-367,
 # 374-459). Frame 300's near-left corner is behind a rod's bumper: on the side line, +-4 px.
+# The near-right corners of 156 and 420 are hidden by a corner block; re-read 2026-12-24 as
+# where the near end meets the side line: the near end's felt -> wall step (half-way, grey
+# profiles every 20 px over its right half) lies at v 895.4-897.3 (156) and 891.1-892.0 (420),
+# and extended it meets the side line 9 and 8 px below the first readings (889, 884), which
+# had taken the top of the block.
 LEONHART_HAND_CORNERS = {
-    156: [(1297, 889), (1276, 222), (635, 219), (541, 889)],
+    156: [(1297, 898), (1276, 222), (635, 219), (541, 889)],
     300: [(1244, 886), (1216, 212), (577, 212), (485, 884)],
-    420: [(1259, 884), (1235, 217), (597, 215), (502, 888)],
+    420: [(1259, 892), (1235, 217), (597, 215), (502, 888)],
 }
 REAL_TARGET_PX = 5.0  # issue 25: automatic calibration within 5 px of hand corners
-REAL_REGRESSION_PX = 10.0  # what the contrast edges reach on frame 156
 
 
 @pytest.fixture(scope='module')
@@ -139,16 +143,20 @@ def leonhart_frame(number: int) -> np.ndarray:
 
 def test_the_pale_real_felt_edges_are_found_by_contrast(table):
     """Leonhart frame 156: the pale felt differs from the walls by its own noise (no colour
-    step is found); the contrast edges bring every corner within REAL_REGRESSION_PX."""
+    step is found); the contrast edges, and each corner placed where its edges meet next to
+    it (the far edge bows by 9 px), bring every corner within REAL_TARGET_PX."""
     found = detect_field_corners(leonhart_frame(156), table)
     error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[156]), axis=1)
-    assert error.max() < REAL_REGRESSION_PX, error
+    assert error.max() < REAL_TARGET_PX, error
 
 
-@pytest.mark.xfail(strict=True, reason='issue 25 target not reached on the Leonhart felt: '
-                   'frame 156 8.6 px, 300 and 420 a corner 30-440 px off (rough region)')
+LEAKED = pytest.mark.xfail(strict=True, reason='issue 25 target not reached: the felt region '
+                           'leaks past one corner (a shirt on 300, a lit bumper on 420)')
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize('number', sorted(LEONHART_HAND_CORNERS))
+@pytest.mark.parametrize('number', [156, pytest.param(300, marks=LEAKED),
+                                    pytest.param(420, marks=LEAKED)])
 def test_real_frames_reach_the_issue_target(table, number):
     found = detect_field_corners(leonhart_frame(number), table)
     error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[number]), axis=1)

@@ -21,7 +21,9 @@ The felt is the dominant colour around the image centre, not a fixed green band:
    distance. An edge without a clear step (hidden behind a rod) keeps the rough line;
 6. where not every edge shows that step (pale, nearly neutral felt: the Leonhart table's),
    the rough edges are first moved to the strongest straight line brightening outward near
-   each (refine_edges_by_contrast: local contrast, not colour distance), then step 5 again.
+   each (refine_edges_by_contrast: local contrast, not colour distance), each corner then
+   placed where its two edges meet next to it (refine_corners_locally: a lens bows long
+   edges), then step 5 again.
 
 A felt end hidden behind the near wall (a camera above one goal end, the real Leonhart
 footage) is found where the felt shows: its visible end, the wall's top edge, with the side
@@ -69,6 +71,15 @@ CONTRAST_SEARCHES = (0.018, 0.003)  # of the image diagonal: the band searched, 
 CONTRAST_SAMPLES = 160  # points along each candidate line
 CONTRAST_TRIM = 0.1  # of the edge's length at each end: corners (walls, goals) not scored
 CONTRAST_CAP = 60.0  # grey levels per pixel: one glint does not make a line
+# Corners from each edge's end next to them (a lens bows long edges: straight lines through
+# whole edges miss the corners by the bow):
+CORNER_SPAN = (0.03, 0.2)  # of an edge's length from a corner: the part fitted for it
+CORNER_SEARCH = 0.006  # of the image diagonal: how far across the edge its step is sought
+CORNER_SAMPLES = 40  # profiles across each edge end
+CORNER_MIN_STEP = 6.0  # grey levels per pixel: the least brightening taken for the edge
+CORNER_STEP_SHARE = 0.5  # of a profile's strongest brightening: a step counted as strong
+CORNER_INLIER_PX = 1.0  # off the line: a step point counted on it
+CORNER_MIN_POINTS = 8
 
 
 @dataclass(frozen=True)
@@ -340,6 +351,88 @@ def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarr
         corners = _corners_of(lines)
     return corners
 
+def refine_corners_locally(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Each corner where its two edges meet next to it: each edge's line fitted only on the
+    CORNER_SPAN of it nearest that corner, through the felt's end found by contrast (per
+    profile the innermost strong brightening outward). A lens bows long edges (the Leonhart
+    far edge by 9 px), and a line through a whole bowed edge misses both its corners; near a
+    corner the edge is straight. An edge end without enough steps keeps its line."""
+    corners = np.asarray(corners, float).reshape(4, 2)
+    gradient = _oriented_gradient(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+    search = max(2.0, CORNER_SEARCH * math.hypot(*image.shape[:2]))
+    centre = corners.mean(axis=0)
+    refined = []
+    for index in range(4):
+        corner = corners[index]
+        lines = []
+        for other in (corners[index - 1], corners[(index + 1) % 4]):
+            direction = (other - corner) / np.linalg.norm(other - corner)
+            outward = np.array((-direction[1], direction[0]))
+            if np.dot(outward, (corner + other) / 2 - centre) < 0:
+                outward = -outward
+            points = _corner_step_points(gradient, corner, other, outward, search)
+            line = _consensus_line(points)
+            lines.append(line if line is not None else (corner, direction))
+        point = intersect_lines(*lines)
+        refined.append(corner if point is None else point)
+    return np.array(refined)
+
+
+def _corner_step_points(gradient: tuple[np.ndarray, np.ndarray], corner: np.ndarray,
+                        other: np.ndarray, outward: np.ndarray, search_px: float
+                        ) -> np.ndarray:
+    """(N, 2) the felt's end across the edge corner-other, in its CORNER_SPAN next to the
+    corner: per profile (search_px either side, half a pixel apart) the innermost local
+    maximum of brightening outward within CORNER_STEP_SHARE of the profile's strongest (the
+    felt's own end, not a rod or a wall edge beyond it), to a fraction of a pixel."""
+    gx, gy = gradient
+    edge = other - corner
+    along = np.linspace(*CORNER_SPAN, CORNER_SAMPLES) * np.linalg.norm(edge)
+    bases = corner + along[:, None] * (edge / np.linalg.norm(edge))
+    step = 0.5
+    across = np.arange(-search_px, search_px + 1e-9, step)
+    points = bases[:, None, :] + across[None, :, None] * outward
+    u, v = points[..., 0].astype(np.float32), points[..., 1].astype(np.float32)
+    brightening = (cv2.remap(gx, u, v, cv2.INTER_LINEAR) * outward[0]
+                   + cv2.remap(gy, u, v, cv2.INTER_LINEAR) * outward[1])
+    found = []
+    for base, profile in zip(bases, brightening, strict=True):
+        top = profile.max()
+        if top < CORNER_MIN_STEP:
+            continue
+        inner = profile[1:-1]
+        peaks = np.nonzero((inner >= CORNER_STEP_SHARE * top) & (inner >= profile[:-2])
+                           & (inner >= profile[2:]))[0]
+        if not len(peaks):
+            continue
+        k = int(peaks[0]) + 1
+        before, at, after = profile[k - 1], profile[k], profile[k + 1]
+        curvature = before - 2 * at + after
+        shift = 0.5 * (before - after) / curvature if curvature != 0 else 0.0
+        found.append(base + (across[k] + shift * step) * outward)
+    return np.array(found).reshape(-1, 2)
+
+
+def _consensus_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The line through the most points within CORNER_INLIER_PX (every pair tried: a rod's
+    or a player's steps are outliers), refitted through them; None under CORNER_MIN_POINTS."""
+    if len(points) < CORNER_MIN_POINTS:
+        return None
+    first, second = np.triu_indices(len(points), 1)
+    direction = points[second] - points[first]
+    length = np.hypot(direction[:, 0], direction[:, 1])
+    usable = length > 1e-9
+    first, direction, length = first[usable], direction[usable], length[usable]
+    normal = np.column_stack((-direction[:, 1], direction[:, 0])) / length[:, None]
+    offsets = np.abs(np.einsum('pk,pnk->pn', normal,
+                               points[None, :, :] - points[first][:, None, :]))
+    inliers = offsets <= CORNER_INLIER_PX
+    best = int(np.argmax(inliers.sum(axis=1)))
+    if inliers[best].sum() < CORNER_MIN_POINTS:
+        return None
+    return line_through(points[inliers[best]])
+
+
 def edge_step_points(distance: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
                      search_px: float, threshold: float, samples: int = EDGE_SAMPLES,
                      trim: float = 0.08) -> np.ndarray:
@@ -437,7 +530,7 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
         corners, used, refined = refine_edges(distance, rough, threshold, search,
                                               edge_offset_px)
         if contrast and not all(refined):  # a felt too pale for its colour step: by contrast
-            rough = refine_edges_by_contrast(image, rough)
+            rough = refine_corners_locally(image, refine_edges_by_contrast(image, rough))
             corners, used, refined = refine_edges(distance, rough, threshold, search,
                                                   edge_offset_px)
     if length_sides is None:
