@@ -19,12 +19,13 @@ from foosball_core.calibration import LensDistortion
 from foosball_core.table import Table, load_table
 from foosball_evaluation.footage import FootageConfig, render_footage
 from foosball_sim.physics import TablePhysics
-from foosball_vision.field_corners import SYNTHETIC_EDGE_OFFSET_PX
+from foosball_vision.field_corners import SYNTHETIC_EDGE_OFFSET_PX, intersect_lines, line_through
 from foosball_vision.field_detection import (
     FieldNotFoundError,
     detect_field,
     detect_field_corners,
     order_field_corners,
+    refine_corners_locally,
 )
 
 NO_LENS = {'k1': 0.0, 'k2': 0.0}
@@ -123,6 +124,44 @@ def test_calibration_order_turns_like_a_camera_above(table):
     assert np.allclose(order_field_corners(square, 0, 'right'), expected[[2, 3, 0, 1]])
     with pytest.raises(ValueError, match='home_end'):
         order_field_corners(square, 0, 'up')
+
+
+def bowed_field(corners: np.ndarray, sagitta: float, size=(1280, 720)) -> np.ndarray:
+    """A dark felt on a bright surround whose edges bow inwards by `sagitta` px mid-edge, as
+    a lens bows them; its true corners are `corners`."""
+    centre = corners.mean(axis=0)
+    outline = []
+    for index in range(4):
+        a, b = corners[index], corners[(index + 1) % 4]
+        inward = np.array((-(b - a)[1], (b - a)[0])) / np.linalg.norm(b - a)
+        if np.dot(inward, centre - (a + b) / 2) < 0:
+            inward = -inward
+        t = np.linspace(0.0, 1.0, 400, endpoint=False)[:, None]
+        outline.append(a + t * (b - a) + 4 * t * (1 - t) * sagitta * inward)
+    # Drawn at 4x and averaged down: each pixel its covered share (OpenCV's anti-aliased
+    # fill paints a polygon 0.6-1.0 px larger than it is).
+    fine = np.full((size[1] * 4, size[0] * 4, 3), 200, np.uint8)
+    polygon = np.round(((np.concatenate(outline) + 0.5) * 4 - 0.5) * 16).astype(np.int32)
+    cv2.fillPoly(fine, [polygon], (80, 90, 80), shift=4)
+    picture = cv2.resize(fine, size, interpolation=cv2.INTER_AREA)
+    return cv2.GaussianBlur(picture, (0, 0), 0.8), outline
+
+
+def test_corners_are_placed_where_bowed_edges_meet_next_to_them():
+    """A lens bows long edges: straight lines through whole edges miss the corners; the
+    lines through each edge's end next to a corner meet at it."""
+    true = np.array([(200.0, 600.0), (1080.0, 610.0), (1000.0, 120.0), (280.0, 110.0)])
+    picture, outline = bowed_field(true, sagitta=9.0)
+    whole_edges = [line_through(points) for points in outline]
+    straight = np.array([intersect_lines(whole_edges[index - 1], whole_edges[index])
+                         for index in range(4)])
+    assert np.linalg.norm(straight - true, axis=1).min() > 3.0  # the bow's miss
+    local = refine_corners_locally(picture, straight)
+    np.testing.assert_array_less(np.linalg.norm(local - true, axis=1), 1.0)
+    # A straight field keeps its corners.
+    flat, _ = bowed_field(true, sagitta=0.0)
+    np.testing.assert_array_less(
+        np.linalg.norm(refine_corners_locally(flat, true + 2.0) - true, axis=1), 0.5)
 
 
 def test_no_field_is_an_error():
