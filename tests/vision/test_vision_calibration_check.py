@@ -26,8 +26,10 @@ LEONHART = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
 # DarwinsBuddy/foosball-ai's goal5.mp4 where docs/vision.md ("Real footage") puts it.
 GOAL5 = REPO_ROOT / 'data' / 'darwinsbuddy' / 'goal5.mp4'
 # Field corners (felt) of frame 156, picked by hand in calibration order: this camera is above
-# the home end at the bottom of the picture, so x runs up the image and y to the left.
-LEONHART_CORNERS = np.array([(1297.0, 889.0), (1276.0, 222.0), (635.0, 219.0), (541.0, 889.0)])
+# the home end at the bottom of the picture, so x runs up the image and y to the left (the
+# near-right one hidden by a corner block: re-read as where the near end meets the side line,
+# tests/vision/test_vision_field_detection.py).
+LEONHART_CORNERS = np.array([(1297.0, 898.0), (1276.0, 222.0), (635.0, 219.0), (541.0, 889.0)])
 
 VIEWS = {
     'tilted': {'tilt': 0.3, 'tilt_direction': 1.0},
@@ -100,6 +102,34 @@ def test_the_nadir_from_the_homography_is_the_cameras(table):
     calibration = footage.calibration(lens=True)
     nadir = camera_nadir_x(calibration, calibration.width, calibration.height)
     assert nadir == pytest.approx(footage.camera.centre[0], abs=0.01)
+
+
+def pinhole_calibration(table: Table, centre, target, focal: float = 5000.0,
+                        size=(1920, 1080)) -> Calibration:
+    """The calibration of an ideal camera at `centre` (table metres) looking at `target`."""
+    forward = np.subtract(target, centre) / np.linalg.norm(np.subtract(target, centre))
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rotation = np.array([right, down, forward])
+    matrix = np.array([[focal, 0.0, (size[0] - 1) / 2], [0.0, focal, (size[1] - 1) / 2],
+                       [0.0, 0.0, 1.0]])
+    corners = field_corners(table)
+    camera = (np.column_stack((corners, np.zeros(len(corners)))) - centre) @ rotation.T
+    pixels = camera @ matrix.T
+    return with_corners(table, pixels[:, :2] / pixels[:, 2:], *size)
+
+
+def test_a_pose_beyond_the_searched_range_leaves_the_nadir_unknown(table):
+    """A tournament camera's pose from the visible felt put it 4.4 m behind the table: a
+    nadir past CAMERA_X_RANGE is not trusted (the rods are then fitted with it free)."""
+    length, width = table.field.length, table.field.width
+    middle = (length / 2, width / 2, 0.0)
+    near = pinhole_calibration(table, (-0.3, width / 2, 1.5), middle, focal=1500.0)
+    assert camera_nadir_x(near, near.width, near.height, length) == pytest.approx(-0.3,
+                                                                                  abs=0.01)
+    far = pinhole_calibration(table, (-4.4, width / 2, 3.1), middle)
+    assert camera_nadir_x(far, far.width, far.height, length) is None
 
 
 def test_the_rods_above_the_felt_are_found_where_the_camera_sees_them(table):

@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 from vision_support import camera
 
-from foosball_core.calibration import LensDistortion
+from foosball_core.calibration import Calibration, LensDistortion, field_corners
 from foosball_core.table import Table, load_table
 from foosball_evaluation.footage import FootageConfig, render_footage
 from foosball_sim.physics import TablePhysics
+from foosball_vision.calibration_check import check_calibration
 from foosball_vision.field_corners import SYNTHETIC_EDGE_OFFSET_PX, intersect_lines, line_through
 from foosball_vision.field_detection import (
     FieldNotFoundError,
@@ -184,9 +185,15 @@ def test_the_pale_real_felt_edges_are_found_by_contrast(table):
     """Leonhart frame 156: the pale felt differs from the walls by its own noise (no colour
     step is found); the contrast edges, and each corner placed where its edges meet next to
     it (the far edge bows by 9 px), bring every corner within REAL_TARGET_PX."""
-    found = detect_field_corners(leonhart_frame(156), table)
+    frame = leonhart_frame(156)
+    found = detect_field_corners(frame, table)
     error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[156]), axis=1)
     assert error.max() < REAL_TARGET_PX, error
+    size = (table.field.length, table.field.width)
+    calibration = Calibration.from_correspondences(field_corners(table), found.corners,
+                                                   frame.shape[1], frame.shape[0], size)
+    check = check_calibration(frame, calibration, table)
+    assert check.ok, check.problems  # written by `foosball calibrate` without --force
 
 
 LEAKED = pytest.mark.xfail(strict=True, reason='issue 25 target not reached: the felt region '

@@ -260,7 +260,8 @@ def camera_nadir_x(calibration: Calibration, width: int, height: int,
     length that makes the homography's columns orthonormal rotations (principal point at the
     lens' or the image's centre). An (almost) affine homography is a camera straight above
     its principal point, whatever the focal length. None when the two conditions on the
-    focal length disagree (a cropped or resized picture, corners off): the nadir is unknown."""
+    focal length disagree (a cropped or resized picture, corners off), or put the camera
+    beyond CAMERA_X_RANGE: the nadir is unknown."""
     if calibration.lens is not None:
         cx, cy = calibration.lens.camera_matrix[0, 2], calibration.lens.camera_matrix[1, 2]
     else:
@@ -291,7 +292,11 @@ def camera_nadir_x(calibration: Calibration, width: int, height: int,
     r1, r2, t = m[:, 0] * scale, m[:, 1] * scale, m[:, 2] * scale
     u, _, vt = np.linalg.svd(np.column_stack((r1, r2, np.cross(r1, r2))))
     rotation = u @ vt
-    return float((-rotation.T @ t)[0])
+    nadir = float((-rotation.T @ t)[0])
+    # A pose beyond the range searched without one is not trusted (the visible end of a
+    # felt hidden by the near wall put a tournament camera 4.4 m behind the table): unknown.
+    low, high = CAMERA_X_RANGE
+    return nadir if low * field_length <= nadir <= high * field_length else None
 
 
 def _rod_errors(view: TableView, table: Table,
