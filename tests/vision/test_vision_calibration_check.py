@@ -8,13 +8,12 @@ the hand-picked corners are accepted and the wrong ones refused when the footage
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 from conftest import REPO_ROOT
-from vision_support import camera
+from vision_support import LEONHART_FRAMES, LEONHART_HAND_CORNERS, camera
 
 from foosball_core.calibration import Calibration, field_corners
 from foosball_core.table import Table, load_table
@@ -22,14 +21,8 @@ from foosball_evaluation.footage import FootageConfig, render_footage
 from foosball_sim.physics import TablePhysics
 from foosball_vision.calibration_check import camera_nadir_x, check_calibration
 
-LEONHART = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
 # DarwinsBuddy/foosball-ai's goal5.mp4 where docs/vision.md ("Real footage") puts it.
 GOAL5 = REPO_ROOT / 'data' / 'darwinsbuddy' / 'goal5.mp4'
-# Field corners (felt) of frame 156, picked by hand in calibration order: this camera is above
-# the home end at the bottom of the picture, so x runs up the image and y to the left (the
-# near-right one hidden by a corner block: re-read as where the near end meets the side line,
-# tests/vision/test_vision_field_detection.py).
-LEONHART_CORNERS = np.array([(1297.0, 898.0), (1276.0, 222.0), (635.0, 219.0), (541.0, 889.0)])
 
 VIEWS = {
     'tilted': {'tilt': 0.3, 'tilt_direction': 1.0},
@@ -143,12 +136,15 @@ def test_the_rods_above_the_felt_are_found_where_the_camera_sees_them(table):
     assert check.elevation_scale == pytest.approx(expected, abs=0.02)
 
 
-@pytest.mark.skipif(not LEONHART.is_dir(), reason='real Leonhart footage not on this machine '
-                    '(/work/data/kickertech: public but not committable)')
-def test_hand_corners_of_the_real_leonhart_table(table):
-    frame = cv2.imread(str(LEONHART / '156.jpg'))
+@pytest.mark.skipif(not LEONHART_FRAMES.is_dir(), reason='real Leonhart footage not on this '
+                    'machine (/work/data/kickertech: public but not committable)')
+@pytest.mark.parametrize('number', sorted(LEONHART_HAND_CORNERS))
+def test_hand_corners_of_the_real_leonhart_table(table, number):
+    """Each camera position's hand corners pass; rotated, mirrored and the strip between two
+    rods are refused."""
+    frame = cv2.imread(str(LEONHART_FRAMES / f'{number}.jpg'))
     height, width = frame.shape[:2]
-    right = with_corners(table, LEONHART_CORNERS, width, height)
+    right = with_corners(table, np.array(LEONHART_HAND_CORNERS[number], float), width, height)
     check = check_calibration(frame, right, table)
     assert check.ok, check.problems
     for name, wrong in wrong_calibrations(table, right).items():

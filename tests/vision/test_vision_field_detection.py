@@ -8,12 +8,11 @@ read by hand, one frame per camera position of clip 01 (clip 02 is held out)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from vision_support import camera
+from vision_support import LEONHART_FRAMES, LEONHART_HAND_CORNERS, camera
 
 from foosball_core.calibration import Calibration, LensDistortion, field_corners
 from foosball_core.table import Table, load_table
@@ -40,21 +39,6 @@ VIEWS = {
 HOME_END = {'end-on': 'top'}
 TOLERANCE_PX = 2.0
 
-LEONHART_FRAMES = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
-# Hand corners (1920x1080, calibration order, home end at the bottom): the felt's edge at the
-# white wall face on the sides and the far end, its visible end (the near wall's top edge)
-# at the near end. One frame per camera position of clip 01 (frames 156-234, 241-367,
-# 374-459). Frame 300's near-left corner is behind a rod's bumper: on the side line, +-4 px.
-# The near-right corners of 156 and 420 are hidden by a corner block; re-read 2026-12-24 as
-# where the near end meets the side line: the near end's felt -> wall step (half-way, grey
-# profiles every 20 px over its right half) lies at v 895.4-897.3 (156) and 891.1-892.0 (420),
-# and extended it meets the side line 9 and 8 px below the first readings (889, 884), which
-# had taken the top of the block.
-LEONHART_HAND_CORNERS = {
-    156: [(1297, 898), (1276, 222), (635, 219), (541, 889)],
-    300: [(1244, 886), (1216, 212), (577, 212), (485, 884)],
-    420: [(1259, 892), (1235, 217), (597, 215), (502, 888)],
-}
 REAL_TARGET_PX = 5.0  # issue 25: automatic calibration within 5 px of hand corners
 
 

@@ -3,12 +3,31 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
 from foosball_core.table import ROD_COUNT, Table, Team
 from foosball_sim.camera import CameraConfig, SyntheticCamera
 from foosball_sim.physics import TablePhysics
+
+# The real Leonhart tournament footage (kickertech/foosball-dataset, clip 01; clip 02 is held
+# out): not committable, tests skip without it (docs/vision.md says how to fetch it).
+LEONHART_FRAMES = Path('/work/data/kickertech/data/leonhart/black-green/01/pictures')
+# Hand corners (1920x1080, calibration order, home end at the bottom): the felt's edge at the
+# white wall face on the sides and the far end, its visible end (the near wall's top edge)
+# at the near end. One frame per camera position of clip 01 (frames 156-234, 241-367,
+# 374-459). Frame 300's near-left corner is behind a rod's bumper: on the side line, +-4 px.
+# The near-right corners of 156 and 420 are hidden by a corner block; re-read 2026-12-24 as
+# where the near end meets the side line: the near end's felt -> wall step (half-way, grey
+# profiles every 20 px over its right half) lies at v 895.4-897.3 (156) and 891.1-892.0 (420),
+# and extended it meets the side line 9 and 8 px below the first readings (889, 884), which
+# had taken the top of the block (with 884, frame 420's check found 5 of 8 rods, with 892 7).
+LEONHART_HAND_CORNERS = {
+    156: [(1297, 898), (1276, 222), (635, 219), (541, 889)],
+    300: [(1244, 886), (1216, 212), (577, 212), (485, 884)],
+    420: [(1259, 892), (1235, 217), (597, 215), (502, 888)],
+}
 
 
 def camera(table: Table, width: int = 640, height: int = 360, noise: float = 0.0,
