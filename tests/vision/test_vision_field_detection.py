@@ -180,13 +180,13 @@ def test_the_pale_real_felt_edges_are_found_by_contrast(table):
     assert check.ok, check.problems  # written by `foosball calibrate` without --force
 
 
-LEAKED = pytest.mark.xfail(strict=True, reason='issue 25 target not reached: the felt region '
-                           'leaks past one corner (a shirt on 300, a lit bumper on 420)')
+FAR_STRIP = pytest.mark.xfail(strict=True, reason='issue 25 target not reached: the felt '
+                              "between the far rod and the far wall joins the felt region only "
+                              "at thresholds where it leaks along the rods into a player's shirt")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('number', [156, pytest.param(300, marks=LEAKED),
-                                    pytest.param(420, marks=LEAKED)])
+@pytest.mark.parametrize('number', [156, pytest.param(300, marks=FAR_STRIP), 420])
 def test_real_frames_reach_the_issue_target(table, number):
     found = detect_field_corners(leonhart_frame(number), table)
     error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[number]), axis=1)

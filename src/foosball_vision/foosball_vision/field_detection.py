@@ -6,7 +6,8 @@ The felt is the dominant colour around the image centre, not a fixed green band:
    shadow or a lamp's hot spot changes the brightness, not the chromaticity;
 2. "felt" is every pixel within a distance of that colour; the threshold is found by growing
    the felt region over rising thresholds (its area grows slowly while the felt fills in and
-   jumps when it leaks into the surroundings: a grey floor beside pale felt), else Otsu's
+   jumps when it leaks into the surroundings: a grey floor beside pale felt; of the regions
+   before that, the most convex, as a leak that does not jump still bulges), else Otsu's
    threshold of the distance histogram, never a fixed number;
 3. a morphological closing with a kernel proportional to the image (rods, players and lines
    cut a 1080p felt into strips: a fixed 7 x 7 kernel does not join them), then the
@@ -134,7 +135,8 @@ def felt_mask(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     MASK_WIDTH pixels across, closed with a kernel proportional to the image): its area
     grows slowly while the felt fills in and jumps when it leaks into the surroundings.
     The threshold is Otsu's unless that region runs out of the picture over two of its
-    borders: then the last before the largest jump."""
+    borders: then, up to the last before the largest jump, the one whose region is most
+    convex (a leak along a rod into a shirt, or into a lit bumper, bulges without a jump)."""
     height, width = image.shape[:2]
     scale = min(1.0, MASK_WIDTH / width)
     small = cv2.resize(image, (max(1, round(width * scale)), max(1, round(height * scale))),
@@ -158,6 +160,11 @@ def felt_mask(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         if growth[jump] > LEAK_GROWTH:
             chosen = jump
             leaked = True
+        # A leak that does not jump (into a lit bumper, along a rod into a shirt) still
+        # bulges: the most convex region up to the chosen threshold is taken.
+        convex = _most_convex(regions[:chosen + 1], MIN_FIELD_AREA * distance.size)
+        if convex is not None and convex < chosen:
+            chosen, leaked = convex, True
     mask = regions[chosen].astype(np.uint8) * 255
     if scale < 1:
         mask = cv2.resize(mask, (width, height), interpolation=cv2.INTER_LINEAR)
@@ -165,6 +172,22 @@ def felt_mask(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     # The edges' felt test: the threshold that kept the region in, else the loosest (a felt
     # end in a wall's shadow is still felt; the step itself is judged by its contrast).
     return mask, felt_colour, float(thresholds[chosen] if leaked else THRESHOLD_RANGE[1])
+
+
+def _most_convex(regions: list[np.ndarray], least_area: float) -> int | None:
+    """Index of the region of at least `least_area` pixels whose outline fills most of its
+    convex hull (of equals the later: the looser threshold); None if none is that large."""
+    best, best_solidity = None, -1.0
+    for index, region in enumerate(regions):
+        if region.sum() < least_area:
+            continue
+        contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        outline = max(contours, key=cv2.contourArea)
+        solidity = cv2.contourArea(outline) / max(cv2.contourArea(cv2.convexHull(outline)), 1.0)
+        if solidity >= best_solidity:
+            best, best_solidity = index, solidity
+    return best
 
 
 def _centre_region(felt: np.ndarray, kernel: np.ndarray) -> np.ndarray:
