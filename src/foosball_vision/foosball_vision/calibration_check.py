@@ -45,6 +45,7 @@ AFFINE_LIMIT = 0.01  # a homography whose depth changes less over the field: str
 FOCAL_AGREEMENT = 1.5  # the two focal-length conditions must agree this well (ratio)
 NADIR_TOLERANCE = 0.08  # field lengths: the camera's nadir (from the homography) is this sure
 ROD_REFINE_PITCH = 0.15  # a rod's peak is looked for this many pitches about its fitted place
+FIT_CANDIDATES = 40  # best-scoring (elevation, nadir) fits whose rods are counted
 MAX_ROD_ERROR_PITCH = 0.06  # a rod this far (9 mm at 150 mm pitch) from its place: not found
 MIN_ROD_CONTRAST = 3.0  # a rod's profile peak, in robust spreads of the profile above its level
 MIN_RODS_FOUND = 0.75  # fraction of the table's rods
@@ -321,9 +322,24 @@ def _rod_errors(view: TableView, table: Table,
     columns = (seen - view.x0) / view.step
     index = np.clip(np.rint(columns).astype(int), 0, len(smooth) - 1)
     score = np.where((columns >= 0) & (columns <= len(smooth) - 1), smooth[index], 0.0).sum(-1)
-    # The least elevation among the best fits (a flat picture gives m = 1).
-    best = np.unravel_index(np.argmax(score - 1e-3 * (m - 1)), score.shape)
-    scale, nadir = float(m[best]), float(cx[best])
+    # Of the best-scoring fits, the one that puts most rods on their lines (a fit can score
+    # by a few rods on their peaks while the rest fall off theirs); among equals the higher
+    # score, then the least elevation (a flat picture gives m = 1).
+    ranked = np.argsort(-(score - 1e-3 * (m - 1)), axis=None, kind='stable')[:FIT_CANDIDATES]
+    best_errors, best_scale, best_key = {}, 1.0, None
+    for flat in ranked:
+        at = np.unravel_index(flat, score.shape)
+        errors = _found_rods(view, table, profile, rod_xs, float(m[at]), float(cx[at]))
+        key = (len(errors), float(score[at]))
+        if best_key is None or key > best_key:
+            best_errors, best_scale, best_key = errors, float(m[at]), key
+    return best_errors, best_scale
+
+
+def _found_rods(view: TableView, table: Table, profile: np.ndarray, rod_xs: np.ndarray,
+                scale: float, nadir: float) -> dict[float, float]:
+    """Rod x: mm from its line, for the rods whose profile peak stands out near where the
+    fit (elevation scale, nadir) puts them and lies within MAX_ROD_ERROR_PITCH of it."""
     errors = {}
     window = int(np.ceil(ROD_REFINE_PITCH * table.rod_x_pitch / view.step))
     for rod_x in rod_xs:
@@ -344,4 +360,4 @@ def _rod_errors(view: TableView, table: Table,
         error_m = abs(at - place) * view.step / scale  # in table metres at the rod
         if error_m <= MAX_ROD_ERROR_PITCH * table.rod_x_pitch:
             errors[float(rod_x)] = float(error_m * 1000)
-    return errors, scale
+    return errors
