@@ -25,6 +25,7 @@ from foosball_vision.field_detection import (
     detect_field,
     detect_field_corners,
     order_field_corners,
+    past_end_rods,
     refine_corners_locally,
 )
 
@@ -149,6 +150,32 @@ def test_corners_are_placed_where_bowed_edges_meet_next_to_them():
         np.linalg.norm(refine_corners_locally(flat, true + 2.0) - true, axis=1), 0.5)
 
 
+def test_an_end_edge_found_on_the_end_rod_moves_past_it_to_the_wall():
+    """Left end: a rod 30 px inside the wall with darker felt (the wall's shadow) between, the
+    edge found on the rod; right end: the felt ends at a thin lit wall top with the dark
+    table beyond (the near end seen from above one goal). Only the left edge moves."""
+    fine = np.full((720 * 4, 1280 * 4, 3), 40, np.uint8)  # the table's dark body
+
+    def box(u0, v0, u1, v1, grey):  # pixels [u0, u1) x [v0, v1), drawn at 4x
+        fine[v0 * 4:v1 * 4, u0 * 4:u1 * 4] = grey
+
+    box(150, 60, 1080, 660, (200, 200, 200))  # the walls
+    box(200, 110, 1080, 610, (80, 95, 85))  # the felt
+    box(200, 110, 230, 610, (62, 74, 66))  # in the far wall's shadow
+    box(230, 110, 238, 610, (230, 230, 230))  # the end rod
+    box(1080, 60, 1086, 660, (240, 240, 240))  # the near wall's lit top, the table beyond
+    picture = cv2.GaussianBlur(cv2.resize(fine, (1280, 720), interpolation=cv2.INTER_AREA),
+                               (0, 0), 0.8)
+    on_rod = np.array([(238.0, 610.0), (1080.0, 610.0), (1080.0, 110.0), (238.0, 110.0)])
+    moved = refine_corners_locally(picture, past_end_rods(picture, on_rod, ends=(1, 3)))
+    # Pixel centres are whole numbers: the box drawn from u = 200 has its edge at 199.5.
+    np.testing.assert_allclose(moved[[0, 3], 0], 199.5, atol=0.5)  # at the wall
+    np.testing.assert_allclose(moved[[1, 2], 0], 1079.5, atol=0.5)  # kept
+    np.testing.assert_allclose(moved[:, 1], [609.5, 609.5, 109.5, 109.5], atol=0.5)
+    # Taken for ends, the long sides (a wall beyond, no felt again) do not move either.
+    np.testing.assert_allclose(past_end_rods(picture, moved, ends=(0, 2)), moved, atol=1e-9)
+
+
 def test_no_field_is_an_error():
     rng = np.random.default_rng(0)
     noise = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
@@ -180,13 +207,8 @@ def test_the_pale_real_felt_edges_are_found_by_contrast(table):
     assert check.ok, check.problems  # written by `foosball calibrate` without --force
 
 
-FAR_STRIP = pytest.mark.xfail(strict=True, reason='issue 25 target not reached: the felt '
-                              "between the far rod and the far wall joins the felt region only "
-                              "at thresholds where it leaks along the rods into a player's shirt")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize('number', [156, pytest.param(300, marks=FAR_STRIP), 420])
+@pytest.mark.parametrize('number', sorted(LEONHART_HAND_CORNERS))
 def test_real_frames_reach_the_issue_target(table, number):
     found = detect_field_corners(leonhart_frame(number), table)
     error = np.linalg.norm(found.corners - np.array(LEONHART_HAND_CORNERS[number]), axis=1)

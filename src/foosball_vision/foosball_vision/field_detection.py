@@ -22,9 +22,10 @@ The felt is the dominant colour around the image centre, not a fixed green band:
    distance. An edge without a clear step (hidden behind a rod) keeps the rough line;
 6. where not every edge shows that step (pale, nearly neutral felt: the Leonhart table's),
    the rough edges are first moved to the strongest straight line brightening outward near
-   each (refine_edges_by_contrast: local contrast, not colour distance), each corner then
-   placed where its two edges meet next to it (refine_corners_locally: a lens bows long
-   edges), then step 5 again.
+   each (refine_edges_by_contrast: local contrast, not colour distance), an end edge found
+   on the end rod moved past it to the wall (past_end_rods), each corner then placed where
+   its two edges meet next to it (refine_corners_locally: a lens bows long edges), then
+   step 5 again.
 
 A felt end hidden behind the near wall (a camera above one goal end, the real Leonhart
 footage) is found where the felt shows: its visible end, the wall's top edge, with the side
@@ -81,6 +82,16 @@ CORNER_MIN_STEP = 6.0  # grey levels per pixel: the least brightening taken for 
 CORNER_STEP_SHARE = 0.5  # of a profile's strongest brightening: a step counted as strong
 CORNER_INLIER_PX = 1.0  # off the line: a step point counted on it
 CORNER_MIN_POINTS = 8
+# An end edge found on the end rod (the felt between it and the wall darker in the wall's
+# shadow, left out of the felt region): a thin bright line with felt beyond it. Of the image
+# diagonal unless said:
+ROD_PROFILE_SPAN = (-0.01, 0.04)  # the median grey profile across an end edge
+ROD_PEAK_NEAR = 0.006  # the line's brightening peaks within this of it
+ROD_PEAK_SHARE = 1.5  # times the felt's grey: a peak that bright is a rod or a wall
+FELT_AGAIN = (0.75, 1.35)  # times the felt's grey inside: felt again beyond the line
+FELT_AGAIN_RUN = 0.004  # for at least this far
+ROD_WIDTH = 0.012  # felt again within this of the line: the line was a rod
+PAST_ROD_SEARCH = 0.009  # the wall's line is sought this far either side, beyond the rod
 
 
 @dataclass(frozen=True)
@@ -374,6 +385,64 @@ def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarr
         corners = _corners_of(lines)
     return corners
 
+def past_end_rods(image: np.ndarray, corners: np.ndarray, ends: tuple[int, int]) -> np.ndarray:
+    """Corners with each end edge (edge k from corner k to k + 1, k in `ends`) that lies on
+    the end rod moved to the wall beyond it: where the median grey profile across the edge
+    peaks at the line (ROD_PEAK_SHARE times the felt inside) and returns to the felt's grey
+    (FELT_AGAIN, for FELT_AGAIN_RUN) within ROD_WIDTH, the strongest line brightening outward
+    beyond (refine_edges_by_contrast's search) replaces it. A rod lies 75 mm from each end:
+    the felt between it and the wall, in the wall's shadow, may be left out of the felt
+    region."""
+    corners = np.asarray(corners, float).reshape(4, 2)
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    smooth = cv2.GaussianBlur(grey.astype(np.float32), (0, 0), 1.0)
+    gradient = _oriented_gradient(grey)
+    diagonal = math.hypot(*image.shape[:2])
+    step = 0.5
+    across = np.arange(ROD_PROFILE_SPAN[0] * diagonal, ROD_PROFILE_SPAN[1] * diagonal, step)
+    centre = corners.mean(axis=0)
+    lines = []
+    for index in range(4):
+        a, b = corners[index], corners[(index + 1) % 4]
+        direction = (b - a) / np.linalg.norm(b - a)
+        outward = np.array((-direction[1], direction[0]))
+        if np.dot(outward, (a + b) / 2 - centre) < 0:
+            outward = -outward
+        line = (a, direction)
+        if index in ends:
+            beyond = _felt_beyond_rod(smooth, a, b, outward, across, diagonal)
+            if beyond is not None:
+                search = PAST_ROD_SEARCH * diagonal
+                shift = (beyond + search) * outward
+                found = _contrast_line(gradient, a + shift, b + shift, outward, search)
+                if found is not None:
+                    line = (found[0], (found[1] - found[0]) / np.linalg.norm(found[1] - found[0]))
+        lines.append(line)
+    return _corners_of(lines)
+
+
+def _felt_beyond_rod(smooth: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray,
+                     across: np.ndarray, diagonal: float) -> float | None:
+    """Pixels outward from the edge a-b to where the felt shows again beyond a thin bright
+    line on it (past_end_rods' test); None where the edge is a wall."""
+    along = np.linspace(CONTRAST_TRIM, 1 - CONTRAST_TRIM, CONTRAST_SAMPLES)[:, None, None]
+    points = a + along * (b - a) + across[None, :, None] * outward
+    profile = np.median(cv2.remap(smooth, points[..., 0].astype(np.float32),
+                                  points[..., 1].astype(np.float32), cv2.INTER_LINEAR), axis=0)
+    felt = float(np.median(profile[across <= -ROD_PEAK_NEAR * diagonal / 2]))
+    near = np.abs(across) <= ROD_PEAK_NEAR * diagonal
+    peak = int(np.argmax(np.where(near, profile, -np.inf)))
+    if not profile[peak] >= ROD_PEAK_SHARE * felt:
+        return None
+    felt_again = (profile >= FELT_AGAIN[0] * felt) & (profile <= FELT_AGAIN[1] * felt)
+    run = max(1, round(FELT_AGAIN_RUN * diagonal / (across[1] - across[0])))
+    last = min(int(np.searchsorted(across, ROD_WIDTH * diagonal)), len(profile) - run)
+    for start in range(peak + 1, last):
+        if felt_again[start:start + run].all():
+            return float(across[start])
+    return None
+
+
 def refine_corners_locally(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """Each corner where its two edges meet next to it: each edge's line fitted only on the
     CORNER_SPAN of it nearest that corner, through the felt's end found by contrast (per
@@ -553,12 +622,14 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
         corners, used, refined = refine_edges(distance, rough, threshold, search,
                                               edge_offset_px)
         if contrast and not all(refined):  # a felt too pale for its colour step: by contrast
-            rough = refine_corners_locally(image, refine_edges_by_contrast(image, rough))
+            sides = length_sides if length_sides is not None else _length_sides(rough)
+            rough = refine_edges_by_contrast(image, rough)
+            rough = past_end_rods(image, rough, (1, 3) if sides == 0 else (0, 2))
+            rough = refine_corners_locally(image, rough)
             corners, used, refined = refine_edges(distance, rough, threshold, search,
                                                   edge_offset_px)
     if length_sides is None:
-        sides = [np.linalg.norm(corners[(i + 1) % 4] - corners[i]) for i in range(4)]
-        length_sides = 0 if sides[0] + sides[2] >= sides[1] + sides[3] else 1
+        length_sides = _length_sides(corners)
     ordered = order_field_corners(corners, length_sides, home_end)
     index = [int(np.argmin(np.linalg.norm(corners - corner, axis=1))) for corner in ordered]
     # Ordered edge k (ordered[k] to ordered[k + 1]) is the found edge between index[k] and
@@ -566,6 +637,12 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
     edges = tuple(refined[index[k]] if (index[k] + 1) % 4 == index[(k + 1) % 4]
                   else refined[index[(k + 1) % 4]] for k in range(4))
     return FieldDetection(ordered, felt_colour, threshold, mask, rough[index], used, edges)
+
+
+def _length_sides(corners: np.ndarray) -> int:
+    """Which pair of opposite sides is the longer (order_field_corners' `length_sides`)."""
+    sides = [np.linalg.norm(corners[(i + 1) % 4] - corners[i]) for i in range(4)]
+    return 0 if sides[0] + sides[2] >= sides[1] + sides[3] else 1
 
 
 def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
