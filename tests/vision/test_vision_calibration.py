@@ -8,7 +8,7 @@ import argparse
 import cv2
 import numpy as np
 import pytest
-from vision_support import camera, field_grid, lift_all_rods
+from vision_support import camera, field_grid, lift_all_rods, spoiled_corner
 
 from foosball_bringup import calibrate
 from foosball_core.calibration import Calibration, field_corners
@@ -148,6 +148,23 @@ def test_calibrate_an_image_file(table, tmp_path):
     assert run_calibrate(str(image), '--corners', *rough, '--refine', '--edge-offset',
                          str(SYNTHETIC_EDGE_OFFSET_PX), '-o', str(refined)) == 0
     assert round_trip_error(table, truth, Calibration.load_yaml(refined)).max() < 1 * MM
+
+
+def test_calibrate_a_directory_of_frames_takes_the_median(table, tmp_path, capsys):
+    cam = camera(table, noise=3.0)
+    clean = cam.capture(TablePhysics(table))
+    truth = cam.calibration
+    clip = tmp_path / 'clip'
+    clip.mkdir()
+    for number, frame in enumerate((clean, spoiled_corner(clean, truth.field_corners_px, 1),
+                                    clean)):
+        cv2.imwrite(str(clip / f'{number}.png'), frame)
+    output = tmp_path / 'calibration.yaml'
+    assert run_calibrate(str(clip), '--edge-offset', str(SYNTHETIC_EDGE_OFFSET_PX),
+                         '-o', str(output)) == 0
+    assert 'frames: ' in capsys.readouterr().out
+    assert round_trip_error(table, truth, Calibration.load_yaml(output)).max() < 1 * MM
+    assert run_calibrate(str(clip), '--frames', '0', '-o', str(output)) == 2
 
 
 def test_calibrate_reports_bad_input(tmp_path, capsys):

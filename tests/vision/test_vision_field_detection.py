@@ -12,7 +12,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from vision_support import LEONHART_FRAMES, LEONHART_HAND_CORNERS, camera
+from vision_support import LEONHART_FRAMES, LEONHART_HAND_CORNERS, camera, spoiled_corner
 
 from foosball_core.calibration import Calibration, LensDistortion, field_corners
 from foosball_core.table import Table, load_table
@@ -24,6 +24,7 @@ from foosball_vision.field_detection import (
     FieldNotFoundError,
     detect_field,
     detect_field_corners,
+    detect_field_over_frames,
     order_field_corners,
     past_end_rods,
     refine_corners_locally,
@@ -174,6 +175,24 @@ def test_an_end_edge_found_on_the_end_rod_moves_past_it_to_the_wall():
     np.testing.assert_allclose(moved[:, 1], [609.5, 609.5, 109.5, 109.5], atol=0.5)
     # Taken for ends, the long sides (a wall beyond, no felt again) do not move either.
     np.testing.assert_allclose(past_end_rods(picture, moved, ends=(0, 2)), moved, atol=1e-9)
+
+
+def test_a_fixed_camera_s_corners_are_the_median_over_its_frames(table):
+    """Two of five frames with a corner spoiled (a felt-coloured blob past it: 10-23 px off
+    alone): each corner's median over the frames is the clean frames'."""
+    cam = camera(table, noise=3.0)
+    clean = cam.capture(TablePhysics(table))
+    true = cam.calibration.field_corners_px
+    frames = [clean, spoiled_corner(clean, true, 0), clean, spoiled_corner(clean, true, 2),
+              clean]
+    alone = detect_field_corners(frames[1], table, edge_offset_px=SYNTHETIC_EDGE_OFFSET_PX)
+    assert np.linalg.norm(alone.corners - true, axis=1).max() > 5.0  # spoiled indeed
+    over = detect_field_over_frames(frames, table, edge_offset_px=SYNTHETIC_EDGE_OFFSET_PX)
+    assert over.tried == 5 and over.accepted >= 3
+    assert np.linalg.norm(over.corners - true, axis=1).max() < TOLERANCE_PX
+    assert over.frame_index in (0, 2, 4)  # a clean frame is the one nearest the median
+    with pytest.raises(FieldNotFoundError, match='any of 2 frames'):
+        detect_field_over_frames([np.zeros_like(clean)] * 2, table)
 
 
 def test_no_field_is_an_error():

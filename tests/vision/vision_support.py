@@ -30,6 +30,23 @@ LEONHART_HAND_CORNERS = {
 }
 
 
+def spoiled_corner(frame: np.ndarray, corners: np.ndarray, index: int,
+                   radius: int = 30) -> np.ndarray:
+    """The frame with a felt-coloured disc just outside field corner `index` (a leak of the
+    felt region, or a green shirt at the corner): that corner and its edges are found off."""
+    import cv2
+
+    inside = np.zeros(frame.shape[:2], np.uint8)
+    cv2.fillConvexPoly(inside, np.round(corners).astype(np.int32), 1)
+    felt = np.median(frame[inside > 0].reshape(-1, 3), axis=0)
+    outward = corners[index] - corners.mean(axis=0)
+    centre = corners[index] + outward / np.linalg.norm(outward) * radius
+    spoiled = frame.copy()
+    cv2.circle(spoiled, tuple(int(v) for v in np.round(centre)), radius + 6,
+               tuple(int(v) for v in felt), -1)
+    return spoiled
+
+
 def camera(table: Table, width: int = 640, height: int = 360, noise: float = 0.0,
            blur: bool = False, seed: int = 0, **options) -> SyntheticCamera:
     margin = options.pop('margin_px', round(12 * height / 360))

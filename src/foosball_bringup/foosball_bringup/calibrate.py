@@ -48,7 +48,14 @@ or players overlap, and writes a vision config (default config/real_vision.yaml)
 
   foosball calibrate --ball clip.mp4 -o config/my_vision.yaml
 
-The image may also be a video file (its first frame is used). `--synthetic` renders a frame
+The image may also be a video file or a directory of frames of a fixed camera: the automatic
+corners are then found on `--frames` frames spread over it (15 by default), and each corner is
+the median over the frames whose corners the check accepts (a player's arm, the ball or a
+leak of the felt region spoils a corner of a single frame, not the same one in every frame).
+
+  foosball calibrate clip.mp4 -o config/real_camera_calibration.yaml
+
+`--synthetic` renders a frame
 of the simulator's camera (config/camera.yaml) instead, as a check of the detection: it
 prints how far the result is from the synthetic camera's own calibration.
 """
@@ -59,10 +66,19 @@ import argparse
 from pathlib import Path
 
 DEFAULT_OUTPUT = 'real_camera_calibration.yaml'  # in config/
+DEFAULT_FRAMES = 15  # of a clip: every median of 15 Leonhart frames within 2.9 px of hand corners
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('image', nargs='?', help='image (or video: first frame) of the table')
+    parser.add_argument('image', nargs='?',
+                        help='image of the table, or a video or a directory of frames of a '
+                             'fixed camera (see --frames)')
+    parser.add_argument('--frames', type=int, default=DEFAULT_FRAMES, metavar='N',
+                        help='a video or a directory: the automatic corners found on N frames '
+                             'spread over it, each corner the median of the frames whose '
+                             'corners the check accepts (players, the ball and leaks spoil '
+                             f'single frames; default {DEFAULT_FRAMES}; --corners, --lens and '
+                             '--camera-info take the first frame)')
     parser.add_argument('--corners', nargs=4, metavar='U,V',
                         help='the field corners in pixels, bottom-left, bottom-right, '
                              'top-right, top-left (table (0,0), (L,0), (L,W), (0,W))')
@@ -143,6 +159,26 @@ def read_image(path: str):
     return frame if ok else None
 
 
+def read_frames(path: str, count: int) -> list:
+    """The image at path (one frame), or up to `count` frames spread over a video or a
+    directory of frames (foosball_vision.ball_colour.read_clip); [] when none can be read."""
+    import cv2
+
+    from foosball_vision.ball_colour import ClipError, read_clip
+
+    if Path(path).is_file():
+        image = cv2.imread(path, cv2.IMREAD_COLOR)
+        if image is not None:
+            return [image]
+        if count == 1:
+            first = read_image(path)
+            return [first] if first is not None else []
+    try:
+        return read_clip(path, max_frames=count)
+    except (ClipError, OSError):
+        return []
+
+
 def run(args: argparse.Namespace) -> int:
     import sys
 
@@ -158,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
         refine_field_corners,
     )
     from foosball_vision.field_detection import FieldNotFoundError as FeltNotFoundError
-    from foosball_vision.field_detection import detect_field_corners
+    from foosball_vision.field_detection import detect_field_corners, detect_field_over_frames
 
     def fail(message: str) -> int:
         print(f'foosball calibrate: {message}', file=sys.stderr)
@@ -180,15 +216,19 @@ def run(args: argparse.Namespace) -> int:
 
         camera = SyntheticCamera(table, load_camera_config(args.camera))
         image = camera.capture(TablePhysics(table))
+        frames = [image]
         truth = camera.calibration
         source = 'a synthetic camera frame'
         edge_offset = SYNTHETIC_EDGE_OFFSET_PX if args.edge_offset is None else args.edge_offset
     else:
         if not args.image:
             return fail('give an image of the table (or --synthetic)')
-        image = read_image(args.image)
-        if image is None:
+        if args.frames < 1:
+            return fail(f'--frames must be at least 1, got {args.frames}')
+        frames = read_frames(args.image, args.frames)
+        if not frames:
             return fail(f'cannot read an image from {args.image}')
+        image = frames[0]
         source = args.image
         edge_offset = args.edge_offset or 0.0
     height, width = image.shape[:2]
@@ -226,6 +266,13 @@ def run(args: argparse.Namespace) -> int:
             if args.refine:
                 corners = refine_field_corners(image, corners, edge_offset)
             method = 'given corners' + (', refined' if args.refine else '')
+        elif len(frames) > 1 and lens is None:  # a fixed camera: the median over frames
+            over = detect_field_over_frames(frames, table, args.home_end,
+                                            edge_offset_px=edge_offset)
+            corners, image = over.corners, frames[over.frame_index]
+            print(f'frames: {over.accepted} of {over.tried} accepted by the check; each corner '
+                  f'their median (spread {over.spread_px:.1f} px)')
+            method = f'detected corners, median of {over.accepted} frames'
         else:  # found in the picture as it is (undistorted inside, through the lens)
             corners = detect_field_corners(original if lens is not None else image, table,
                                            args.home_end, lens=lens,

@@ -681,6 +681,57 @@ def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
     return best
 
 
+@dataclass(frozen=True)
+class FieldFromFrames:
+    """The field found over several frames of one fixed camera (detect_field_over_frames)."""
+
+    corners: np.ndarray  # (4, 2) calibration order: per corner the median of the accepted
+    frame_index: int  # the accepted frame whose corners lie nearest the median
+    accepted: int  # frames whose corners the self-check accepted
+    tried: int
+    spread_px: float  # median over the accepted of their corners' largest distance from it
+
+
+def detect_field_over_frames(frames, table, home_end: str | None = None, lens=None,
+                             edge_offset_px: float = 0.0) -> FieldFromFrames:
+    """detect_field_corners on each frame of one fixed camera, the frames whose corners the
+    self-check accepts kept, each corner their median: a player's arm, the ball or a leak
+    spoils a frame's corner or two, not the same in every frame (Leonhart clip 01: 49-60 %
+    of single frames within 5 px of the hand corners, every median of 15 frames within
+    2.9 px). FieldNotFoundError where no frame's corners are accepted."""
+    from foosball_core.calibration import Calibration, field_corners
+    from foosball_vision.calibration_check import check_calibration
+
+    size = (table.field.length, table.field.width)
+    found, problems = [], []
+    for index, frame in enumerate(frames):
+        try:
+            corners = detect_field_corners(frame, table, home_end, lens, edge_offset_px).corners
+        except FieldNotFoundError as error:
+            problems.append(str(error))
+            continue
+        height, width = frame.shape[:2]
+        calibration = Calibration.from_correspondences(field_corners(table), corners, width,
+                                                       height, size)
+        if lens is not None:
+            calibration = Calibration(calibration.homography, width, height, size, lens)
+        check = check_calibration(frame, calibration, table)
+        if check.ok:
+            found.append((index, corners))
+        else:
+            problems.append('; '.join(check.problems))
+    if not found:
+        detail = f' (last: {problems[-1]})' if problems else ''
+        raise FieldNotFoundError(f'no field the self-check accepts in any of {len(frames)} '
+                                 f'frames{detail}')
+    stacked = np.array([corners for _, corners in found])
+    median = np.median(stacked, axis=0)
+    distances = np.linalg.norm(stacked - median, axis=2).max(axis=1)
+    nearest = int(np.argmin(distances))
+    return FieldFromFrames(median, found[nearest][0], len(found), len(frames),
+                           float(np.median(distances)))
+
+
 def undistorted_view(image: np.ndarray, lens) -> tuple[np.ndarray, np.ndarray]:
     """(the picture undistorted, scaled down about its centre so that all of it stays in
     view (a barrel lens' picture grows when undistorted), the 3x3 matrix from that view's
