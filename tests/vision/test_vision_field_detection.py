@@ -195,6 +195,20 @@ def test_a_fixed_camera_s_corners_are_the_median_over_its_frames(table):
         detect_field_over_frames([np.zeros_like(clean)] * 2, table)
 
 
+def test_frames_that_do_not_agree_on_a_field_give_none(table):
+    """The median is not trusted where most frames fail the check, or where the accepted
+    ones disagree (a camera that moved: the field 12 px to either side in two of three)."""
+    cam = camera(table, noise=3.0)
+    clean = cam.capture(TablePhysics(table))
+    true = cam.calibration.field_corners_px
+    spoiled = [spoiled_corner(clean, true, index) for index in (0, 2, 1)]
+    with pytest.raises(FieldNotFoundError, match='of 3 frames'):
+        detect_field_over_frames(spoiled, table, edge_offset_px=SYNTHETIC_EDGE_OFFSET_PX)
+    moved = [clean, np.roll(clean, 12, axis=1), np.roll(clean, -12, axis=1)]
+    with pytest.raises(FieldNotFoundError, match='disagree'):
+        detect_field_over_frames(moved, table, edge_offset_px=SYNTHETIC_EDGE_OFFSET_PX)
+
+
 def test_no_field_is_an_error():
     rng = np.random.default_rng(0)
     noise = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)

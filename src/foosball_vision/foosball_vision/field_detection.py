@@ -82,6 +82,9 @@ CORNER_MIN_STEP = 6.0  # grey levels per pixel: the least brightening taken for 
 CORNER_STEP_SHARE = 0.5  # of a profile's strongest brightening: a step counted as strong
 CORNER_INLIER_PX = 1.0  # off the line: a step point counted on it
 CORNER_MIN_POINTS = 8
+# A fixed camera's frames (detect_field_over_frames): the median is trusted where
+FRAMES_MIN_ACCEPTED = 0.5  # at least this share of the frames passes the self-check
+FRAMES_MAX_SPREAD = 0.01  # of the diagonal: and their corners agree this well (the median)
 # An end edge found on the end rod (the felt between it and the wall darker in the wall's
 # shadow, left out of the felt region): a thin bright line with felt beyond it. Of the image
 # diagonal unless said:
@@ -698,7 +701,9 @@ def detect_field_over_frames(frames, table, home_end: str | None = None, lens=No
     self-check accepts kept, each corner their median: a player's arm, the ball or a leak
     spoils a frame's corner or two, not the same in every frame (Leonhart clip 01: 49-60 %
     of single frames within 5 px of the hand corners, every median of 15 frames within
-    2.9 px). FieldNotFoundError where no frame's corners are accepted."""
+    2.9 px). FieldNotFoundError where the check accepts under FRAMES_MIN_ACCEPTED of the
+    frames, or their corners lie a median over FRAMES_MAX_SPREAD of the diagonal from the
+    median: then the frames do not agree on a field."""
     from foosball_core.calibration import Calibration, field_corners
     from foosball_vision.calibration_check import check_calibration
 
@@ -728,8 +733,18 @@ def detect_field_over_frames(frames, table, home_end: str | None = None, lens=No
     median = np.median(stacked, axis=0)
     distances = np.linalg.norm(stacked - median, axis=2).max(axis=1)
     nearest = int(np.argmin(distances))
-    return FieldFromFrames(median, found[nearest][0], len(found), len(frames),
-                           float(np.median(distances)))
+    result = FieldFromFrames(median, found[nearest][0], len(found), len(frames),
+                             float(np.median(distances)))
+    height, width = frames[0].shape[:2]
+    if len(found) < FRAMES_MIN_ACCEPTED * len(frames):
+        raise FieldNotFoundError(f'the self-check accepts the field of only {len(found)} of '
+                                 f'{len(frames)} frames')
+    limit = FRAMES_MAX_SPREAD * math.hypot(width, height)
+    if result.spread_px > limit:
+        raise FieldNotFoundError(f'the frames disagree on the field: the accepted frames\' '
+                                 f'corners lie a median {result.spread_px:.0f} px from their '
+                                 f'median (over {limit:.0f} px)')
+    return result
 
 
 def undistorted_view(image: np.ndarray, lens) -> tuple[np.ndarray, np.ndarray]:
