@@ -160,23 +160,38 @@ def read_image(path: str):
 
 
 def read_frames(path: str, count: int) -> list:
-    """The image at path (one frame), or up to `count` frames spread over a video or a
-    directory of frames (foosball_vision.ball_colour.read_clip); [] when none can be read."""
+    """The image at path (one frame), or up to `count` frames spread evenly over a video
+    (decoded in one pass, only those kept) or a directory of frames
+    (foosball_vision.ball_colour.read_clip); [] when none can be read."""
     import cv2
+    import numpy as np
 
     from foosball_vision.ball_colour import ClipError, read_clip
 
-    if Path(path).is_file():
-        image = cv2.imread(path, cv2.IMREAD_COLOR)
-        if image is not None:
-            return [image]
-        if count == 1:
-            first = read_image(path)
-            return [first] if first is not None else []
+    if Path(path).is_dir():
+        try:
+            return read_clip(path, max_frames=count)
+        except (ClipError, OSError):
+            return []
+    image = cv2.imread(path, cv2.IMREAD_COLOR)
+    if image is not None or count == 1:
+        image = image if image is not None else read_image(path)
+        return [image] if image is not None else []
+    capture = cv2.VideoCapture(path)
     try:
-        return read_clip(path, max_frames=count)
-    except (ClipError, OSError):
-        return []
+        total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        picks = set(np.linspace(0, max(total, count) - 1, count).round().astype(int).tolist())
+        frames = []
+        for index in range(max(picks) + 1):
+            if not capture.grab():
+                break
+            if index in picks:
+                ok, frame = capture.retrieve()
+                if ok:
+                    frames.append(frame)
+    finally:
+        capture.release()
+    return frames
 
 
 def run(args: argparse.Namespace) -> int:
@@ -225,7 +240,8 @@ def run(args: argparse.Namespace) -> int:
             return fail('give an image of the table (or --synthetic)')
         if args.frames < 1:
             return fail(f'--frames must be at least 1, got {args.frames}')
-        frames = read_frames(args.image, args.frames)
+        one = bool(args.corners or args.camera_info or args.lens != 'none')  # the first frame
+        frames = read_frames(args.image, 1 if one else args.frames)
         if not frames:
             return fail(f'cannot read an image from {args.image}')
         image = frames[0]
