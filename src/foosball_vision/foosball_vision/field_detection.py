@@ -361,6 +361,16 @@ def _contrast_line(gradient: tuple[np.ndarray, np.ndarray], a: np.ndarray, b: np
     return a + across[i0] * outward, b + across[i1] * outward
 
 
+def _edge_axes(a: np.ndarray, b: np.ndarray,
+               centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit direction from a to b, unit normal pointing away from `centre`) of a field edge."""
+    direction = (b - a) / np.linalg.norm(b - a)
+    outward = np.array((-direction[1], direction[0]))
+    if np.dot(outward, (a + b) / 2 - centre) < 0:
+        outward = -outward
+    return direction, outward
+
+
 def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """Corners from the field's edges found as lines of local contrast, not colour distance
     (a pale, nearly neutral felt differs from white walls and a grey floor by its own noise):
@@ -375,10 +385,7 @@ def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarr
         lines = []
         for index in range(4):
             a, b = corners[index], corners[(index + 1) % 4]
-            direction = (b - a) / np.linalg.norm(b - a)
-            outward = np.array((-direction[1], direction[0]))
-            if np.dot(outward, (a + b) / 2 - centre) < 0:
-                outward = -outward
+            direction, outward = _edge_axes(a, b, centre)
             found = _contrast_line(gradient, a, b, outward, max(2.0, share * diagonal))
             if found is None:
                 lines.append((a, direction))
@@ -387,6 +394,7 @@ def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarr
             lines.append((p0, (p1 - p0) / np.linalg.norm(p1 - p0)))
         corners = _corners_of(lines)
     return corners
+
 
 def past_end_rods(image: np.ndarray, corners: np.ndarray, ends: tuple[int, int]) -> np.ndarray:
     """Corners with each end edge (edge k from corner k to k + 1, k in `ends`) that lies on
@@ -407,10 +415,7 @@ def past_end_rods(image: np.ndarray, corners: np.ndarray, ends: tuple[int, int])
     lines = []
     for index in range(4):
         a, b = corners[index], corners[(index + 1) % 4]
-        direction = (b - a) / np.linalg.norm(b - a)
-        outward = np.array((-direction[1], direction[0]))
-        if np.dot(outward, (a + b) / 2 - centre) < 0:
-            outward = -outward
+        direction, outward = _edge_axes(a, b, centre)
         line = (a, direction)
         if index in ends:
             beyond = _felt_beyond_rod(smooth, a, b, outward, across, diagonal)
@@ -461,10 +466,7 @@ def refine_corners_locally(image: np.ndarray, corners: np.ndarray) -> np.ndarray
         corner = corners[index]
         lines = []
         for other in (corners[index - 1], corners[(index + 1) % 4]):
-            direction = (other - corner) / np.linalg.norm(other - corner)
-            outward = np.array((-direction[1], direction[0]))
-            if np.dot(outward, (corner + other) / 2 - centre) < 0:
-                outward = -outward
+            direction, outward = _edge_axes(corner, other, centre)
             points = _corner_step_points(gradient, corner, other, outward, search)
             line = _consensus_line(points)
             lines.append(line if line is not None else (corner, direction))
