@@ -344,13 +344,10 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             continue
         joints = joints0.copy()
         joint_velocity = joint_velocity0.copy()
-        for k in range(start):  # up to where it differs: its joints alone, the ball as the
-            for j in range(joint_count):  # reference's (the same law as below)
-                target = targets[n, min(k, last_target), j]
-                if joint_velocity[j] == 0.0 and joints[j] == target:
-                    continue
-                joints[j], joint_velocity[j] = _joint_step(
-                    joints[j], joint_velocity[j], target, max_speed[j], max_accel[j], dt, rate)
+        # Up to where it differs, its joints alone: the ball there is the reference's.
+        for k in range(start):
+            _step_joints(joints, joint_velocity, targets[n, min(k, last_target)], max_speed,
+                         max_accel, dt, rate)
         if start == 0:
             x, y, vx, vy = ball0[0], ball0[1], ball0[2], ball0[3]
         else:
@@ -373,12 +370,7 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
             if opp_moving or k == start:
                 for r in range(rods):
                     opp_rod_x[r] = opp_rod_x0[f, r]
-            for j in range(joint_count):  # the simulator's joint law
-                target = targets[n, kt, j]
-                if joint_velocity[j] == 0.0 and joints[j] == target:
-                    continue  # at rest on its target: the law leaves it there
-                joints[j], joint_velocity[j] = _joint_step(
-                    joints[j], joint_velocity[j], target, max_speed[j], max_accel[j], dt, rate)
+            _step_joints(joints, joint_velocity, targets[n, kt], max_speed, max_accel, dt, rate)
             for r in range(rods):
                 spin = min(max(joints[rods + r], -contact), contact)
                 if spin != clamped_spin[r]:  # else the same foot offset as before
@@ -460,6 +452,18 @@ def _rollout(ball0, joints0, joint_velocity0, targets, steps, params, walls, max
                 break
         final_ball[n, 0], final_ball[n, 1] = x, y
         final_ball[n, 2], final_ball[n, 3] = vx, vy
+
+
+@numba.njit(cache=True, inline='always')  # into the kernel's frame loop
+def _step_joints(joints, joint_velocity, target, max_speed, max_accel, dt,
+                 rate):  # pragma: no cover - compiled
+    """One frame of the simulator's joint law for every joint, towards target (J,); a joint
+    at rest on its target stays there (the law leaves it so), unstepped."""
+    for j in range(joints.shape[0]):
+        if joint_velocity[j] == 0.0 and joints[j] == target[j]:
+            continue
+        joints[j], joint_velocity[j] = _joint_step(
+            joints[j], joint_velocity[j], target[j], max_speed[j], max_accel[j], dt, rate)
 
 
 @numba.njit(cache=True)
