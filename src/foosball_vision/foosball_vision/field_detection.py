@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -48,6 +49,9 @@ from foosball_vision.field_corners import (
     intersect_lines,
     line_through,
 )
+
+if TYPE_CHECKING:
+    from foosball_vision.calibration_check import CalibrationCheck
 
 CHROMA_SCALE = 300.0  # chromaticity differences to about Lab units
 DARK_SHARE = 0.2  # of the felt's brightness: darker pixels are not felt (a goal mouth)
@@ -109,6 +113,7 @@ class FieldDetection:
     rough_corners: np.ndarray
     edge_points: int  # felt/wall step points the refined edges were fitted through
     refined_edges: tuple[bool, ...] = ()  # per edge (0,0)-(L,0), ...: refined on its step
+    check: CalibrationCheck | None = None  # detect_field_corners': its self-check
 
 
 def felt_distance(image: np.ndarray, felt_colour: np.ndarray | None = None,
@@ -682,7 +687,7 @@ def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
         along = sides[0] + sides[2] - sides[1] - sides[3]  # (0,0)-(L,0) and (L,W)-(0,W)
         key = (len(check.rod_errors_mm), along)
         if best_key is None or key > best_key:
-            best, best_key = detection, key
+            best, best_key = replace(detection, check=check), key
     return best
 
 
@@ -706,27 +711,17 @@ def detect_field_over_frames(frames, table, home_end: str | None = None, lens=No
     2.9 px). FieldNotFoundError where the check accepts under FRAMES_MIN_ACCEPTED of the
     frames, or their corners lie a median over FRAMES_MAX_SPREAD of the diagonal from the
     median: then the frames do not agree on a field."""
-    from foosball_core.calibration import Calibration, field_corners
-    from foosball_vision.calibration_check import check_calibration
-
-    size = (table.field.length, table.field.width)
     found, problems = [], []
     for index, frame in enumerate(frames):
         try:
-            corners = detect_field_corners(frame, table, home_end, lens, edge_offset_px).corners
+            detection = detect_field_corners(frame, table, home_end, lens, edge_offset_px)
         except FieldNotFoundError as error:
             problems.append(str(error))
             continue
-        height, width = frame.shape[:2]
-        calibration = Calibration.from_correspondences(field_corners(table), corners, width,
-                                                       height, size)
-        if lens is not None:
-            calibration = Calibration(calibration.homography, width, height, size, lens)
-        check = check_calibration(frame, calibration, table)
-        if check.ok:
-            found.append((index, corners))
+        if detection.check.ok:
+            found.append((index, detection.corners))
         else:
-            problems.append('; '.join(check.problems))
+            problems.append('; '.join(detection.check.problems))
     if not found:
         detail = f' (last: {problems[-1]})' if problems else ''
         raise FieldNotFoundError(f'no field the self-check accepts in any of {len(frames)} '
