@@ -160,38 +160,21 @@ def read_image(path: str):
 
 
 def read_frames(path: str, count: int) -> list:
-    """The image at path (one frame), or up to `count` frames spread evenly over a video
-    (decoded in one pass, only those kept) or a directory of frames
+    """The image at path (one frame), the first frame of a video where count is 1, or up to
+    `count` frames spread evenly over a video or a directory of frames
     (foosball_vision.ball_colour.read_clip); [] when none can be read."""
     import cv2
-    import numpy as np
 
     from foosball_vision.ball_colour import ClipError, read_clip
 
-    if Path(path).is_dir():
-        try:
-            return read_clip(path, max_frames=count)
-        except (ClipError, OSError):
-            return []
-    image = cv2.imread(path, cv2.IMREAD_COLOR)
-    if image is not None or count == 1:
+    image = cv2.imread(path, cv2.IMREAD_COLOR) if Path(path).is_file() else None
+    if image is not None or (count == 1 and Path(path).is_file()):
         image = image if image is not None else read_image(path)
         return [image] if image is not None else []
-    capture = cv2.VideoCapture(path)
     try:
-        total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-        picks = set(np.linspace(0, max(total, count) - 1, count).round().astype(int).tolist())
-        frames = []
-        for index in range(max(picks) + 1):
-            if not capture.grab():
-                break
-            if index in picks:
-                ok, frame = capture.retrieve()
-                if ok:
-                    frames.append(frame)
-    finally:
-        capture.release()
-    return frames
+        return read_clip(path, max_frames=count)
+    except (ClipError, OSError):
+        return []
 
 
 def run(args: argparse.Namespace) -> int:

@@ -102,18 +102,9 @@ def read_clip(path: str | Path, max_frames: int = MAX_FRAMES) -> list[np.ndarray
                 raise ClipError(f'{files[index]}: not an image OpenCV can read')
             frames.append(frame)
     elif path.is_file():
-        capture = cv2.VideoCapture(str(path))
-        try:
-            every = []
-            ok, frame = capture.read()
-            while ok:
-                every.append(frame)
-                ok, frame = capture.read()
-        finally:
-            capture.release()
-        if not every:
+        frames = _video_frames(path, max_frames)
+        if not frames:
             raise ClipError(f'{path}: not a video (or a directory of frames) OpenCV can read')
-        frames = [every[index] for index in _spread(len(every), max_frames)]
     else:
         raise ClipError(f'{path}: no such file or directory')
     shape = frames[0].shape
@@ -122,6 +113,34 @@ def read_clip(path: str | Path, max_frames: int = MAX_FRAMES) -> list[np.ndarray
             raise ClipError(f'{path}: frames of different sizes ({shape[1]} x {shape[0]} and '
                             f'{frame.shape[1]} x {frame.shape[0]})')
     return frames
+
+
+def _video_frames(path: Path, max_frames: int) -> list[np.ndarray]:
+    """At most max_frames frames spread evenly over a video, decoded in one pass and only
+    the picked ones kept (a long 1080p clip does not fit in memory whole); a video that
+    does not say its length is read whole first."""
+    capture = cv2.VideoCapture(str(path))
+    try:
+        total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        if total <= 0:  # the length unknown: every frame, then the spread
+            every = []
+            ok, frame = capture.read()
+            while ok:
+                every.append(frame)
+                ok, frame = capture.read()
+            return [every[index] for index in _spread(len(every), max_frames)]
+        picks = set(_spread(total, max_frames))
+        frames = []
+        for index in range(max(picks) + 1):
+            if not capture.grab():
+                break
+            if index in picks:
+                ok, frame = capture.retrieve()
+                if ok:
+                    frames.append(frame)
+        return frames
+    finally:
+        capture.release()
 
 
 def _natural_key(path: Path) -> tuple:
