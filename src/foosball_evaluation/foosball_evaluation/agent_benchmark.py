@@ -1,12 +1,12 @@
 """Decision-time benchmark of the agents (`foosball bench agents`): one process, one core.
 
-Each agent plays seeded games against IB at its default hyperparameters; every decision is
-timed. The agents compile their kernels when made (ForwardModel.warm_up), and the heap is
-then settled as agent_node settles it once its node is made (foosball_core.heap.settle_heap:
-the start-up's objects frozen out of the collector's reach), so that a decision is timed as
-the node makes it: over the 3,600 recorded states of a 30 s game against CS, guided's p99
-was 0.79 and 0.69 ms with every start-up object left to the collector, 0.61 and 0.63 ms
-settled.
+Each agent plays seeded games against IB (or `--opponent`) at its default hyperparameters;
+every decision is timed. The agents compile their kernels when made (ForwardModel.warm_up),
+and the heap is then settled as agent_node settles it once its node is made
+(foosball_core.heap.settle_heap: the start-up's objects frozen out of the collector's reach),
+so that a decision is timed as the node makes it: over the 3,600 recorded states of a 30 s
+game against CS, guided's p99 was 0.79 and 0.69 ms with every start-up object left to the
+collector, 0.61 and 0.63 ms settled.
 """
 
 from __future__ import annotations
