@@ -66,7 +66,7 @@ import argparse
 from pathlib import Path
 
 DEFAULT_OUTPUT = 'real_camera_calibration.yaml'  # in config/
-DEFAULT_FRAMES = 15  # of a clip: every median of 15 Leonhart frames within 2.9 px of hand corners
+DEFAULT_FRAMES = 15  # of a clip (docs/vision.md: Leonhart medians of 15 frames, held out too)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

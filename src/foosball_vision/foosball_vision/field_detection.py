@@ -706,11 +706,12 @@ def detect_field_over_frames(frames, table, home_end: str | None = None, lens=No
                              edge_offset_px: float = 0.0) -> FieldFromFrames:
     """detect_field_corners on each frame of one fixed camera, the frames whose corners the
     self-check accepts kept, each corner their median: a player's arm, the ball or a leak
-    spoils a frame's corner or two, not the same in every frame (Leonhart clip 01: 49-60 %
-    of single frames within 5 px of the hand corners, every median of 15 frames within
-    2.9 px). FieldNotFoundError where the check accepts under FRAMES_MIN_ACCEPTED of the
-    frames, or their corners lie a median over FRAMES_MAX_SPREAD of the diagonal from the
-    median: then the frames do not agree on a field."""
+    spoils a frame's corner or two, not the same in every frame (Leonhart clip 01, tuned on:
+    49-60 % of single frames within 5 px of the hand corners, every median of 15 frames
+    within 2.9 px; held-out clip 02: 40 %, and 16 of 18 medians written within 5 px).
+    FieldNotFoundError where the check accepts under FRAMES_MIN_ACCEPTED of the frames, or
+    their corners lie a median over FRAMES_MAX_SPREAD of the diagonal from the median: then
+    the frames do not agree on a field."""
     found, problems = [], []
     for index, frame in enumerate(frames):
         try:
