@@ -25,6 +25,7 @@ from foosball_vision.field_detection import (
     detect_field,
     detect_field_corners,
     detect_field_over_frames,
+    grey_contrast,
     order_field_corners,
     past_end_rods,
     refine_corners_locally,
@@ -143,12 +144,13 @@ def test_corners_are_placed_where_bowed_edges_meet_next_to_them():
     straight = np.array([intersect_lines(whole_edges[index - 1], whole_edges[index])
                          for index in range(4)])
     assert np.linalg.norm(straight - true, axis=1).min() > 3.0  # the bow's miss
-    local = refine_corners_locally(picture, straight)
+    local = refine_corners_locally(grey_contrast(picture), straight)
     np.testing.assert_array_less(np.linalg.norm(local - true, axis=1), 1.0)
     # A straight field keeps its corners.
     flat, _ = bowed_field(true, sagitta=0.0)
     np.testing.assert_array_less(
-        np.linalg.norm(refine_corners_locally(flat, true + 2.0) - true, axis=1), 0.5)
+        np.linalg.norm(refine_corners_locally(grey_contrast(flat), true + 2.0) - true, axis=1),
+        0.5)
 
 
 def test_an_end_edge_found_on_the_end_rod_moves_past_it_to_the_wall():
@@ -168,13 +170,14 @@ def test_an_end_edge_found_on_the_end_rod_moves_past_it_to_the_wall():
     picture = cv2.GaussianBlur(cv2.resize(fine, (1280, 720), interpolation=cv2.INTER_AREA),
                                (0, 0), 0.8)
     on_rod = np.array([(238.0, 610.0), (1080.0, 610.0), (1080.0, 110.0), (238.0, 110.0)])
-    moved = refine_corners_locally(picture, past_end_rods(picture, on_rod, ends=(1, 3)))
+    contrast = grey_contrast(picture)
+    moved = refine_corners_locally(contrast, past_end_rods(contrast, on_rod, ends=(1, 3)))
     # Pixel centres are whole numbers: the box drawn from u = 200 has its edge at 199.5.
     np.testing.assert_allclose(moved[[0, 3], 0], 199.5, atol=0.5)  # at the wall
     np.testing.assert_allclose(moved[[1, 2], 0], 1079.5, atol=0.5)  # kept
     np.testing.assert_allclose(moved[:, 1], [609.5, 609.5, 109.5, 109.5], atol=0.5)
     # Taken for ends, the long sides (a wall beyond, no felt again) do not move either.
-    np.testing.assert_allclose(past_end_rods(picture, moved, ends=(0, 2)), moved, atol=1e-9)
+    np.testing.assert_allclose(past_end_rods(contrast, moved, ends=(0, 2)), moved, atol=1e-9)
 
 
 def test_a_fixed_camera_s_corners_are_the_median_over_its_frames(table):

@@ -331,14 +331,25 @@ def refine_edges(distance: np.ndarray, corners: np.ndarray, threshold: float,
     return refined, used, tuple(refined_edges)
 
 
-def _oriented_gradient(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(d/du, d/dv) of the grey picture smoothed over a pixel: grey levels per pixel."""
-    smooth = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), 1.0)
-    return (cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3) / 8.0,
-            cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
+@dataclass(frozen=True)
+class GreyContrast:
+    """A picture's grey levels smoothed over a pixel and their slopes (d/du, d/dv, grey
+    levels per pixel): what the contrast steps read, made once per picture (grey_contrast)."""
+
+    smooth: np.ndarray
+    du: np.ndarray
+    dv: np.ndarray
 
 
-def _contrast_line(gradient: tuple[np.ndarray, np.ndarray], a: np.ndarray, b: np.ndarray,
+def grey_contrast(image: np.ndarray) -> GreyContrast:
+    """The GreyContrast of a BGR picture."""
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    smooth = cv2.GaussianBlur(grey.astype(np.float32), (0, 0), 1.0)
+    return GreyContrast(smooth, cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3) / 8.0,
+                        cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
+
+
+def _contrast_line(contrast: GreyContrast, a: np.ndarray, b: np.ndarray,
                    outward: np.ndarray, search_px: float
                    ) -> tuple[np.ndarray, np.ndarray] | None:
     """The strongest line (its end points) within search_px of the segment a-b: every line
@@ -346,15 +357,14 @@ def _contrast_line(gradient: tuple[np.ndarray, np.ndarray], a: np.ndarray, b: np
     apart) scored by the mean brightening towards `outward` n along it (the felt is darker
     than the white wall face, the wall's lit top edge and the rod over the near end); None
     where nothing brightens outward."""
-    gx, gy = gradient
     length = float(np.linalg.norm(b - a))
     direction = (b - a) / length
     t = np.linspace(CONTRAST_TRIM, 1 - CONTRAST_TRIM, CONTRAST_SAMPLES)
     across = np.arange(-search_px, search_px + 1e-9, 1.0)
     points = a + (t * length)[:, None, None] * direction + across[None, :, None] * outward
     u, v = points[..., 0].astype(np.float32), points[..., 1].astype(np.float32)
-    brightening = (cv2.remap(gx, u, v, cv2.INTER_LINEAR) * outward[0]
-                   + cv2.remap(gy, u, v, cv2.INTER_LINEAR) * outward[1])
+    brightening = (cv2.remap(contrast.du, u, v, cv2.INTER_LINEAR) * outward[0]
+                   + cv2.remap(contrast.dv, u, v, cv2.INTER_LINEAR) * outward[1])
     profile = np.clip(brightening, 0.0, CONTRAST_CAP)
     count = len(across)
     start, end = np.arange(count)[:, None, None], np.arange(count)[None, :, None]
@@ -376,22 +386,21 @@ def _edge_axes(a: np.ndarray, b: np.ndarray,
     return direction, outward
 
 
-def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
+def refine_edges_by_contrast(contrast: GreyContrast, corners: np.ndarray) -> np.ndarray:
     """Corners from the field's edges found as lines of local contrast, not colour distance
     (a pale, nearly neutral felt differs from white walls and a grey floor by its own noise):
     per edge the strongest straight line brightening outward within a band about it
     (_contrast_line), over a band of CONTRAST_SEARCHES[0] of the diagonal, then again over
     CONTRAST_SEARCHES[1] about the lines found. An edge with no such line keeps its line."""
     corners = np.asarray(corners, float).reshape(4, 2)
-    gradient = _oriented_gradient(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-    diagonal = math.hypot(*image.shape[:2])
+    diagonal = math.hypot(*contrast.smooth.shape)
     for share in CONTRAST_SEARCHES:
         centre = corners.mean(axis=0)
         lines = []
         for index in range(4):
             a, b = corners[index], corners[(index + 1) % 4]
             direction, outward = _edge_axes(a, b, centre)
-            found = _contrast_line(gradient, a, b, outward, max(2.0, share * diagonal))
+            found = _contrast_line(contrast, a, b, outward, max(2.0, share * diagonal))
             if found is None:
                 lines.append((a, direction))
                 continue
@@ -401,7 +410,8 @@ def refine_edges_by_contrast(image: np.ndarray, corners: np.ndarray) -> np.ndarr
     return corners
 
 
-def past_end_rods(image: np.ndarray, corners: np.ndarray, ends: tuple[int, int]) -> np.ndarray:
+def past_end_rods(contrast: GreyContrast, corners: np.ndarray,
+                  ends: tuple[int, int]) -> np.ndarray:
     """Corners with each end edge (edge k from corner k to k + 1, k in `ends`) that lies on
     the end rod moved to the wall beyond it: where the median grey profile across the edge
     peaks at the line (ROD_PEAK_SHARE times the felt inside) and returns to the felt's grey
@@ -410,10 +420,7 @@ def past_end_rods(image: np.ndarray, corners: np.ndarray, ends: tuple[int, int])
     the felt between it and the wall, in the wall's shadow, may be left out of the felt
     region."""
     corners = np.asarray(corners, float).reshape(4, 2)
-    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    smooth = cv2.GaussianBlur(grey.astype(np.float32), (0, 0), 1.0)
-    gradient = _oriented_gradient(grey)
-    diagonal = math.hypot(*image.shape[:2])
+    diagonal = math.hypot(*contrast.smooth.shape)
     step = 0.5
     across = np.arange(ROD_PROFILE_SPAN[0] * diagonal, ROD_PROFILE_SPAN[1] * diagonal, step)
     centre = corners.mean(axis=0)
@@ -423,11 +430,11 @@ def past_end_rods(image: np.ndarray, corners: np.ndarray, ends: tuple[int, int])
         direction, outward = _edge_axes(a, b, centre)
         line = (a, direction)
         if index in ends:
-            beyond = _felt_beyond_rod(smooth, a, b, outward, across, diagonal)
+            beyond = _felt_beyond_rod(contrast.smooth, a, b, outward, across, diagonal)
             if beyond is not None:
                 search = PAST_ROD_SEARCH * diagonal
                 shift = (beyond + search) * outward
-                found = _contrast_line(gradient, a + shift, b + shift, outward, search)
+                found = _contrast_line(contrast, a + shift, b + shift, outward, search)
                 if found is not None:
                     line = (found[0], (found[1] - found[0]) / np.linalg.norm(found[1] - found[0]))
         lines.append(line)
@@ -456,15 +463,14 @@ def _felt_beyond_rod(smooth: np.ndarray, a: np.ndarray, b: np.ndarray, outward: 
     return None
 
 
-def refine_corners_locally(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
+def refine_corners_locally(contrast: GreyContrast, corners: np.ndarray) -> np.ndarray:
     """Each corner where its two edges meet next to it: each edge's line fitted only on the
     CORNER_SPAN of it nearest that corner, through the felt's end found by contrast (per
     profile the innermost strong brightening outward). A lens bows long edges (the Leonhart
     far edge by 9 px), and a line through a whole bowed edge misses both its corners; near a
     corner the edge is straight. An edge end without enough steps keeps its line."""
     corners = np.asarray(corners, float).reshape(4, 2)
-    gradient = _oriented_gradient(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-    search = max(2.0, CORNER_SEARCH * math.hypot(*image.shape[:2]))
+    search = max(2.0, CORNER_SEARCH * math.hypot(*contrast.smooth.shape))
     centre = corners.mean(axis=0)
     refined = []
     for index in range(4):
@@ -472,7 +478,7 @@ def refine_corners_locally(image: np.ndarray, corners: np.ndarray) -> np.ndarray
         lines = []
         for other in (corners[index - 1], corners[(index + 1) % 4]):
             direction, outward = _edge_axes(corner, other, centre)
-            points = _corner_step_points(gradient, corner, other, outward, search)
+            points = _corner_step_points(contrast, corner, other, outward, search)
             line = _consensus_line(points)
             lines.append(line if line is not None else (corner, direction))
         point = intersect_lines(*lines)
@@ -480,14 +486,13 @@ def refine_corners_locally(image: np.ndarray, corners: np.ndarray) -> np.ndarray
     return np.array(refined)
 
 
-def _corner_step_points(gradient: tuple[np.ndarray, np.ndarray], corner: np.ndarray,
+def _corner_step_points(contrast: GreyContrast, corner: np.ndarray,
                         other: np.ndarray, outward: np.ndarray, search_px: float
                         ) -> np.ndarray:
     """(N, 2) the felt's end across the edge corner-other, in its CORNER_SPAN next to the
     corner: per profile (search_px either side, half a pixel apart) the innermost local
     maximum of brightening outward within CORNER_STEP_SHARE of the profile's strongest (the
     felt's own end, not a rod or a wall edge beyond it), to a fraction of a pixel."""
-    gx, gy = gradient
     edge = other - corner
     along = np.linspace(*CORNER_SPAN, CORNER_SAMPLES) * np.linalg.norm(edge)
     bases = corner + along[:, None] * (edge / np.linalg.norm(edge))
@@ -495,8 +500,8 @@ def _corner_step_points(gradient: tuple[np.ndarray, np.ndarray], corner: np.ndar
     across = np.arange(-search_px, search_px + 1e-9, step)
     points = bases[:, None, :] + across[None, :, None] * outward
     u, v = points[..., 0].astype(np.float32), points[..., 1].astype(np.float32)
-    brightening = (cv2.remap(gx, u, v, cv2.INTER_LINEAR) * outward[0]
-                   + cv2.remap(gy, u, v, cv2.INTER_LINEAR) * outward[1])
+    brightening = (cv2.remap(contrast.du, u, v, cv2.INTER_LINEAR) * outward[0]
+                   + cv2.remap(contrast.dv, u, v, cv2.INTER_LINEAR) * outward[1])
     found = []
     for base, profile in zip(bases, brightening, strict=True):
         top = profile.max()
@@ -633,9 +638,10 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
                                               edge_offset_px)
         if contrast and not all(refined):  # a felt too pale for its colour step: by contrast
             sides = length_sides if length_sides is not None else _length_sides(rough)
-            rough = refine_edges_by_contrast(image, rough)
-            rough = past_end_rods(image, rough, (1, 3) if sides == 0 else (0, 2))
-            rough = refine_corners_locally(image, rough)
+            contrast = grey_contrast(image)
+            rough = refine_edges_by_contrast(contrast, rough)
+            rough = past_end_rods(contrast, rough, (1, 3) if sides == 0 else (0, 2))
+            rough = refine_corners_locally(contrast, rough)
             corners, used, refined = refine_edges(distance, rough, threshold, search,
                                                   edge_offset_px)
     if length_sides is None:
