@@ -6,7 +6,7 @@ agent: guided
 params:
   checkpoint: models/learned.npz  # models/learned.pt exported: plays without torch
   look_ahead: 0.25  # s simulated per candidate (Random Search's)
-  population: 16  # random individuals per decision (Random Search: 40; docs/learning.md)
+  population: 8  # random individuals per decision (Random Search: 40; docs/learning.md)
   alternatives: 2  # the network's next-best choices per rod
   keep_previous: true  # last decision's targets among the candidates
   min_gain: 0.0  # eq. 3.1 fitness (m^2) the fittest must gain over the network's targets

@@ -40,7 +40,7 @@ class GuidedSearchConfig(CheckedAgentConfig):
     """The network's checkpoint and the search around it (module docstring)."""
 
     look_ahead: float = 0.25  # seconds simulated per candidate (Random Search's)
-    population: int = 16  # random individuals per decision (Random Search: 40)
+    population: int = 8  # random individuals per decision (Random Search: 40)
     alternatives: int = 2  # the network's next-best choices per rod
     keep_previous: bool = True  # last decision's targets among the candidates
     local: int = 0  # random variations of last decision's targets (a local search)
