@@ -4,7 +4,9 @@
 # the fittest is played, judged against an opponent that blocks.
 agent: guided
 params:
-  checkpoint: models/learned.npz  # models/learned.pt exported: plays without torch
+  # models/learned.npz's network taught to one of 256 x 128 (config/train/guided_student.yaml,
+  # exported: plays without torch): a fifth of the weights, the same held-out strength
+  checkpoint: models/guided_student.npz
   look_ahead: 0.25  # s simulated per candidate (Random Search's)
   population: 8  # random individuals per decision (Random Search: 40; docs/learning.md)
   alternatives: 2  # the network's next-best choices per rod

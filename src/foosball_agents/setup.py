@@ -14,5 +14,6 @@ setup(data_files=[
     ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
     (f'share/{PACKAGE}', ['package.xml']),
     (f'share/{PACKAGE}/models',
-     sorted(glob('../../models/learned.*') + glob('../../models/ppo_*'))),
+     sorted(glob('../../models/learned.*') + glob('../../models/guided_*')
+            + glob('../../models/ppo_*'))),
 ])

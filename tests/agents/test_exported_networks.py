@@ -26,7 +26,8 @@ from foosball_agents.registry import AGENT_NAMES, load_agent_params, make_agent
 from foosball_core.table import load_table
 
 MODELS = REPO_ROOT / 'models'
-COMMITTED = ['learned', 'ppo_residual']  # models/<name>.pt and its export models/<name>.npz
+# models/<name>.pt and its export models/<name>.npz
+COMMITTED = ['learned', 'guided_student', 'ppo_residual']
 # What the table computer does not install (design brief: agents never load them).
 TABLE_ABSENT = ('torch', 'pymunk', 'ray', 'gymnasium', 'pettingzoo')
 

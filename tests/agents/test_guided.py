@@ -67,7 +67,8 @@ def test_guided_plays_a_target_no_network_candidate_beats(table, opponent_model)
     every per-rod check and next-best choice; and it departs from the network on some of
     these states (its search does act)."""
     agent = make_agent('guided', table, {'opponent_model': opponent_model}, seed=3)
-    network, blocker = make_agent('dqn', table), make_agent('ib', table)
+    network = make_agent('dqn', table, {'checkpoint': str(agent.path)})  # guided's own
+    blocker = make_agent('ib', table)
     score = _scorer(table, agent.config)
     departures = 0
     for observation in sample_states(table, 30, seed=11):
@@ -83,9 +84,10 @@ def test_guided_plays_a_target_no_network_candidate_beats(table, opponent_model)
 
 
 def test_guided_with_no_search_and_an_unreachable_gain_plays_its_network(table):
-    network = make_agent('dqn', table)
     guided = make_agent('guided', table, {'population': 0, 'alternatives': 0,
                                           'keep_previous': False, 'min_gain': 1e9})
+    assert guided.path.name == 'guided_student.npz'  # its own network, not dqn's
+    network = make_agent('dqn', table, {'checkpoint': str(guided.path)})
     for observation in sample_states(table, 20, seed=8):
         base, chosen = network.act(observation), guided.act(observation)
         np.testing.assert_array_equal(chosen.slide, base.slide)

@@ -77,11 +77,13 @@ def test_the_checkout_is_hidden_and_the_install_space_has_the_data(install_base,
                            / 'ball_detector.onnx')
 
 
-def test_match_of_the_learned_agent_runs_from_the_install_space(install_base, tmp_path):
+def test_match_of_the_learned_agents_runs_from_the_install_space(install_base, tmp_path):
+    """learned and guided, each loading its own network from the install space."""
     result = run_installed(install_base, tmp_path / 'work',
-                           'foosball match learned ib --games 1 --time-limit 3')
+                           'foosball match learned guided --games 1 --time-limit 3')
     assert result.returncode == 0, result.stdout + result.stderr
-    assert 'learned' in result.stdout and 'W-D-L' in result.stdout
+    assert 'learned' in result.stdout and 'guided' in result.stdout
+    assert 'W-D-L' in result.stdout
 
 
 def test_sim_match_records_a_bag_from_the_install_space(install_base, tmp_path, ros_domain):

@@ -3,7 +3,8 @@
 Random Search (thesis 3.1.2) wins by searching the whole travel; the learned agent wins by
 knowing where to look. This agent does both in one rollout of the planners' forward model:
 
-- the network's targets (the incumbent, as 'dqn' plays them);
+- the network's targets (the incumbent, as 'dqn' plays them; by default a smaller network
+  taught by models/learned.npz's, GUIDED_CHECKPOINT);
 - the learned agent's per-rod checks of them (foosball_agents.learned: each rod alone to its
   other spins, or to Interpolated Block's slide with each spin);
 - the network's next-best choices per rod (`alternatives` per rod, ranked by its predicted
@@ -33,12 +34,16 @@ from foosball_core.table import ROD_COUNT, Table
 from foosball_core.types import Observation, RodTargets
 
 OPPONENT_MODELS = ('static', 'blocker')
+# learned.npz's network taught to one of 256 x 128 (config/train/guided_student.yaml): a
+# fifth of the weights to stream after the opponent's turn has emptied the caches
+GUIDED_CHECKPOINT = 'models/guided_student.npz'
 
 
 @dataclass(frozen=True)
 class GuidedSearchConfig(CheckedAgentConfig):
     """The network's checkpoint and the search around it (module docstring)."""
 
+    checkpoint: str = GUIDED_CHECKPOINT
     look_ahead: float = 0.25  # seconds simulated per candidate (Random Search's)
     population: int = 8  # random individuals per decision (Random Search: 40)
     alternatives: int = 2  # the network's next-best choices per rod
