@@ -167,9 +167,9 @@ def read_frames(path: str, count: int) -> list:
 
     from foosball_vision.ball_colour import ClipError, read_clip
 
-    image = cv2.imread(path, cv2.IMREAD_COLOR) if Path(path).is_file() else None
-    if image is not None or (count == 1 and Path(path).is_file()):
-        image = image if image is not None else read_image(path)
+    if Path(path).is_file() and (count == 1 or cv2.haveImageReader(path)):
+        # a picture, or a video's first frame
+        image = read_image(path)
         return [image] if image is not None else []
     try:
         return read_clip(path, max_frames=count)

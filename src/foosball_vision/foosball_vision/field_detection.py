@@ -638,10 +638,10 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
                                               edge_offset_px)
         if contrast and not all(refined):  # a felt too pale for its colour step: by contrast
             sides = length_sides if length_sides is not None else _length_sides(rough)
-            contrast = grey_contrast(image)
-            rough = refine_edges_by_contrast(contrast, rough)
-            rough = past_end_rods(contrast, rough, (1, 3) if sides == 0 else (0, 2))
-            rough = refine_corners_locally(contrast, rough)
+            grey = grey_contrast(image)
+            rough = refine_edges_by_contrast(grey, rough)
+            rough = past_end_rods(grey, rough, (1, 3) if sides == 0 else (0, 2))
+            rough = refine_corners_locally(grey, rough)
             corners, used, refined = refine_edges(distance, rough, threshold, search,
                                                   edge_offset_px)
     if length_sides is None:
