@@ -76,8 +76,11 @@ def test_video_plays_in_a_loop_and_a_vanished_file_is_retried(test_node, ros_nod
 
     video.unlink()  # the recording vanishes: the node keeps running and retries
     output.wait_for(f'cannot open video file {video}', 30, test_node)
-    count = len(images)
+    # Frames sent before the file vanished may still be on their way when the log line comes
+    # (a stress run saw one arrive after it): let them in, then nothing more may come.
     spin_for(test_node, 1.0)
+    count = len(images)
+    spin_for(test_node, 1.5)
     assert len(images) == count
     assert 'Traceback' not in output.finish()
 
