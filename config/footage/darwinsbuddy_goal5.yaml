@@ -15,11 +15,11 @@
 #    without --force: rod lines found 7 of 8, reprojection error 1.2 mm (0.84 px, median). The
 #    same corners with the end edges vertical (500, 663) ... (500, 170) found 5 of 8 and were
 #    refused. `--lens plumb-line` found no lens it could trust (k1 at its bound, the features
-#    2.18 -> 2.11 px rms), so none is stored. The check cannot tell these corners from the field
-#    shifted by half a rod pitch (7 of 8 lines match either way: white lines cross this field,
-#    five more lines in the rod profile, and the low camera spreads the rods by parallax, the
-#    fitted elevation 1.1, about 0.85 m above the felt); rotated, mirrored and the strip between
-#    two rods it refuses.
+#    2.18 -> 2.11 px rms), so none is stored. The check refuses the field shifted by half a rod
+#    pitch (since 2026-12-25: before, with the camera's place free, 7 of 8 lines matched either
+#    way: white lines cross this field, five more lines in the rod profile, and the low camera
+#    spreads the rods by parallax, the fitted elevation 1.1, about 0.85 m above the felt), and
+#    rotated, mirrored and the strip between two rods.
 # Known limits: at the felt plane, not lifted to the ball centre. The check's rod fit puts the
 # camera about 0.84 m above the felt (elevation 1.105 for rods 80 mm up), so the ball-centre
 # plane, 17.5 mm up, lies 2.1 % farther out from the nadir: the corners 8-12 px, table x at the

@@ -3,8 +3,9 @@ per kind of view (top-down, tilted, end-on, wide lens; 640x360 and 1280x720) the
 corners are accepted, and wrong ones (the strip between two rods, a rotated or mirrored
 corner order, the field shifted by half a rod pitch) are refused. On the real Leonhart frames
 and of DarwinsBuddy's table (a fixed camera straight above, wide lens; not committable: data/)
-the hand-picked corners are accepted and the wrong ones refused when the footage is there; so
-on StudentCV's table (a committed picture)."""
+the hand-picked corners are accepted and the wrong ones refused when the footage is there
+(on Leonhart's, the shifted field is not decided); so on StudentCV's table (a committed
+picture)."""
 
 from __future__ import annotations
 
@@ -158,10 +159,10 @@ def test_hand_corners_of_the_real_leonhart_table(table, number):
                     '(public but not committable: docs/vision.md says how to fetch it)')
 def test_hand_corners_of_the_real_darwinsbuddy_table(table):
     """The shipped calibration of goal5.mp4 (hand corners, no lens, though the wide lens bows
-    the walls) passes; rotated, mirrored and the strip between two rods are refused. The
-    field shifted by half a rod pitch is not decided here: white lines cross this field (five
-    more lines in the rod profile) and the low camera spreads the rods by parallax (elevation
-    1.1), so with the camera's place free 7 of 8 lines match either way (docs/vision.md)."""
+    the walls) passes; rotated, mirrored, the strip between two rods and the field shifted by
+    half a rod pitch are refused. White lines cross this field (five more lines in the rod
+    profile than rods) and the low camera spreads the rods by parallax (elevation 1.1), so
+    the shift is refused only by the camera's place: straight above the picture's centre."""
     capture = cv2.VideoCapture(str(GOAL5))
     ok, frame = capture.read()
     capture.release()
@@ -170,23 +171,43 @@ def test_hand_corners_of_the_real_darwinsbuddy_table(table):
     check = check_calibration(frame, right, table)
     assert check.ok, check.problems
     for name, wrong in wrong_calibrations(table, right).items():
-        if name != 'half a rod pitch':
-            assert not check_calibration(frame, wrong, table).ok, name
+        assert not check_calibration(frame, wrong, table).ok, name
+
+
+def tablesoccercv() -> tuple[np.ndarray, Calibration]:
+    """StudentCV's picture (committed: tests/third_party/README.md) and its hand calibration."""
+    frame = cv2.imread(str(REPO_ROOT / 'tests' / 'third_party' / 'tablesoccercv'
+                           / 'BallCalibration_noBall.jpg'))
+    return frame, Calibration.load_yaml(REPO_ROOT / 'config' / 'footage' / 'tablesoccercv.yaml')
 
 
 def test_hand_corners_of_the_real_tablesoccercv_table(table):
-    """StudentCV's table (a committed picture: tests/third_party/README.md): the hand corners
-    of config/footage/tablesoccercv.yaml pass, every rod found; rotated, mirrored and the strip
-    between two rods are refused. The field shifted by half a rod pitch is not: the wall faces
-    share the felt's colour, so no edge is judged (0 of 4, right or shifted), and 7 of 8 rod
-    lines match the shifted field (docs/vision.md)."""
-    frame = cv2.imread(str(REPO_ROOT / 'tests' / 'third_party' / 'tablesoccercv'
-                           / 'BallCalibration_noBall.jpg'))
-    right = Calibration.load_yaml(REPO_ROOT / 'config' / 'footage' / 'tablesoccercv.yaml')
+    """StudentCV's table: the hand corners of config/footage/tablesoccercv.yaml pass, every
+    rod found; rotated, mirrored, the strip between two rods and the field shifted by half or
+    a quarter of a rod pitch are refused. The wall faces share the felt's colour, so no edge
+    is judged (0 of 4, right or shifted): the rods and the camera's place decide."""
+    frame, right = tablesoccercv()
     check = check_calibration(frame, right, table)
     assert check.ok, check.problems
     assert len(check.rod_errors_mm) == check.rods
-    for name, wrong in wrong_calibrations(table, right).items():
-        if name != 'half a rod pitch':
-            refused = check_calibration(frame, wrong, table)
-            assert not refused.ok, f'{name} accepted: {refused.summary()}'
+    wrong = wrong_calibrations(table, right)
+    wrong['a quarter rod pitch'] = with_corners(
+        table, right.table_to_pixel(np.add(field_corners(table), (table.rod_x_pitch / 4, 0.0))),
+        right.width, right.height)
+    for name, calibration in wrong.items():
+        refused = check_calibration(frame, calibration, table)
+        assert not refused.ok, f'{name} accepted: {refused.summary()}'
+
+
+def test_a_camera_looking_straight_down_is_above_the_picture_s_centre(table):
+    """StudentCV's homography changes depth by 1 % over the field and no focal length makes
+    it a rotation (its picture, 1835 x 1064, is likely cropped): the camera is taken to look
+    straight down at the picture's centre, so the nadir is that point's table x, not
+    unknown. With the nadir free, a rod fit far off the table's centre took in the field
+    shifted by half a rod pitch (7 of 8 rods)."""
+    frame, calibration = tablesoccercv()
+    height, width = frame.shape[:2]
+    centre = calibration.pixel_to_table(np.array([[(width - 1) / 2, (height - 1) / 2]]))[0]
+    nadir = camera_nadir_x(calibration, width, height, table.field.length)
+    assert nadir == pytest.approx(centre[0], abs=0.01)
+    assert 0.4 * table.field.length < nadir < 0.6 * table.field.length

@@ -19,7 +19,10 @@ what the table is (config/table.yaml), whatever the view (top-down, tilted, end-
   the felt (player axis height): seen from a camera at height H over the table point
   (cx, cy), a rod at x appears on the felt plane at cx + m (x - cx), m = H / (H - h) >= 1.
   The (m, cx) that puts all rods on profile peaks is found, then each rod's peak near its
-  place; its distance in mm is that rod's error. A rod whose line does not stand out, or lies
+  place; its distance in mm is that rod's error. The nadir cx is the camera pose's, from the
+  homography, where it gives one: with cx free, a shift of the whole field is the same as
+  the parallax of a camera far off the table's centre, and a field shifted by part of a rod
+  pitch fits. A rod whose line does not stand out, or lies
   more than MAX_ROD_ERROR_PITCH rod pitches away, is not found; MIN_RODS_FOUND must be.
 
 No rclpy, no simulator: the calibration CLI and the tests call it.
@@ -42,6 +45,7 @@ PROFILE_ROWS = (0.1, 0.9)  # share of the field width the rod profile takes its 
 MAX_ELEVATION_SCALE = 1.3  # m = H / (H - h): a camera at least ~4 rod heights above the felt
 CAMERA_X_RANGE = (-0.6, 1.6)  # field lengths: the nadir's range where the homography says none
 AFFINE_LIMIT = 0.01  # a homography whose depth changes less over the field: straight above
+NEAR_AFFINE_LIMIT = 0.03  # ...less than this, and no focal length fits: straight above too
 FOCAL_AGREEMENT = 1.5  # the two focal-length conditions must agree this well (ratio)
 NADIR_TOLERANCE = 0.08  # field lengths: the camera's nadir (from the homography) is this sure
 ROD_REFINE_PITCH = 0.15  # a rod's peak is looked for this many pitches about its fitted place
@@ -260,9 +264,11 @@ def camera_nadir_x(calibration: Calibration, width: int, height: int,
     """Table x under the camera, from the homography: the camera's pose through the focal
     length that makes the homography's columns orthonormal rotations (principal point at the
     lens' or the image's centre). An (almost) affine homography is a camera straight above
-    its principal point, whatever the focal length. None when the two conditions on the
-    focal length disagree (a cropped or resized picture, corners off), or put the camera
-    beyond CAMERA_X_RANGE: the nadir is unknown."""
+    its principal point, whatever the focal length; so is one whose depth changes by under
+    NEAR_AFFINE_LIMIT over the field where no focal length fits (a cropped picture). None
+    when the two conditions on the focal length disagree on a tilted view (a cropped or
+    resized picture, corners off), or put the camera beyond CAMERA_X_RANGE: the nadir is
+    unknown."""
     if calibration.lens is not None:
         cx, cy = calibration.lens.camera_matrix[0, 2], calibration.lens.camera_matrix[1, 2]
     else:
@@ -274,19 +280,13 @@ def camera_nadir_x(calibration: Calibration, width: int, height: int,
     focal = float(size)
     perspective = max(abs(h1[2]), abs(h2[2])) * field_length  # relative depth change
     if perspective > AFFINE_LIMIT:
-        a = np.array([h1[0] * h2[0] + h1[1] * h2[1],
-                      h1[0] ** 2 + h1[1] ** 2 - h2[0] ** 2 - h2[1] ** 2])
-        b = np.array([h1[2] * h2[2], h1[2] ** 2 - h2[2] ** 2])
-        estimates = [-b[i] / a[i] for i in range(2)
-                     if abs(a[i]) > 1e-6 * float(np.abs(a).max())
-                     and abs(b[i]) > 0.05 * float(np.abs(b).max())]
-        inverse_f2 = -float(a @ b) / float(a @ a)
-        if (inverse_f2 <= 0 or min(estimates) <= 0
-                or max(estimates) / min(estimates) > FOCAL_AGREEMENT ** 2):
-            return None
-        focal = 1.0 / np.sqrt(inverse_f2)
-        if not 0.2 * size <= focal <= 5.0 * size:
-            return None
+        focal = _focal_length(h1, h2, size)
+        if focal is None:
+            # No focal length makes the columns rotations (a cropped picture, a lens left
+            # out): a depth that changes this little is still a camera looking straight down.
+            if perspective > NEAR_AFFINE_LIMIT:
+                return None
+            focal = float(size)
     k = np.diag((focal, focal, 1.0))
     m = np.linalg.inv(k) @ h
     scale = 2.0 / (np.linalg.norm(m[:, 0]) + np.linalg.norm(m[:, 1]))
@@ -298,6 +298,24 @@ def camera_nadir_x(calibration: Calibration, width: int, height: int,
     # felt hidden by the near wall put a tournament camera 4.4 m behind the table): unknown.
     low, high = CAMERA_X_RANGE
     return nadir if low * field_length <= nadir <= high * field_length else None
+
+
+def _focal_length(h1: np.ndarray, h2: np.ndarray, size: int) -> float | None:
+    """The focal length (px) that makes the homography's first two columns `h1`, `h2` (the
+    principal point at the origin) orthogonal and of one length; None where the two
+    conditions disagree by more than FOCAL_AGREEMENT or give none in 0.2-5 image sizes."""
+    a = np.array([h1[0] * h2[0] + h1[1] * h2[1],
+                  h1[0] ** 2 + h1[1] ** 2 - h2[0] ** 2 - h2[1] ** 2])
+    b = np.array([h1[2] * h2[2], h1[2] ** 2 - h2[2] ** 2])
+    estimates = [-b[i] / a[i] for i in range(2)
+                 if abs(a[i]) > 1e-6 * float(np.abs(a).max())
+                 and abs(b[i]) > 0.05 * float(np.abs(b).max())]
+    inverse_f2 = -float(a @ b) / float(a @ a)
+    if (inverse_f2 <= 0 or min(estimates) <= 0
+            or max(estimates) / min(estimates) > FOCAL_AGREEMENT ** 2):
+        return None
+    focal = 1.0 / np.sqrt(inverse_f2)
+    return focal if 0.2 * size <= focal <= 5.0 * size else None
 
 
 def _rod_errors(view: TableView, table: Table,
