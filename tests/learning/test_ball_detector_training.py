@@ -4,13 +4,21 @@ run through `foosball train` writes a model the tracker's detector loads."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
 from foosball_bringup.train import train
-from foosball_learning.ball_detector import PATCH, PatchCutter, RealSource, real_patches
+from foosball_learning.ball_detector import (
+    PATCH,
+    PatchCutter,
+    RealSource,
+    real_patches,
+    yolo_frames,
+)
 from foosball_vision.ball_net import BallNet
 
 
@@ -77,6 +85,21 @@ def test_real_labels_are_read_as_pixels(tmp_path):
     per copy a patch on the ball, one at random and one on the player."""
     patches = real_patches(_tiny(), _labelled_frame(tmp_path), np.random.default_rng(0))
     assert len(patches.images) == 9 and patches.balls[::3, 2].all()
+
+
+def test_a_pattern_takes_one_clip_of_a_directory(tmp_path):
+    """`pattern` picks the frames by name: a directory holding two clips gives one to train
+    on and keeps the other out; a pattern matching nothing says so."""
+    source = _labelled_frame(tmp_path)
+    other = np.full((200, 300, 3), 60, np.uint8)
+    cv2.imwrite(str(Path(source.images) / 'held_3.png'), other)
+    (Path(source.labels) / 'held_3.txt').write_text('0 0.5 0.5 0.05 0.05\n')
+    everything = yolo_frames(source)
+    assert len(everything) == 2
+    only = yolo_frames(replace(source, pattern='[0-9]*'))
+    assert len(only) == 1 and only[0][1][0][:2] == pytest.approx((150.0, 80.0))
+    with pytest.raises(FileNotFoundError, match='nothing_'):
+        yolo_frames(replace(source, pattern='nothing_*'))
 
 
 @pytest.mark.slow

@@ -219,10 +219,11 @@ def _csv_for(video: Path) -> Path | None:
 
 
 def yolo_clip(images: Path, labels: Path, name: str, ball_class: int,
-              player_class: int | None, recursive: bool = True) -> LabelledClip:
-    """The frames under `images` whose YOLO label lies at the same relative path under
-    `labels` (.txt), in natural order."""
-    found = images.rglob('*') if recursive else images.iterdir()
+              player_class: int | None, recursive: bool = True,
+              pattern: str = '*') -> LabelledClip:
+    """The frames under `images` (their names matching the glob `pattern`) whose YOLO label
+    lies at the same relative path under `labels` (.txt), in natural order."""
+    found = images.rglob(pattern) if recursive else images.glob(pattern)
     files = sorted((p for p in found if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES),
                    key=lambda p: natural_key(str(p.relative_to(images))))
     frames, unlabelled = [], 0

@@ -44,6 +44,7 @@ class RealSource:
 
     images: str  # directory of .jpg/.png frames
     labels: str  # directory of .txt YOLO labels named like the frames
+    pattern: str = '*'  # the frames' file names to take (a glob: one clip of a directory)
     ball_class: int = 0
     player_class: int = 1  # the labelled players: hard negatives
     copies: int = 4  # augmented patches per labelled ball (and as many without)
@@ -320,9 +321,10 @@ def yolo_frames(source: RealSource) -> list[tuple[np.ndarray, list[tuple[float, 
 
     images = Path(source.images)
     clip = yolo_clip(images, Path(source.labels), str(images), source.ball_class,
-                     source.player_class, recursive=False)
+                     source.player_class, recursive=False, pattern=source.pattern)
     if not clip.frames:
-        raise FileNotFoundError(f'no labelled .jpg or .png frames in {images}')
+        raise FileNotFoundError(f'no labelled .jpg or .png frames {source.pattern!r} in '
+                                f'{images}')
     return [(image, [(*frame.ball, *frame.ball_size)] if frame.ball is not None else [],
              [(box.u, box.v, box.width, box.height) for box in frame.players])
             for frame, image in clip.images()]
