@@ -298,6 +298,20 @@ def test_net_detector_runs_or_says_its_model_is_missing(tmp_path, kickertech, sc
     assert 'run by onnxruntime' in result.stdout
 
 
+@pytest.mark.parametrize('footage', ['sim', 'labelled'])
+def test_a_model_alone_means_the_net_on_every_kind_of_footage(tmp_path, kickertech, scene,
+                                                              footage):
+    """--model without --detector runs the learned detector, on the synthetic footage too
+    (which once ran config/vision.yaml's colour band and ignored the model): a missing model
+    is exit code 2 that names it."""
+    _, _, calibration, _ = scene
+    source = (['--footage', 'sim', '--seconds', '0.05'] if footage == 'sim' else
+              ['--footage', str(kickertech), '--calibration', str(calibration)])
+    result = foosball(*source, '--model', str(tmp_path / 'no_model.onnx'))
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert 'no_model.onnx' in result.stderr and 'not found' in result.stderr
+
+
 @pytest.mark.skipif(not REAL.is_dir(), reason=f'real footage not on this machine ({REAL}): '
                     'git clone https://github.com/kickertech/foosball-dataset')
 def test_real_footage_reader_reads_every_label():

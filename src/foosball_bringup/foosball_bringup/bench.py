@@ -93,8 +93,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                            'the learned foosball_vision.ball_net (default: what the vision '
                            "config's ball_detector says)")
     real.add_argument('--model', default=None,
-                      help='--detector net: the ONNX model file (default: the vision '
-                           "config's, else models/ball_detector.onnx)")
+                      help="the learned detector's ONNX model file (implies --detector net; "
+                           "default: the vision config's, else models/ball_detector.onnx); "
+                           'with --footage sim or independent, --detector and --model apply '
+                           'to --vision-config (default config/vision.yaml) for every ball '
+                           'colour')
     real.add_argument('--vision-config', default=None, metavar='FILE',
                       help='tracker/detector parameters, for every kind of footage '
                            '(default: config/vision.yaml; for the synthetic white ball '
@@ -267,8 +270,14 @@ def bench_tracker(args: argparse.Namespace) -> int:
         from foosball_vision.tracking import load_vision_config
 
         config = load_vision_config(args.vision_config) if args.vision_config else None
-        print_report(load_table(args.table), args.seconds, args.seed, args.noise,
-                     args.occlusions, footage[0], args.corner_plane, args.lens, config)
+        if args.detector is not None or args.model is not None:  # for every ball colour
+            config = (config or load_vision_config()).with_detector(args.detector, args.model)
+        try:
+            print_report(load_table(args.table), args.seconds, args.seed, args.noise,
+                         args.occlusions, footage[0], args.corner_plane, args.lens, config)
+        except FileNotFoundError as error:  # a --model or the vision config's that is not
+            print(f'foosball bench tracker: {error}', file=sys.stderr)
+            return 2
         return 0
     from foosball_bringup.footage_bench import report
 

@@ -772,11 +772,7 @@ def run_labelled(paths: Sequence[str | Path], table: Table, mode: str = 'detecto
     clips = find_clips(paths, ball_class, player_class)
     config_path = Path(vision_config) if vision_config is not None else \
         config_dir() / 'vision.yaml'
-    config = load_vision_config(config_path)
-    if detector is not None:
-        config = replace(config, ball_detector=detector)
-    if model is not None:
-        config = replace(config, net=replace(config.net, model=str(model)))
+    config = load_vision_config(config_path).with_detector(detector, model)
     if mode == 'detector':  # each frame stands alone: its detect() searches all of it
         config = replace(config, net=replace(config.net, search_parts=1))
     camera = load_calibration(calibration) if calibration is not None else None

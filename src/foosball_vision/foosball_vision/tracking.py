@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -101,6 +101,19 @@ class VisionConfig:
     def from_dict(cls, raw: Mapping[str, Any] | None, where: str = 'vision') -> VisionConfig:
         """From a mapping of sections (missing ones keep the defaults); bad: ConfigError."""
         return config_from_mapping(cls, raw or {}, where)
+
+    def with_detector(self, detector: str | None = None,
+                      model: str | Path | None = None) -> VisionConfig:
+        """This config with another ball detector ('net', 'colour') or net model file, where
+        given (a benchmark's --detector and --model); a model alone means the net."""
+        config = self
+        if detector is None and model is not None:
+            detector = 'net'
+        if detector is not None:
+            config = replace(config, ball_detector=detector)
+        if model is not None:
+            config = replace(config, net=replace(config.net, model=str(model)))
+        return config
 
 
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
