@@ -275,7 +275,7 @@ def bench_tracker(args: argparse.Namespace) -> int:
         try:
             print_report(load_table(args.table), args.seconds, args.seed, args.noise,
                          args.occlusions, footage[0], args.corner_plane, args.lens, config)
-        except FileNotFoundError as error:  # a --model or the vision config's that is not
+        except FileNotFoundError as error:  # the net's model file is missing
             print(f'foosball bench tracker: {error}', file=sys.stderr)
             return 2
         return 0

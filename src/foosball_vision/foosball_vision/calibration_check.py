@@ -22,8 +22,8 @@ what the table is (config/table.yaml), whatever the view (top-down, tilted, end-
   place; its distance in mm is that rod's error. The nadir cx is the camera pose's, from the
   homography, where it gives one: with cx free, a shift of the whole field is the same as
   the parallax of a camera far off the table's centre, and a field shifted by part of a rod
-  pitch fits. A rod whose line does not stand out, or lies
-  more than MAX_ROD_ERROR_PITCH rod pitches away, is not found; MIN_RODS_FOUND must be.
+  pitch fits. A rod whose line does not stand out, or lies more than MAX_ROD_ERROR_PITCH rod
+  pitches away, is not found; MIN_RODS_FOUND must be.
 
 No rclpy, no simulator: the calibration CLI and the tests call it.
 """
