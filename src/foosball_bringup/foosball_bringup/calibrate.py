@@ -259,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
         k = lens.camera_matrix
         image = cv2.undistort(original, k, np.array(lens.coefficients), None, k)
     detection_problems: tuple[str, ...] = ()
+    detection_check = None  # the detection's own check, where it is of this calibration
     try:
         if args.corners:
             corners = np.array([parse_corner(text) for text in args.corners])
@@ -281,6 +282,8 @@ def run(args: argparse.Namespace) -> int:
             corners = detection.corners
             # what the detection's own check adds (a second felt model's field not kept)
             detection_problems = detection.check.problems
+            if lens is None:  # checked on this picture with these corners: not again
+                detection_check = detection.check
             method = 'detected corners' + ('' if detection.felt_model == 'colour' else
                                            f' (felt model: {detection.felt_model})')
         field_size = (table.field.length, table.field.width)
@@ -291,7 +294,8 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         return fail(str(error))
 
-    check = check_calibration(image, calibration, table)  # the ideal picture, ideal pixels
+    check = (detection_check if detection_check is not None  # the ideal picture and pixels
+             else check_calibration(image, calibration, table))
     added = tuple(problem for problem in detection_problems if problem not in check.problems)
     if added:
         check = replace(check, problems=(*check.problems, *added))

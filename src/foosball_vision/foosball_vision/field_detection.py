@@ -718,6 +718,29 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
     (straight_sides), and each corner is then placed where the felt's end by contrast meets
     next to it (refine_corners_locally, within STRAIGHT_SIDE_SEARCH, then CORNER_SEARCH): the
     colour step is not sought, as the region may hold the wall faces."""
+    found = _find_field(image, length_sides, refine, edge_offset_px, contrast, felt_model)
+    return _in_calibration_order(found, length_sides, home_end)
+
+
+@dataclass(frozen=True)
+class _FoundField:
+    """A field found, its corners not yet in calibration order (detect_field's two halves:
+    the finding is the costly one, and the same for both ways the table may lie unless the
+    end edges were moved past the end rods, which needs to know the ends: `sides_assumed`)."""
+
+    corners: np.ndarray
+    rough_corners: np.ndarray
+    felt_colour: np.ndarray
+    threshold: float
+    mask: np.ndarray
+    edge_points: int
+    refined_edges: tuple[bool, ...]
+    felt_model: str
+    sides_assumed: int | None  # the length_sides the corners depend on; None: on neither
+
+
+def _find_field(image: np.ndarray, length_sides: int | None, refine: bool,
+                edge_offset_px: float, contrast: bool, felt_model: str) -> _FoundField:
     if image is None or image.ndim != 3 or image.shape[2] != 3 or min(image.shape[:2]) < 32:
         raise FieldNotFoundError('expected a BGR colour image of at least 32 x 32 pixels')
     if felt_model not in FELT_MODELS:
@@ -728,7 +751,7 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
         raise FieldNotFoundError('no felt-coloured region around the image centre')
     rough = rough_quadrilateral(mask)
     height, width = image.shape[:2]
-    corners, used, refined = rough, 0, (False,) * 4
+    corners, used, refined, assumed = rough, 0, (False,) * 4, None
     if lightness > 0:  # the region's edge is not the felt's: its straight sides, then the
         # felt's own end by contrast next to each corner, sought wide, then near
         rough = straight_sides(mask, rough)
@@ -743,13 +766,21 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
         corners, used, refined = refine_edges(distance, rough, threshold, search,
                                               edge_offset_px)
         if contrast and not all(refined):  # a felt too pale for its colour step: by contrast
-            sides = length_sides if length_sides is not None else _length_sides(rough)
+            assumed = length_sides if length_sides is not None else _length_sides(rough)
             grey = grey_contrast(image)
             rough = refine_edges_by_contrast(grey, rough)
-            rough = past_end_rods(grey, rough, (1, 3) if sides == 0 else (0, 2))
+            rough = past_end_rods(grey, rough, (1, 3) if assumed == 0 else (0, 2))
             rough = refine_corners_locally(grey, rough)
             corners, used, refined = refine_edges(distance, rough, threshold, search,
                                                   edge_offset_px)
+    return _FoundField(corners, rough, felt_colour, threshold, mask, used, refined, felt_model,
+                       assumed)
+
+
+def _in_calibration_order(found: _FoundField, length_sides: int | None,
+                          home_end: str | None) -> FieldDetection:
+    """The found field's corners (and its edges' refinement) in calibration order."""
+    corners, refined = found.corners, found.refined_edges
     if length_sides is None:
         length_sides = _length_sides(corners)
     ordered = order_field_corners(corners, length_sides, home_end)
@@ -758,8 +789,9 @@ def detect_field(image: np.ndarray, length_sides: int | None = None,
     # index[k + 1], numbered by the lower end of the pair (mod 4).
     edges = tuple(refined[index[k]] if (index[k] + 1) % 4 == index[(k + 1) % 4]
                   else refined[index[(k + 1) % 4]] for k in range(4))
-    return FieldDetection(ordered, felt_colour, threshold, mask, rough[index], used, edges,
-                          felt_model=felt_model)
+    return FieldDetection(ordered, found.felt_colour, found.threshold, found.mask,
+                          found.rough_corners[index], found.edge_points, edges,
+                          felt_model=found.felt_model)
 
 
 def _length_sides(corners: np.ndarray) -> int:
@@ -829,10 +861,11 @@ def _oriented_field(image: np.ndarray, table, home_end: str | None, lens,
     ideal, to_lens = image, None
     if lens is not None:
         ideal, to_lens = undistorted_view(image, lens)
-    best, best_key = None, None
+    best, best_key, found = None, None, None
     for length_sides in (0, 1):
-        detection = detect_field(ideal, length_sides, home_end, edge_offset_px=edge_offset_px,
-                                 felt_model=felt_model)
+        if found is None or found.sides_assumed is not None:  # else found for either way
+            found = _find_field(ideal, length_sides, True, edge_offset_px, True, felt_model)
+        detection = _in_calibration_order(found, length_sides, home_end)
         if to_lens is not None:
             detection = replace(detection, corners=_apply(to_lens, detection.corners),
                                 rough_corners=_apply(to_lens, detection.rough_corners))
