@@ -136,6 +136,20 @@ def run_calibrate(*argv: str) -> int:
     return calibrate.run(parser.parse_args(list(argv)))
 
 
+def test_a_ball_found_smaller_than_the_tracker_needs_is_warned_about(table):
+    """The moving blobs that were not the ball on real clips (Leonhart, DarwinsBuddy, a toy
+    table) were 7-11 px across: a ball found under MIN_BALL_DIAMETER_PX is warned about,
+    one of the usual size is not."""
+    small, _, _ = rolling_clip(table, (0, 140, 255), frames=12, width=320, height=180)
+    usual, _, _ = rolling_clip(table, (0, 140, 255), frames=12)
+    look = learn_ball_look(small)
+    assert 2 * look.radius_px < 12
+    assert any('px across' in warning for warning in look.warnings), look.warnings
+    look = learn_ball_look(usual)
+    assert 2 * look.radius_px >= 12
+    assert not any('px across' in warning for warning in look.warnings), look.warnings
+
+
 def test_calibrate_ball_from_a_directory_of_frames_writes_a_vision_config(
         table, tmp_path, capsys):
     frames, _, _ = rolling_clip(table, (0, 140, 255), frames=20)

@@ -26,6 +26,7 @@ import numpy as np
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff')
 MAX_FRAMES = 300  # frames of a clip read at most (evenly spread over a longer one)
 MIN_BALL_FRAMES = 3  # frames a moving ball must be found in (without --click)
+MIN_BALL_DIAMETER_PX = 12.0  # the least the tracker is set up for (docs/vision.md, step 1)
 MAX_OVERLAP = 0.03  # felt or players inside the ball's band above this share: a warning
 HUE_MARGIN = 2  # OpenCV hue units added on both sides of the ball's hue percentiles
 SATURATION_MARGIN = 15
@@ -451,10 +452,18 @@ def learn_ball_look(frames: Sequence[np.ndarray], click: tuple[float, float] | N
         warnings.append(f'{inside["lines"]:.1%} of the lines are inside the ball\'s band: a '
                         'ball on a line is one blob with it (open_kernel_radii takes thin '
                         'lines off)')
+    radius = math.sqrt(float(np.median(areas)) / math.pi)
+    if 2 * radius < MIN_BALL_DIAMETER_PX:
+        # The moving blobs found on real clips that were not the ball were all this small
+        # (a hand's shadow, a spinning player's part): say so, as nothing else would.
+        warnings.append(f'the ball found is {2 * radius:.0f} px across, under the '
+                        f'{MIN_BALL_DIAMETER_PX:.0f} px the tracker needs: if it is not the '
+                        'ball, give --click U,V on the ball or --calibration; if it is, '
+                        'move the camera closer or raise its resolution')
     return BallLook(
         band=band, felt_band=felt_band, frames=len(frames),
         ball_frames=sum(mask is not None for mask in masks), ball_pixels=len(ball),
-        radius_px=math.sqrt(float(np.median(areas)) / math.pi),
+        radius_px=radius,
         median_hsv=tuple(int(c) for c in np.median(ball, axis=0)),
         felt_median_hsv=tuple(int(c) for c in np.median(felt_hsv, axis=0)),
         inside=inside, class_pixels=counts, warnings=warnings)
