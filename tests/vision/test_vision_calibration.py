@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 import cv2
 import numpy as np
@@ -14,6 +15,7 @@ from vision_support import LEONHART_FRAMES, camera, field_grid, lift_all_rods, s
 from foosball_bringup import calibrate
 from foosball_core.calibration import Calibration, field_corners
 from foosball_core.table import Table, load_table
+from foosball_evaluation.footage import FootageConfig, render_footage
 from foosball_sim.camera import orthographic_calibration
 from foosball_sim.physics import TablePhysics
 from foosball_vision.field_corners import (
@@ -124,6 +126,35 @@ def test_calibrate_synthetic_writes_the_camera_calibration(table, tmp_path, caps
     assert (written.width, written.height) == (640, 360)
     assert round_trip_error(table, camera(table).calibration, written).max() < 1 * MM
     assert 'foosball calibrate' in output.read_text().splitlines()[0]
+
+
+@pytest.mark.slow
+def test_calibrate_warns_where_the_check_cannot_refuse_a_shifted_field(table, tmp_path,
+                                                                       capsys):
+    """The independent footage's end-on view stretched 1.6 times across (non-square pixels:
+    no focal length fits) gives no camera pose: its corners are accepted, with a warning
+    that a field shifted along the table would pass too. StudentCV's straight-down picture
+    (its camera above the picture's centre) gets no warning."""
+    footage = render_footage(table, FootageConfig(tilt=0.45, tilt_direction=math.pi,
+                                                  yaw=math.pi / 2, camera_height=0.9),
+                             seconds=0.02, seed=3)
+    frame, _ = next(iter(footage))
+    height, width = frame.shape[:2]
+    picture = tmp_path / 'stretched.png'
+    cv2.imwrite(str(picture), cv2.resize(frame, (round(1.6 * width), height)))
+    corners = footage.calibration().field_corners_px * (1.6, 1.0)
+    output = tmp_path / 'stretched.yaml'
+    assert run_calibrate(str(picture), '--corners', *(f'{u},{v}' for u, v in corners),
+                         '-o', str(output)) == 0
+    assert 'shifted along the table' in capsys.readouterr().out
+    hand = Calibration.load_yaml(REPO_ROOT / 'config' / 'footage' / 'tablesoccercv.yaml')
+    straight_down = REPO_ROOT / 'tests' / 'third_party' / 'tablesoccercv' / \
+        'BallCalibration_noBall.jpg'
+    assert run_calibrate(str(straight_down), '--corners',
+                         *(f'{u},{v}' for u, v in hand.field_corners_px),
+                         '-o', str(tmp_path / 'tablesoccercv.yaml')) == 0
+    out = capsys.readouterr().out
+    assert 'wrote' in out and 'shifted along the table' not in out
 
 
 def test_calibrate_says_which_felt_model_found_the_field(tmp_path, capsys):

@@ -305,6 +305,11 @@ def run(args: argparse.Namespace) -> int:
     if args.debug_image:
         cv2.imwrite(args.debug_image, draw_fitted_field(image, calibration, table, corners))
     print(f'check: {check.summary()}')
+    if check.ok and not check.shift_decided:
+        print('warning: the picture gives no camera pose (a tilted view whose focal length '
+              'cannot be found, or a camera far off the table), so the check cannot tell '
+              'this field from one shifted along the table by part of a rod pitch: compare '
+              'the rod lines of --debug-image with the picture')
     if not check.ok:
         text = '; '.join(check.problems)
         if not args.force:

@@ -73,6 +73,15 @@ class CalibrationCheck:
     edges_ok: int = 0  # of the 4 field edges, those with felt inside and none outside
     felt_share: float = 0.0  # of the fitted field that is felt
     problems: tuple[str, ...] = ()
+    nadir_x: float | None = None  # the camera's table x the rods were fitted with; None:
+    # unknown (fitted with the rods), so a field shifted along the table can pass too
+
+    @property
+    def shift_decided(self) -> bool:
+        """Whether the camera's place is known (camera_nadir_x): without it a field shifted
+        along the table by half a rod pitch can pass (with it, on the real pictures, half a
+        pitch was refused, a quarter on an oblique view not always)."""
+        return self.nadir_x is not None
 
     @property
     def ok(self) -> bool:
@@ -186,7 +195,7 @@ def check_calibration(image: np.ndarray, calibration: Calibration,
                                                   (rod_x + error / 1000, width / 2)]))
         errors_px[rod_x] = float(np.linalg.norm(at[1] - at[0]))
     return CalibrationCheck(coverage, errors_mm, errors_px, len(rod_xs), scale, edges_ok,
-                            felt_share, tuple(problems))
+                            felt_share, tuple(problems), nadir)
 
 
 def _orientation(calibration: Calibration, length: float, width: float) -> float:
