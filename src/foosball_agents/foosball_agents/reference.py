@@ -156,8 +156,7 @@ class InterpolatedBlock(_BlockBase):
     def act(self, observation: Observation) -> RodTargets:
         x, y = observation.ball_position.tolist()
         vx, vy = observation.ball_velocity.tolist()
-        slides, spins = self._intercept(x, y, vx, vy, observation.own.slide.tolist())
-        return RodTargets(np.array(slides), np.array(spins))
+        return self._targets(x, self._crossings(x, y, vx, vy), observation.own.slide.tolist())
 
     def opponent_targets(self, observation: Observation) -> np.ndarray:
         """(8,) slides then spins: what IB would ask in the opponent's place, in its own
@@ -165,14 +164,13 @@ class InterpolatedBlock(_BlockBase):
         building that Observation (the planners' rollouts ask it every decision)."""
         x, y = observation.ball_position.tolist()
         vx, vy = observation.ball_velocity.tolist()
-        slides, spins = self._intercept(self._length - x, self._width - y, -vx, -vy,
-                                    observation.opponent.slide.tolist())
+        x, y, vx, vy = self._length - x, self._width - y, -vx, -vy
+        slides, spins = self._target_lists(x, self._crossings(x, y, vx, vy),
+                                           observation.opponent.slide.tolist())
         return np.array(slides + spins)
 
-    def _intercept(self, x: float, y: float, vx: float, vy: float,
-               slides: list[float]) -> tuple[list[float], list[float]]:
-        """The rule for a ball at (x, y) moving (vx, vy), in the team's own frame: each rod
-        to where the ball will cross it."""
+    def _crossings(self, x: float, y: float, vx: float, vy: float) -> list[float]:
+        """Per rod, the y where a ball at (x, y) moving (vx, vy) will cross it (the team's
+        own frame): where IB puts each rod's nearest player."""
         predict = self.predict_path
-        rod_y = [predict(x, y, vx, vy, rod_x) for rod_x in self._rod_xs]
-        return self._target_lists(x, rod_y, slides)
+        return [predict(x, y, vx, vy, rod_x) for rod_x in self._rod_xs]
