@@ -814,19 +814,24 @@ def detect_field_corners(image: np.ndarray, table, home_end: str | None = None,
     With a `lens` (foosball_core.calibration.LensDistortion) the field is found in the
     undistorted picture: the corners returned are ideal (undistorted) pixels."""
     first_model, second_model = FELT_MODELS
+    ideal, to_lens = undistorted_view(image, lens) if lens is not None else (image, None)
+
+    def oriented(felt_model: str) -> FieldDetection:
+        return _oriented_field(image, ideal, to_lens, table, home_end, lens, edge_offset_px,
+                               felt_model)
+
     try:
-        best = _oriented_field(image, table, home_end, lens, edge_offset_px, first_model)
+        best = oriented(first_model)
     except FieldNotFoundError as error:
         try:
-            second = _oriented_field(image, table, home_end, lens, edge_offset_px,
-                                     second_model)
+            second = oriented(second_model)
         except FieldNotFoundError:
             raise error from None
         return second if _sure(second) else _refused_as_fallback(second)
     if best.check.ok:
         return best
     try:
-        second = _oriented_field(image, table, home_end, lens, edge_offset_px, second_model)
+        second = oriented(second_model)
     except FieldNotFoundError:
         return best
     return second if _sure(second) else best
@@ -849,18 +854,17 @@ def _refused_as_fallback(detection: FieldDetection) -> FieldDetection:
     return replace(detection, check=replace(check, problems=(*check.problems, problem)))
 
 
-def _oriented_field(image: np.ndarray, table, home_end: str | None, lens,
-                    edge_offset_px: float, felt_model: str) -> FieldDetection:
+def _oriented_field(image: np.ndarray, ideal: np.ndarray, to_lens: np.ndarray | None, table,
+                    home_end: str | None, lens, edge_offset_px: float,
+                    felt_model: str) -> FieldDetection:
     """detect_field_corners for one felt model: of the two ways the table could lie, the one
-    whose rods the check finds most of."""
+    whose rods the check finds most of. `ideal`, `to_lens`: undistorted_view's of `image`
+    through `lens` (the image itself and None without one)."""
     from foosball_core.calibration import Calibration, field_corners
     from foosball_vision.calibration_check import check_calibration
 
     height, width = image.shape[:2]
     size = (table.field.length, table.field.width)
-    ideal, to_lens = image, None
-    if lens is not None:
-        ideal, to_lens = undistorted_view(image, lens)
     best, best_key, found = None, None, None
     for length_sides in (0, 1):
         if found is None or found.sides_assumed is not None:  # else found for either way
