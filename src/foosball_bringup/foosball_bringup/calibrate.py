@@ -258,8 +258,7 @@ def run(args: argparse.Namespace) -> int:
         original = image
         k = lens.camera_matrix
         image = cv2.undistort(original, k, np.array(lens.coefficients), None, k)
-    detection_problems: tuple[str, ...] = ()
-    detection_check = None  # the detection's own check, where it is of this calibration
+    detection = None  # detect_field_corners' on a single picture, with its own check
     try:
         if args.corners:
             corners = np.array([parse_corner(text) for text in args.corners])
@@ -280,10 +279,6 @@ def run(args: argparse.Namespace) -> int:
                                              args.home_end, lens=lens,
                                              edge_offset_px=edge_offset)
             corners = detection.corners
-            # what the detection's own check adds (a second felt model's field not kept)
-            detection_problems = detection.check.problems
-            if lens is None:  # checked on this picture with these corners: not again
-                detection_check = detection.check
             method = 'detected corners' + ('' if detection.felt_model == 'colour' else
                                            f' (felt model: {detection.felt_model})')
         field_size = (table.field.length, table.field.width)
@@ -294,11 +289,13 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         return fail(str(error))
 
-    check = (detection_check if detection_check is not None  # the ideal picture and pixels
-             else check_calibration(image, calibration, table))
-    added = tuple(problem for problem in detection_problems if problem not in check.problems)
-    if added:
-        check = replace(check, problems=(*check.problems, *added))
+    if detection is not None and lens is None:  # checked on this picture, these corners
+        check = detection.check
+    else:
+        check = check_calibration(image, calibration, table)  # the ideal picture and pixels
+        if detection is not None:  # what its own check adds (a second model's field refused)
+            added = tuple(p for p in detection.check.problems if p not in check.problems)
+            check = replace(check, problems=(*check.problems, *added))
     if lens is not None:
         calibration = Calibration(calibration.homography, width, height, field_size, lens)
         image, corners = original, lens.distort(corners)
