@@ -320,7 +320,7 @@ def _focal_length(h1: np.ndarray, h2: np.ndarray, size: int) -> float | None:
                  if abs(a[i]) > 1e-6 * float(np.abs(a).max())
                  and abs(b[i]) > 0.05 * float(np.abs(b).max())]
     inverse_f2 = -float(a @ b) / float(a @ a)
-    if (inverse_f2 <= 0 or min(estimates) <= 0
+    if (not estimates or inverse_f2 <= 0 or min(estimates) <= 0
             or max(estimates) / min(estimates) > FOCAL_AGREEMENT ** 2):
         return None
     focal = 1.0 / np.sqrt(inverse_f2)
